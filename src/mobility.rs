@@ -1,0 +1,135 @@
+//! The hydrodynamics interface every backend implements (MODEL.md section 3): given the
+//! particles' positions, radii, forces and torques, return their velocities and angular
+//! velocities. The grand mobility is linear in the loads, so a backend is a linear map
+//! that may depend nonlinearly on positions. Backends own their workspace (FFT plans,
+//! grids, scratch) and reuse it on every call; the constraint solve calls `apply` once
+//! per iteration, so this is the hot path of a run.
+
+use crate::Vec3;
+use thiserror::Error;
+
+/// Loads on every particle of one mobility solve, in the engine's fixed particle order.
+#[derive(Debug, Clone, Copy)]
+pub struct Loads<'a> {
+    /// Particle centres, unwrapped (backends with a periodic box wrap them themselves).
+    pub positions: &'a [Vec3],
+    /// Particle radii a_p.
+    pub radii: &'a [f64],
+    /// Total external force on each particle (everything but the hydrodynamic drag).
+    pub forces: &'a [Vec3],
+    /// Total external torque on each particle.
+    pub torques: &'a [Vec3],
+}
+
+impl Loads<'_> {
+    /// Number of particles in the solve.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Whether the solve has no particles.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+}
+
+/// Rigid-body motion of every particle: the result of one mobility solve.
+#[derive(Debug, Clone, Default)]
+pub struct Motion {
+    /// Translational velocity V_p.
+    pub velocities: Vec<Vec3>,
+    /// Angular velocity Omega_p.
+    pub angular_velocities: Vec<Vec3>,
+}
+
+impl Motion {
+    /// Zeroed motion for `n` particles.
+    pub fn zeros(n: usize) -> Self {
+        Self {
+            velocities: vec![Vec3::zeros(); n],
+            angular_velocities: vec![Vec3::zeros(); n],
+        }
+    }
+
+    /// Resize to `n` particles and zero every entry, keeping the allocation.
+    pub fn reset(&mut self, n: usize) {
+        self.velocities.clear();
+        self.velocities.resize(n, Vec3::zeros());
+        self.angular_velocities.clear();
+        self.angular_velocities.resize(n, Vec3::zeros());
+    }
+}
+
+/// Why a mobility solve could not be carried out.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum MobilityError {
+    /// Two particles overlap in a way the backend has no formula for.
+    #[error(
+        "particles {first} and {second} overlap (separation {separation:.6} < {contact:.6}) \
+         and the {backend} backend has no overlap form for unequal radii"
+    )]
+    UnsupportedOverlap {
+        backend: &'static str,
+        first: usize,
+        second: usize,
+        separation: f64,
+        contact: f64,
+    },
+    /// A particle's position or load is not finite.
+    #[error("particle {particle} has a non-finite {what} ({value})")]
+    NonFinite {
+        particle: usize,
+        what: &'static str,
+        value: String,
+    },
+    /// The loads' slices disagree in length.
+    #[error("mobility solve got {positions} positions but {other} {what}")]
+    LengthMismatch {
+        positions: usize,
+        other: usize,
+        what: &'static str,
+    },
+}
+
+/// A hydrodynamic mobility: (F, T) -> (V, Omega) for a set of particles.
+pub trait Mobility: Send + Sync {
+    /// Short name used in reports and errors ("LocalDrag", "Rpy", "Fcm").
+    fn name(&self) -> &'static str;
+
+    /// Solve the mobility problem, overwriting `motion` (resized to the particle count).
+    fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError>;
+}
+
+/// Check that the slices of `loads` agree in length and hold finite values.
+pub fn check_loads(loads: &Loads<'_>) -> Result<(), MobilityError> {
+    let n = loads.positions.len();
+    for (other, what) in [
+        (loads.radii.len(), "radii"),
+        (loads.forces.len(), "forces"),
+        (loads.torques.len(), "torques"),
+    ] {
+        if other != n {
+            return Err(MobilityError::LengthMismatch {
+                positions: n,
+                other,
+                what,
+            });
+        }
+    }
+    for p in 0..n {
+        for (v, what) in [
+            (loads.positions[p], "position"),
+            (loads.forces[p], "force"),
+            (loads.torques[p], "torque"),
+        ] {
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(MobilityError::NonFinite {
+                    particle: p,
+                    what,
+                    value: format!("{:?}", v.as_slice()),
+                });
+            }
+        }
+    }
+    Ok(())
+}

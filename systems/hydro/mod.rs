@@ -1,0 +1,5 @@
+//! The hydrodynamics backends behind the [`crate::mobility::Mobility`] interface:
+//! `local` (isotropic self-drag), `rpy` (free-space Rotne-Prager-Yamakawa) and `fcm`
+//! (the force-coupling method in a triply periodic box, MODEL.md section 3).
+
+pub mod local;
