@@ -4,9 +4,20 @@
 //! contract is MODEL.md; this crate is the engine (ECS world, schedule, scene loading,
 //! output) and `systems/` holds the physics stages.
 
+pub mod arrays;
+pub mod components;
+pub mod engine;
 pub mod mobility;
+pub mod output;
+pub mod resources;
+pub mod run;
+pub mod scene;
+pub mod schedule;
 #[path = "../systems/mod.rs"]
 pub mod systems;
 
 /// Every vector in the engine: 3-D, f64.
 pub type Vec3 = nalgebra::Vector3<f64>;
+
+pub use engine::Simulation;
+pub use schedule::StepSet;

@@ -1,5 +1,8 @@
 //! The hydrodynamics backends behind the [`crate::mobility::Mobility`] interface:
 //! `local` (isotropic self-drag), `rpy` (free-space Rotne-Prager-Yamakawa) and `fcm`
-//! (the force-coupling method in a triply periodic box, MODEL.md section 3).
+//! (the force-coupling method in a triply periodic box, MODEL.md section 3), and the
+//! `Hydrodynamics` stage that calls whichever the scene chose.
 
 pub mod local;
+pub mod rpy;
+pub mod stage;

@@ -1,0 +1,277 @@
+//! The simulation: a bevy_ecs `World` built from a resolved scene (bead, worm and pillar
+//! entities; clock, fluid, solver and backend resources) and the step schedule that
+//! advances it. This is the library's entry point for running, inspecting and extending
+//! a scene: `Simulation::add_systems` puts a user's system into a named stage.
+
+use crate::arrays::SolverArrays;
+use crate::components::*;
+use crate::mobility::{Mobility, MobilityError};
+use crate::output::{OutputError, Recorder, record_frame};
+use crate::resources::*;
+use crate::scene::ResolvedScene;
+use crate::scene::schema::HydrodynamicsSpec;
+use crate::schedule::{StepSchedule, StepSet, iteration_schedule, step_schedule};
+use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
+use crate::systems::solve::ConstraintProgress;
+use crate::Vec3;
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::ScheduleSystem;
+use thiserror::Error;
+
+/// What stopped a step, as recorded by the stage that failed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum StepFailure {
+    /// The mobility solve failed.
+    #[error("stage Hydrodynamics: {0}")]
+    Hydrodynamics(MobilityError),
+    /// Broyden's method did not bring the constraints below tolerance.
+    #[error(
+        "stage Constraint: Broyden's method did not converge in {iterations} iterations \
+         (max |g_j|/dL = {max_residual_over_dl:.3e}); the time step is probably too large"
+    )]
+    NotConverged {
+        /// Iterations allowed.
+        iterations: usize,
+        /// The last residual.
+        max_residual_over_dl: f64,
+    },
+    /// Writing the output failed.
+    #[error("stage Output: {0}")]
+    Output(String),
+    /// The initial Jacobian of a worm was not positive definite.
+    #[error("stage Constraint: the initial Jacobian of worm {worm} is not positive definite")]
+    Jacobian {
+        /// Worm index.
+        worm: usize,
+    },
+}
+
+/// A step failed: when, and why.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("step {step} (t = {time:.6}) failed: {failure}{location}")]
+pub struct StepError {
+    /// The step being attempted (1-based count of steps after it).
+    pub step: u64,
+    /// Time at the start of the failed step.
+    pub time: f64,
+    /// What failed.
+    pub failure: StepFailure,
+    /// Where, as ", worm W bead B" when a particle is known.
+    pub location: String,
+}
+
+/// Why a simulation could not be built.
+#[derive(Debug, Error)]
+pub enum BuildError {
+    /// The backend needs something the scene lacks.
+    #[error("hydrodynamics: {0}")]
+    Hydrodynamics(String),
+}
+
+/// A scene's world and its schedules.
+pub struct Simulation {
+    world: World,
+}
+
+impl Simulation {
+    /// Build the world for `scene` with its hydrodynamics backend.
+    pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
+        let backend: Box<dyn Mobility> = match scene.scene.hydrodynamics {
+            HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
+            HydrodynamicsSpec::Rpy => Box::new(Rpy::new(scene.viscosity)),
+        };
+        Ok(Self::with_backend(scene, backend))
+    }
+
+    /// Build the world for `scene` with a backend of the caller's choosing.
+    pub fn with_backend(scene: &ResolvedScene, backend: Box<dyn Mobility>) -> Self {
+        let mut world = World::new();
+        let solver = &scene.scene.solver;
+        world.insert_resource(SimClock {
+            time: 0.0,
+            dt: scene.dt,
+            step: 0,
+        });
+        world.insert_resource(Fluid {
+            viscosity: scene.viscosity,
+        });
+        world.insert_resource(PeriodicBox(scene.periodic_box));
+        world.insert_resource(BarrierRange(scene.scene.barrier.range));
+        world.insert_resource(SolverConfig {
+            tolerance: solver.tolerance,
+            max_iterations: solver.max_iterations,
+            scheme: solver.scheme,
+            initial_jacobian: solver.broyden.initial_jacobian,
+            extrapolate: solver.broyden.extrapolate,
+        });
+        world.insert_resource(Hydrodynamics(backend));
+        world.insert_resource(StepDiagnostics::default());
+        world.insert_resource(Failure::default());
+        world.insert_resource(ConstraintProgress::default());
+
+        let mut layouts = Vec::new();
+        let mut particle = 0;
+        for (index, worm) in scene.worms.iter().enumerate() {
+            let worm_entity = world
+                .spawn((
+                    WormIndex(index),
+                    worm.gait,
+                    BendingModulus(worm.bending_modulus),
+                    LinkLength(worm.link_length),
+                    BarrierStrength(worm.barrier_force),
+                    Multipliers::default(),
+                ))
+                .id();
+            let beads: Vec<Entity> = (0..worm.beads)
+                .map(|n| {
+                    let entity = world
+                        .spawn((
+                            Position(worm.positions[n]),
+                            Tangent(worm.tangents[n]),
+                            Radius(worm.bead_radius),
+                            Force::default(),
+                            Torque::default(),
+                            Velocity::default(),
+                            AngularVelocity::default(),
+                            BeadOf {
+                                worm: worm_entity,
+                                worm_index: index,
+                                index: n,
+                            },
+                            ParticleIndex(particle),
+                        ))
+                        .id();
+                    particle += 1;
+                    entity
+                })
+                .collect();
+            world.entity_mut(worm_entity).insert(Beads(beads.clone()));
+            layouts.push((worm_entity, beads, worm.link_length));
+        }
+        for (index, pillar) in scene.pillars.iter().enumerate() {
+            world.spawn((
+                Position(Vec3::from(pillar.center)),
+                Radius(pillar.radius),
+                Fixed {
+                    pillar_index: index,
+                },
+            ));
+        }
+        world.insert_resource(SolverArrays::new(&layouts));
+        world.add_schedule(step_schedule());
+        world.add_schedule(iteration_schedule());
+        Self { world }
+    }
+
+    /// Add systems to a stage of the step schedule (the extension point).
+    pub fn add_systems<M>(
+        &mut self,
+        set: StepSet,
+        systems: impl IntoScheduleConfigs<ScheduleSystem, M>,
+    ) -> &mut Self {
+        self.world
+            .schedule_scope(StepSchedule, |_, schedule| {
+                schedule.add_systems(systems.in_set(set));
+            });
+        self
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) -> Result<(), StepError> {
+        let clock = *self.world.resource::<SimClock>();
+        self.world.run_schedule(StepSchedule);
+        if let Some(failure) = self.world.resource_mut::<Failure>().0.take() {
+            let location = match &failure {
+                StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. }) => {
+                    self.describe_particle(*particle)
+                }
+                _ => String::new(),
+            };
+            return Err(StepError {
+                step: clock.step + 1,
+                time: clock.time,
+                failure,
+                location,
+            });
+        }
+        Ok(())
+    }
+
+    fn describe_particle(&mut self, particle: usize) -> String {
+        let mut beads = self.world.query::<(&ParticleIndex, &BeadOf)>();
+        beads
+            .iter(&self.world)
+            .find(|(index, _)| index.0 == particle)
+            .map(|(_, of)| format!(", worm {} bead {}", of.worm_index, of.index))
+            .unwrap_or_default()
+    }
+
+    /// Write this run's Parquet output under `directory`, starting with the frame of the
+    /// current state.
+    pub fn attach_output(
+        &mut self,
+        directory: &std::path::Path,
+        scene: &ResolvedScene,
+    ) -> Result<(), OutputError> {
+        self.world.insert_resource(Recorder::create(directory, scene)?);
+        record_frame(&mut self.world)
+    }
+
+    /// Flush and close every open output part (call at the end of a run or after a
+    /// failure, so that what was computed stays readable).
+    pub fn close_output(&mut self) -> Result<(), OutputError> {
+        match self.world.get_resource_mut::<Recorder>() {
+            Some(mut recorder) => recorder.close(),
+            None => Ok(()),
+        }
+    }
+
+    /// The world, to read components and resources.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world, mutably (to insert resources an extension needs).
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// The clock.
+    pub fn clock(&self) -> SimClock {
+        *self.world.resource::<SimClock>()
+    }
+
+    /// Diagnostics of the last accepted step.
+    pub fn diagnostics(&self) -> StepDiagnostics {
+        *self.world.resource::<StepDiagnostics>()
+    }
+
+    /// Bead positions of every worm, head first, worms in output order.
+    pub fn worm_positions(&self) -> Vec<Vec<Vec3>> {
+        self.per_worm(|arrays, p| arrays.positions[p])
+    }
+
+    /// Bead tangents of every worm, head first, worms in output order.
+    pub fn worm_tangents(&self) -> Vec<Vec<Vec3>> {
+        self.per_worm(|arrays, p| arrays.tangents[p])
+    }
+
+    /// Multipliers lambda_j of every worm's links, from the last accepted step.
+    pub fn worm_multipliers(&self) -> Vec<Vec<Vec3>> {
+        let arrays = self.world.resource::<SolverArrays>();
+        arrays
+            .worms
+            .iter()
+            .map(|w| arrays.multipliers[w.links.clone()].to_vec())
+            .collect()
+    }
+
+    fn per_worm(&self, read: impl Fn(&SolverArrays, usize) -> Vec3) -> Vec<Vec<Vec3>> {
+        let arrays = self.world.resource::<SolverArrays>();
+        arrays
+            .worms
+            .iter()
+            .map(|w| w.beads.clone().map(|p| read(arrays, p)).collect())
+            .collect()
+    }
+}

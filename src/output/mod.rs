@@ -1,0 +1,209 @@
+//! The run's Parquet output (DESIGN.md, "Output"): `beads/`, `worms/`, `steps/` and, with
+//! pillars, `pillars/`, each a directory of parts closed every `frames_per_part` frames.
+//! Every file carries the scene text, the engine version and the resolved settings in its
+//! key-value metadata. The [`Recorder`] resource owns the writers; the `Output` stage
+//! appends a steps row every step and a frame every `frame_every` steps.
+
+pub mod part;
+pub mod tables;
+
+use crate::components::{
+    AngularVelocity, BeadOf, Beads, Fixed, Position, Radius, Tangent, Velocity, WormIndex,
+};
+use crate::engine::StepFailure;
+use crate::resources::{Failure, SimClock, StepDiagnostics};
+use crate::scene::ResolvedScene;
+use crate::Vec3;
+use bevy_ecs::prelude::*;
+pub use part::{OutputError, PartWriter};
+use std::path::Path;
+use tables::{Cell, Rows};
+
+/// One table: its writer and its row buffer.
+struct Table {
+    writer: PartWriter,
+    rows: Rows,
+}
+
+impl Table {
+    fn create(
+        directory: &Path,
+        name: &str,
+        schema: arrow_schema::SchemaRef,
+        metadata: &[(String, String)],
+    ) -> Result<Self, OutputError> {
+        Ok(Self {
+            writer: PartWriter::create(directory.join(name), schema.clone(), metadata, 0)?,
+            rows: Rows::new(schema),
+        })
+    }
+
+    fn flush(&mut self) -> Result<(), OutputError> {
+        if !self.rows.is_empty() {
+            self.writer.write(&self.rows.take_batch())?;
+        }
+        Ok(())
+    }
+}
+
+/// The output writers of a run.
+#[derive(Resource)]
+pub struct Recorder {
+    beads: Table,
+    worms: Table,
+    pillars: Option<Table>,
+    steps: Table,
+    frame_every: u64,
+    frames_per_part: usize,
+    frames_in_part: usize,
+    frames_written: u64,
+}
+
+/// Key-value metadata every output file carries.
+pub fn file_metadata(scene: &ResolvedScene) -> Vec<(String, String)> {
+    vec![
+        ("wormsim.version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("wormsim.scene".into(), scene.source_text.clone()),
+        ("wormsim.scene_path".into(), scene.source_path.display().to_string()),
+        ("wormsim.settings".into(), scene.settings_ron()),
+    ]
+}
+
+impl Recorder {
+    /// Writers for `scene` under `directory`.
+    pub fn create(directory: &Path, scene: &ResolvedScene) -> Result<Self, OutputError> {
+        let metadata = file_metadata(scene);
+        Ok(Self {
+            beads: Table::create(directory, "beads", tables::bead_schema(), &metadata)?,
+            worms: Table::create(directory, "worms", tables::worm_schema(), &metadata)?,
+            pillars: if scene.pillars.is_empty() {
+                None
+            } else {
+                Some(Table::create(directory, "pillars", tables::pillar_schema(), &metadata)?)
+            },
+            steps: Table::create(directory, "steps", tables::step_schema(), &metadata)?,
+            frame_every: scene.frame_every,
+            frames_per_part: scene.frames_per_part,
+            frames_in_part: 0,
+            frames_written: 0,
+        })
+    }
+
+    fn tables(&mut self) -> impl Iterator<Item = &mut Table> {
+        [&mut self.beads, &mut self.worms, &mut self.steps]
+            .into_iter()
+            .chain(self.pillars.as_mut())
+    }
+
+    /// Flush every buffer and close every open part (the run's end, or its failure).
+    pub fn close(&mut self) -> Result<(), OutputError> {
+        let mut first_error = None;
+        for table in self.tables() {
+            if let Err(e) = table.flush().and_then(|_| table.writer.close_part()) {
+                first_error.get_or_insert(e);
+            }
+        }
+        self.frames_in_part = 0;
+        first_error.map_or(Ok(()), Err)
+    }
+
+    /// Frames written so far.
+    pub fn frames_written(&self) -> u64 {
+        self.frames_written
+    }
+}
+
+/// Append the frame of the world's current state to the recorder's buffers and, when a
+/// part is full, close it.
+pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
+    let clock = *world.resource::<SimClock>();
+    let mut beads = world.query::<(
+        &BeadOf,
+        &Position,
+        &Tangent,
+        &Velocity,
+        &AngularVelocity,
+    )>();
+    let mut bead_rows: Vec<_> = beads
+        .iter(world)
+        .map(|(of, y, t, v, w)| (of.worm_index, of.index, y.0, t.0, v.0, w.0))
+        .collect();
+    bead_rows.sort_by_key(|row| (row.0, row.1));
+    let mut worms = world.query::<(&WormIndex, &Beads)>();
+    let mut positions = world.query::<&Position>();
+    let mut worm_rows: Vec<(usize, Vec3, Vec3)> = worms
+        .iter(world)
+        .map(|(index, beads)| {
+            let ys: Vec<Vec3> = beads
+                .0
+                .iter()
+                .filter_map(|e| positions.get(world, *e).ok().map(|p| p.0))
+                .collect();
+            let com = ys.iter().sum::<Vec3>() / ys.len().max(1) as f64;
+            (index.0, com, ys.first().copied().unwrap_or(com))
+        })
+        .collect();
+    worm_rows.sort_by_key(|row| row.0);
+    let mut pillars = world.query::<(&Fixed, &Position, &Radius)>();
+    let mut pillar_rows: Vec<_> = pillars
+        .iter(world)
+        .map(|(f, p, r)| (f.pillar_index, p.0, r.0))
+        .collect();
+    pillar_rows.sort_by_key(|row| row.0);
+
+    let mut recorder = world.resource_mut::<Recorder>();
+    let frame = recorder.frames_written;
+    let head = [Cell::U64(frame), Cell::U64(clock.step), Cell::F64(clock.time)];
+    for (worm, bead, y, t, v, w) in bead_rows {
+        let mut cells = head.to_vec();
+        cells.extend([Cell::U32(worm as u32), Cell::U32(bead as u32)]);
+        cells.extend([y, t, v, w].iter().flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))));
+        recorder.beads.rows.push(&cells);
+    }
+    for (worm, com, first) in worm_rows {
+        let mut cells = head.to_vec();
+        cells.push(Cell::U32(worm as u32));
+        cells.extend([com, first].iter().flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))));
+        recorder.worms.rows.push(&cells);
+    }
+    if let Some(table) = recorder.pillars.as_mut() {
+        for (pillar, p, r) in pillar_rows {
+            let mut cells = head.to_vec();
+            cells.push(Cell::U32(pillar as u32));
+            cells.extend(p.iter().map(|c| Cell::F64(*c)));
+            cells.push(Cell::F64(r));
+            table.rows.push(&cells);
+        }
+    }
+    recorder.frames_written += 1;
+    recorder.frames_in_part += 1;
+    for table in recorder.tables() {
+        table.flush()?;
+    }
+    if recorder.frames_in_part >= recorder.frames_per_part {
+        recorder.close()?;
+    }
+    Ok(())
+}
+
+/// The `Output` stage: a steps row every step, a frame every `frame_every` steps.
+pub fn write_output(world: &mut World) {
+    let clock = *world.resource::<SimClock>();
+    let diagnostics = *world.resource::<StepDiagnostics>();
+    let Some(mut recorder) = world.get_resource_mut::<Recorder>() else {
+        return;
+    };
+    recorder.steps.rows.push(&[
+        Cell::U64(clock.step),
+        Cell::F64(clock.time),
+        Cell::U32(diagnostics.iterations as u32),
+        Cell::U32(diagnostics.mobility_solves as u32),
+        Cell::F64(diagnostics.max_residual_over_dl),
+        Cell::F64(diagnostics.wall.as_secs_f64()),
+    ]);
+    if clock.step % recorder.frame_every == 0
+        && let Err(e) = record_frame(world)
+    {
+        world.resource_mut::<Failure>().0 = Some(StepFailure::Output(e.to_string()));
+    }
+}

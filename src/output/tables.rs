@@ -1,0 +1,185 @@
+//! The output tables' schemas and row builders (README, "Output schema"): long format,
+//! one row per bead (or worm, pillar, step) per frame, snake_case columns, each column's
+//! unit in its field metadata under the key `unit`.
+
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, UInt32Array, UInt64Array};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// A column's element type.
+#[derive(Clone, Copy)]
+enum Kind {
+    U64,
+    U32,
+    F64,
+}
+
+fn field(name: &str, kind: Kind, unit: &str) -> Field {
+    let data_type = match kind {
+        Kind::U64 => DataType::UInt64,
+        Kind::U32 => DataType::UInt32,
+        Kind::F64 => DataType::Float64,
+    };
+    Field::new(name, data_type, false)
+        .with_metadata(HashMap::from([("unit".to_string(), unit.to_string())]))
+}
+
+const FRAME: [(&str, Kind, &str); 3] = [
+    ("frame", Kind::U64, "1"),
+    ("step", Kind::U64, "1"),
+    ("time", Kind::F64, "time"),
+];
+
+fn schema(columns: &[(&str, Kind, &str)]) -> SchemaRef {
+    Arc::new(Schema::new(
+        columns
+            .iter()
+            .map(|(name, kind, unit)| field(name, *kind, unit))
+            .collect::<Vec<_>>(),
+    ))
+}
+
+fn with_frame(rest: &[(&'static str, Kind, &'static str)]) -> Vec<(&'static str, Kind, &'static str)> {
+    FRAME.iter().chain(rest).copied().collect()
+}
+
+/// `beads/`: frame, step, time, worm, bead, position, tangent, velocity, angular velocity.
+pub fn bead_schema() -> SchemaRef {
+    schema(&with_frame(&[
+        ("worm", Kind::U32, "1"),
+        ("bead", Kind::U32, "1"),
+        ("x", Kind::F64, "length"),
+        ("y", Kind::F64, "length"),
+        ("z", Kind::F64, "length"),
+        ("tx", Kind::F64, "1"),
+        ("ty", Kind::F64, "1"),
+        ("tz", Kind::F64, "1"),
+        ("vx", Kind::F64, "length/time"),
+        ("vy", Kind::F64, "length/time"),
+        ("vz", Kind::F64, "length/time"),
+        ("wx", Kind::F64, "1/time"),
+        ("wy", Kind::F64, "1/time"),
+        ("wz", Kind::F64, "1/time"),
+    ]))
+}
+
+/// `worms/`: frame, step, time, worm, centre of mass, head position.
+pub fn worm_schema() -> SchemaRef {
+    schema(&with_frame(&[
+        ("worm", Kind::U32, "1"),
+        ("com_x", Kind::F64, "length"),
+        ("com_y", Kind::F64, "length"),
+        ("com_z", Kind::F64, "length"),
+        ("head_x", Kind::F64, "length"),
+        ("head_y", Kind::F64, "length"),
+        ("head_z", Kind::F64, "length"),
+    ]))
+}
+
+/// `pillars/`: frame, step, time, pillar, centre, radius.
+pub fn pillar_schema() -> SchemaRef {
+    schema(&with_frame(&[
+        ("pillar", Kind::U32, "1"),
+        ("x", Kind::F64, "length"),
+        ("y", Kind::F64, "length"),
+        ("z", Kind::F64, "length"),
+        ("radius", Kind::F64, "length"),
+    ]))
+}
+
+/// `steps/`: one row per accepted step with the constraint solve's diagnostics.
+pub fn step_schema() -> SchemaRef {
+    schema(&[
+        ("step", Kind::U64, "1"),
+        ("time", Kind::F64, "time"),
+        ("iterations", Kind::U32, "1"),
+        ("mobility_solves", Kind::U32, "1"),
+        ("max_residual_over_dl", Kind::F64, "1"),
+        ("wall_seconds", Kind::F64, "s"),
+    ])
+}
+
+/// Column buffers for one batch of a table, filled row by row.
+pub struct Rows {
+    schema: SchemaRef,
+    columns: Vec<Column>,
+}
+
+enum Column {
+    U64(Vec<u64>),
+    U32(Vec<u32>),
+    F64(Vec<f64>),
+}
+
+/// One cell of a row.
+#[derive(Clone, Copy)]
+pub enum Cell {
+    /// An unsigned 64-bit count.
+    U64(u64),
+    /// An unsigned 32-bit index.
+    U32(u32),
+    /// A real number.
+    F64(f64),
+}
+
+impl Rows {
+    /// Empty buffers for `schema`.
+    pub fn new(schema: SchemaRef) -> Self {
+        let columns = schema
+            .fields()
+            .iter()
+            .map(|f| match f.data_type() {
+                DataType::UInt64 => Column::U64(Vec::new()),
+                DataType::UInt32 => Column::U32(Vec::new()),
+                _ => Column::F64(Vec::new()),
+            })
+            .collect();
+        Self { schema, columns }
+    }
+
+    /// Append a row; cells in schema order, of the schema's types.
+    pub fn push(&mut self, cells: &[Cell]) {
+        debug_assert_eq!(cells.len(), self.columns.len());
+        for (column, cell) in self.columns.iter_mut().zip(cells) {
+            match (column, cell) {
+                (Column::U64(c), Cell::U64(v)) => c.push(*v),
+                (Column::U32(c), Cell::U32(v)) => c.push(*v),
+                (Column::F64(c), Cell::F64(v)) => c.push(*v),
+                _ => debug_assert!(false, "cell type does not match the schema"),
+            }
+        }
+    }
+
+    /// Rows buffered.
+    pub fn len(&self) -> usize {
+        match self.columns.first() {
+            Some(Column::U64(c)) => c.len(),
+            Some(Column::U32(c)) => c.len(),
+            Some(Column::F64(c)) => c.len(),
+            None => 0,
+        }
+    }
+
+    /// Whether no rows are buffered.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Move the buffered rows into a record batch, leaving the buffers empty.
+    pub fn take_batch(&mut self) -> RecordBatch {
+        let arrays: Vec<ArrayRef> = self
+            .columns
+            .iter_mut()
+            .map(|column| -> ArrayRef {
+                match column {
+                    Column::U64(c) => Arc::new(UInt64Array::from(std::mem::take(c))),
+                    Column::U32(c) => Arc::new(UInt32Array::from(std::mem::take(c))),
+                    Column::F64(c) => Arc::new(Float64Array::from(std::mem::take(c))),
+                }
+            })
+            .collect();
+        RecordBatch::try_new(self.schema.clone(), arrays)
+            .expect("columns are built from the schema, so lengths and types agree")
+    }
+}

@@ -1,0 +1,573 @@
+//! Semantic validation of a parsed scene and its resolution into dimensional numbers:
+//! bending moduli from worm numbers, gaits in 1/length, dt and step counts, initial bead
+//! positions and tangents, barrier scales, frame cadence. Every problem found is
+//! reported at once, each naming its field, value and file:line:col.
+
+use super::locate::SourceMap;
+use super::schema::*;
+use super::{Problem, SceneError, SceneSource};
+use crate::Vec3;
+use crate::components::{Envelope, Gait};
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+/// A worm ready to spawn.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResolvedWorm {
+    /// Number of beads N.
+    pub beads: usize,
+    /// Bead radius a.
+    pub bead_radius: f64,
+    /// Link length dL.
+    pub link_length: f64,
+    /// L = N dL.
+    pub length: f64,
+    /// K_b.
+    pub bending_modulus: f64,
+    /// W = f eta L^4 / K_b, when the gait has a frequency.
+    pub worm_number: Option<f64>,
+    /// F_ref = strength K_b / L^2.
+    pub barrier_force: f64,
+    /// The gait in dimensional form.
+    #[serde(skip)]
+    pub gait: Gait,
+    /// Initial bead centres, head first.
+    #[serde(skip)]
+    pub positions: Vec<Vec3>,
+    /// Initial unit tangents.
+    #[serde(skip)]
+    pub tangents: Vec<Vec3>,
+}
+
+/// A pillar ready to spawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResolvedPillar {
+    /// Centre.
+    pub center: [f64; 3],
+    /// Radius R.
+    pub radius: f64,
+}
+
+/// Everything the engine needs, validated and dimensional.
+#[derive(Debug, Clone, Serialize)]
+pub struct ResolvedScene {
+    /// Label for the output metadata.
+    pub name: String,
+    /// The scene file.
+    pub source_path: PathBuf,
+    /// The scene text as read.
+    #[serde(skip)]
+    pub source_text: String,
+    /// The scene as parsed (defaults filled in).
+    #[serde(skip)]
+    pub scene: Scene,
+    /// eta.
+    pub viscosity: f64,
+    /// Box edges, if periodic.
+    pub periodic_box: Option<[f64; 3]>,
+    /// Worms in output order.
+    pub worms: Vec<ResolvedWorm>,
+    /// Pillars in output order.
+    pub pillars: Vec<ResolvedPillar>,
+    /// Reference period 1/f (first `Wave` worm), if any worm beats.
+    pub period: Option<f64>,
+    /// Time step.
+    pub dt: f64,
+    /// Steps to run.
+    pub steps: u64,
+    /// A frame every this many steps.
+    pub frame_every: u64,
+    /// Frames per Parquet part.
+    pub frames_per_part: usize,
+    /// The run directory (before any `--out` override).
+    pub output_directory: PathBuf,
+    /// Estimated largest stable dt of the scheme (bending under self-drag).
+    pub stable_dt_estimate: f64,
+}
+
+impl ResolvedScene {
+    /// The resolved numbers as RON, for `wormsim check` and the output metadata.
+    pub fn settings_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .unwrap_or_else(|e| format!("(unserialisable settings: {e})"))
+    }
+
+    /// Total number of beads.
+    pub fn bead_count(&self) -> usize {
+        self.worms.iter().map(|w| w.beads).sum()
+    }
+}
+
+/// Collects problems with their source positions.
+struct Checker<'a> {
+    map: SourceMap,
+    file: &'a str,
+    problems: Vec<Problem>,
+}
+
+impl Checker<'_> {
+    fn fail(&mut self, field: &str, value: impl std::fmt::Display, reason: impl Into<String>) {
+        let location = match self.map.find(field) {
+            Some(p) => format!("{}:{}:{}", self.file, p.line, p.column),
+            None => self.file.to_string(),
+        };
+        self.problems.push(Problem {
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+            location,
+        });
+    }
+
+    /// Require a finite, strictly positive number.
+    fn positive(&mut self, field: &str, value: f64) -> bool {
+        let ok = value.is_finite() && value > 0.0;
+        if !ok {
+            self.fail(field, value, "must be a finite number greater than zero");
+        }
+        ok
+    }
+
+    /// Require a finite number.
+    fn finite(&mut self, field: &str, value: f64) -> bool {
+        let ok = value.is_finite();
+        if !ok {
+            self.fail(field, value, "must be finite");
+        }
+        ok
+    }
+
+    /// Require a whole number of at least `min`.
+    fn at_least(&mut self, field: &str, value: usize, min: usize) -> bool {
+        let ok = value >= min;
+        if !ok {
+            self.fail(field, value, format!("must be at least {min}"));
+        }
+        ok
+    }
+}
+
+/// Validate a parsed scene and resolve it.
+pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
+    let file = source.path.display().to_string();
+    let mut check = Checker {
+        map: SourceMap::scan(&source.text),
+        file: &file,
+        problems: Vec::new(),
+    };
+    let scene = &source.scene;
+    let viscosity = scene.fluid.viscosity;
+    check.positive("fluid.viscosity", viscosity);
+    if let Some(edges) = scene.periodic_box {
+        for (axis, edge) in edges.iter().enumerate() {
+            check.positive(&format!("periodic_box[{axis}]"), *edge);
+        }
+    }
+    check.positive("barrier.strength", scene.barrier.strength);
+    if scene.barrier.range.is_nan() || scene.barrier.range <= 1.0 {
+        check.fail(
+            "barrier.range",
+            scene.barrier.range,
+            "must be greater than 1 (R_ref = range (a_n + a_m) beyond contact)",
+        );
+    }
+    check.positive("solver.tolerance", scene.solver.tolerance);
+    check.at_least("solver.max_iterations", scene.solver.max_iterations, 1);
+    check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
+    if scene.worms.is_empty() {
+        check.fail("worms", "[]", "a scene needs at least one worm");
+    }
+
+    // The reference frequency: the first worm that beats.
+    let frequency = scene.worms.iter().find_map(|w| match &w.gait {
+        GaitSpec::Wave(wave) => Some(wave.frequency),
+        _ => None,
+    });
+    let period = frequency.filter(|f| f.is_finite() && *f > 0.0).map(|f| 1.0 / f);
+
+    let worms: Vec<ResolvedWorm> = scene
+        .worms
+        .iter()
+        .enumerate()
+        .filter_map(|(index, spec)| resolve_worm(&mut check, index, spec, scene))
+        .collect();
+    let pillars = resolve_pillars(&mut check, &scene.pillars);
+    check_overlaps(&mut check, &worms, &pillars, scene.periodic_box);
+
+    let dt = match scene.time.step {
+        StepSpec::Dt(dt) => check.positive("time.step", dt).then_some(dt),
+        StepSpec::StepsPerPeriod(n) => {
+            if !check.at_least("time.step", n, 1) {
+                None
+            } else if let Some(period) = period {
+                Some(period / n as f64)
+            } else {
+                check.fail(
+                    "time.step",
+                    format!("StepsPerPeriod({n})"),
+                    "a period needs a worm with a Wave gait; give Dt(..) instead",
+                );
+                None
+            }
+        }
+    };
+    let duration = match scene.time.duration {
+        DurationSpec::Time(t) => check.positive("time.duration", t).then_some(t),
+        DurationSpec::Periods(p) => {
+            if !check.positive("time.duration", p) {
+                None
+            } else if let Some(period) = period {
+                Some(p * period)
+            } else {
+                check.fail(
+                    "time.duration",
+                    format!("Periods({p})"),
+                    "a period needs a worm with a Wave gait; give Time(..) instead",
+                );
+                None
+            }
+        }
+    };
+    let steps = match (dt, duration) {
+        (Some(dt), Some(duration)) => (duration / dt).round().max(1.0) as u64,
+        _ => 1,
+    };
+    let frame_every = match scene.output.frame_interval {
+        FrameIntervalSpec::Steps(n) => {
+            check.at_least("output.frame_interval", n, 1);
+            n.max(1) as u64
+        }
+        FrameIntervalSpec::PerPeriod(n) => {
+            check.at_least("output.frame_interval", n, 1);
+            match (period, dt) {
+                (Some(period), Some(dt)) => ((period / dt / n.max(1) as f64).round() as u64).max(1),
+                (None, _) => {
+                    check.fail(
+                        "output.frame_interval",
+                        format!("PerPeriod({n})"),
+                        "a period needs a worm with a Wave gait; give Steps(..) instead",
+                    );
+                    1
+                }
+                _ => 1,
+            }
+        }
+    };
+
+    let stable_dt_estimate = stable_dt(&worms, viscosity, scene.solver.scheme);
+    if let Some(dt) = dt
+        && dt > UNSTABLE_FACTOR * stable_dt_estimate
+    {
+        let advice = match period {
+            Some(period) => format!(
+                "at least {} steps per period",
+                (period / stable_dt_estimate).ceil()
+            ),
+            None => format!("dt <= {stable_dt_estimate:.3e}"),
+        };
+        check.fail(
+            "time.step",
+            format!("dt = {dt:.3e}"),
+            format!(
+                "the {:?} scheme with explicit bending is unstable beyond dt ~ \
+                 {stable_dt_estimate:.3e} (stiffest bending mode under self-drag); use {advice}",
+                scene.solver.scheme
+            ),
+        );
+    }
+
+    if !check.problems.is_empty() {
+        return Err(SceneError::Invalid(check.problems));
+    }
+    let name = scene.name.clone().unwrap_or_else(|| {
+        source
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "scene".into())
+    });
+    let output_directory = scene
+        .output
+        .directory
+        .as_ref()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("out").join(&name));
+    Ok(ResolvedScene {
+        name,
+        source_path: source.path.clone(),
+        source_text: source.text.clone(),
+        scene: scene.clone(),
+        viscosity,
+        periodic_box: scene.periodic_box,
+        worms,
+        pillars,
+        period,
+        dt: dt.unwrap_or(0.0),
+        steps,
+        frame_every,
+        frames_per_part: scene.output.frames_per_part,
+        output_directory,
+        stable_dt_estimate,
+    })
+}
+
+/// dt beyond this multiple of the estimate is rejected as certainly unstable. Measured on
+/// the free swimmer (W = 22.6, N = 15, Rpy, Ab2): stable at 1.05x the estimate (4000
+/// steps per period), unstable at 1.39x (3000 steps per period).
+const UNSTABLE_FACTOR: f64 = 1.5;
+
+/// Largest stable dt of the explicit schemes, estimated from the stiffest bending mode
+/// of each worm under self-drag: the zig-zag mode relaxes at a rate of about
+/// rate = 16 K_b / (6 pi eta a dL^3) (the fourth difference of the beam equation at
+/// wavenumber pi/dL). On the negative real axis Adams-Bashforth 2 is stable for
+/// dt * rate < 1 and Euler for dt * rate < 2.
+pub fn stable_dt(worms: &[ResolvedWorm], viscosity: f64, scheme: SchemeSpec) -> f64 {
+    let stability_interval = match scheme {
+        SchemeSpec::Euler => 2.0,
+        SchemeSpec::Ab2 => 1.0,
+    };
+    worms
+        .iter()
+        .map(|w| {
+            let rate = STIFF_MODE_FACTOR * w.bending_modulus
+                / (6.0 * PI * viscosity * w.bead_radius * w.link_length.powi(3));
+            stability_interval / rate
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Prefactor of the stiff-mode rate (see [`stable_dt`]).
+const STIFF_MODE_FACTOR: f64 = 16.0;
+
+fn resolve_worm(
+    check: &mut Checker<'_>,
+    index: usize,
+    spec: &WormSpec,
+    scene: &Scene,
+) -> Option<ResolvedWorm> {
+    let field = |name: &str| format!("worms[{index}].{name}");
+    let before = check.problems.len();
+    check.at_least(&field("beads"), spec.beads, 2);
+    let radius_ok = check.positive(&field("bead_radius"), spec.bead_radius);
+    if check.positive(&field("link_length"), spec.link_length)
+        && radius_ok
+        && spec.link_length < 2.0 * spec.bead_radius
+    {
+        check.fail(
+            &field("link_length"),
+            spec.link_length,
+            format!(
+                "links must be at least 2a = {} so neighbouring beads do not overlap",
+                2.0 * spec.bead_radius
+            ),
+        );
+    }
+    let length = spec.beads as f64 * spec.link_length;
+    let gait = match &spec.gait {
+        GaitSpec::Passive => Gait::Passive,
+        GaitSpec::Static { curvature } => {
+            check.finite(&field("gait.curvature"), *curvature);
+            Gait::Static {
+                curvature: *curvature,
+            }
+        }
+        GaitSpec::Wave(wave) => {
+            check.finite(&field("gait.amplitude_times_length"), wave.amplitude_times_length);
+            check.finite(&field("gait.wavelengths_per_body"), wave.wavelengths_per_body);
+            check.positive(&field("gait.frequency"), wave.frequency);
+            check.finite(&field("gait.phase"), wave.phase);
+            Gait::Wave {
+                amplitude: wave.amplitude_times_length / length,
+                wavenumber: 2.0 * PI * wave.wavelengths_per_body / length,
+                frequency: wave.frequency,
+                phase: wave.phase,
+                envelope: match wave.envelope {
+                    EnvelopeSpec::HeadToTail => Envelope::HeadToTail,
+                    EnvelopeSpec::Constant => Envelope::Constant,
+                },
+            }
+        }
+    };
+    let viscosity = scene.fluid.viscosity;
+    let (bending_modulus, worm_number) = match spec.bending {
+        BendingSpec::Modulus(kb) => {
+            check.positive(&field("bending"), kb);
+            (kb, gait.frequency().map(|f| f * viscosity * length.powi(4) / kb))
+        }
+        BendingSpec::WormNumber(w) => {
+            if check.positive(&field("bending"), w) {
+                match gait.frequency() {
+                    Some(f) => (f * viscosity * length.powi(4) / w, Some(w)),
+                    None => {
+                        check.fail(
+                            &field("bending"),
+                            format!("WormNumber({w})"),
+                            "W = f eta L^4 / K_b needs a Wave gait for f; give Modulus(..)",
+                        );
+                        (1.0, None)
+                    }
+                }
+            } else {
+                (1.0, None)
+            }
+        }
+    };
+    let placement = &spec.placement;
+    for (axis, c) in placement.head.iter().enumerate() {
+        check.finite(&field(&format!("placement.head[{axis}]")), *c);
+    }
+    check.finite(&field("placement.heading_degrees"), placement.heading_degrees);
+    let curvature = match placement.shape {
+        ShapeSpec::Straight => 0.0,
+        ShapeSpec::Arc { curvature } => {
+            if check.finite(&field("placement.shape.curvature"), curvature)
+                && (curvature * spec.link_length).abs() >= 1.0
+            {
+                check.fail(
+                    &field("placement.shape.curvature"),
+                    curvature,
+                    format!(
+                        "|curvature| dL must be below 1 (the links would fold); here {}",
+                        (curvature * spec.link_length).abs()
+                    ),
+                );
+            }
+            curvature
+        }
+    };
+    if check.problems.len() > before {
+        return None;
+    }
+    let (positions, tangents) = initial_shape(
+        spec.beads,
+        spec.link_length,
+        Vec3::from(placement.head),
+        placement.heading_degrees.to_radians(),
+        curvature,
+    );
+    Some(ResolvedWorm {
+        beads: spec.beads,
+        bead_radius: spec.bead_radius,
+        link_length: spec.link_length,
+        length,
+        bending_modulus,
+        worm_number,
+        barrier_force: scene.barrier.strength * bending_modulus / (length * length),
+        gait,
+        positions,
+        tangents,
+    })
+}
+
+/// Bead centres and tangents of a planar arc of curvature `curvature` (straight at 0)
+/// whose head is at `head` and which swims towards `heading` (tangents point tail-wards).
+/// Neighbouring tangents turn by asin(curvature dL) so that the discrete curvature
+/// (t_j x t_{j+1}) . z / dL equals `curvature`, and positions satisfy g_j = 0 exactly.
+pub fn initial_shape(
+    beads: usize,
+    link_length: f64,
+    head: Vec3,
+    heading: f64,
+    curvature: f64,
+) -> (Vec<Vec3>, Vec<Vec3>) {
+    let turn = (curvature * link_length).asin();
+    let tail_angle = heading + PI;
+    let tangents: Vec<Vec3> = (0..beads)
+        .map(|n| {
+            let angle = tail_angle + turn * n as f64;
+            Vec3::new(angle.cos(), angle.sin(), 0.0)
+        })
+        .collect();
+    let mut positions = Vec::with_capacity(beads);
+    positions.push(head);
+    for n in 1..beads {
+        let previous = positions[n - 1];
+        positions.push(previous + 0.5 * link_length * (tangents[n - 1] + tangents[n]));
+    }
+    (positions, tangents)
+}
+
+fn resolve_pillars(check: &mut Checker<'_>, specs: &[PillarSpec]) -> Vec<ResolvedPillar> {
+    let mut pillars = Vec::new();
+    for (index, spec) in specs.iter().enumerate() {
+        match spec {
+            PillarSpec::At { center, radius } => {
+                let mut ok = check.positive(&format!("pillars[{index}].radius"), *radius);
+                for (axis, c) in center.iter().enumerate() {
+                    ok &= check.finite(&format!("pillars[{index}].center[{axis}]"), *c);
+                }
+                if ok {
+                    pillars.push(ResolvedPillar {
+                        center: *center,
+                        radius: *radius,
+                    });
+                }
+            }
+        }
+    }
+    pillars
+}
+
+/// Separation vector a - b, with the nearest periodic image when there is a box.
+pub fn separation(a: Vec3, b: Vec3, periodic_box: Option<[f64; 3]>) -> Vec3 {
+    let mut d = a - b;
+    if let Some(edges) = periodic_box {
+        for axis in 0..3 {
+            d[axis] -= edges[axis] * (d[axis] / edges[axis]).round();
+        }
+    }
+    d
+}
+
+fn check_overlaps(
+    check: &mut Checker<'_>,
+    worms: &[ResolvedWorm],
+    pillars: &[ResolvedPillar],
+    periodic_box: Option<[f64; 3]>,
+) {
+    for (i, p) in pillars.iter().enumerate() {
+        for (j, q) in pillars.iter().enumerate().skip(i + 1) {
+            let r = separation(Vec3::from(p.center), Vec3::from(q.center), periodic_box).norm();
+            if r < p.radius + q.radius {
+                check.fail(
+                    &format!("pillars[{j}]"),
+                    format!("center {:?}", q.center),
+                    format!(
+                        "overlaps pillars[{i}] (centre distance {r:.4} < R_i + R_j = {:.4})",
+                        p.radius + q.radius
+                    ),
+                );
+            }
+        }
+    }
+    for (w, worm) in worms.iter().enumerate() {
+        for (n, y) in worm.positions.iter().enumerate() {
+            for (j, p) in pillars.iter().enumerate() {
+                let r = separation(*y, Vec3::from(p.center), periodic_box).norm();
+                if r < worm.bead_radius + p.radius {
+                    check.fail(
+                        &format!("worms[{w}].placement"),
+                        format!("bead {n} at {:?}", y.as_slice()),
+                        format!(
+                            "starts inside pillars[{j}] (distance {r:.4} < a + R = {:.4})",
+                            worm.bead_radius + p.radius
+                        ),
+                    );
+                }
+            }
+            for (v, other) in worms.iter().enumerate().skip(w + 1) {
+                for (m, z) in other.positions.iter().enumerate() {
+                    let r = separation(*y, *z, periodic_box).norm();
+                    if r < worm.bead_radius + other.bead_radius {
+                        check.fail(
+                            &format!("worms[{v}].placement"),
+                            format!("bead {m} at {:?}", z.as_slice()),
+                            format!("overlaps bead {n} of worms[{w}] (distance {r:.4})"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,342 @@
+//! The scene file's schema: the serde types a RON scene deserialises into, each field
+//! documented with its meaning, units and default. This is the user-facing DSL; the
+//! validated, dimensional form the engine runs on is [`super::resolved`].
+//!
+//! Units are the user's: lengths, times and viscosity in any consistent system. Gait
+//! parameters are given per worm length (K0 L, wavelengths per body) as in the paper.
+
+use serde::{Deserialize, Serialize};
+
+/// A whole scene: fluid, box, bodies, hydrodynamics, solver, time and output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// A label carried into the output metadata. Default: the scene file's stem.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// The fluid. Default: `(viscosity: 1.0)`.
+    #[serde(default)]
+    pub fluid: FluidSpec,
+    /// Edges (x, y, z) of the triply periodic box. Required by `Fcm`; with `LocalDrag` and
+    /// `Rpy` it makes the barrier use the nearest periodic image. Default: none (free space).
+    #[serde(default)]
+    pub periodic_box: Option<[f64; 3]>,
+    /// The worms, in output order (worm index 0, 1, ...). At least one.
+    pub worms: Vec<WormSpec>,
+    /// Fixed pillars: a list of groups (single pillars; lattices to come). Default: none.
+    #[serde(default)]
+    pub pillars: Vec<PillarSpec>,
+    /// The hydrodynamics backend. Default: `Rpy`.
+    #[serde(default)]
+    pub hydrodynamics: HydrodynamicsSpec,
+    /// The steric barrier (MODEL.md section 2). Default: the paper's law.
+    #[serde(default)]
+    pub barrier: BarrierSpec,
+    /// The constraint solver and time integrator. Default: the paper's tolerance.
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Time step and duration.
+    pub time: TimeSpec,
+    /// Where and how often to write. Default: see [`OutputSpec`].
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// The Newtonian fluid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluidSpec {
+    /// Dynamic viscosity eta. Default: 1.0.
+    pub viscosity: f64,
+}
+
+impl Default for FluidSpec {
+    fn default() -> Self {
+        Self { viscosity: 1.0 }
+    }
+}
+
+/// One worm: a chain of beads (MODEL.md section 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WormSpec {
+    /// Number of beads N (at least 2). The worm length is L = N dL.
+    pub beads: usize,
+    /// Bead radius a. Default: 1.0.
+    #[serde(default = "one")]
+    pub bead_radius: f64,
+    /// Rest link length dL (at least 2a). Default: 2.2 (the paper's 2.2 a at a = 1).
+    #[serde(default = "paper_link_length")]
+    pub link_length: f64,
+    /// Bending stiffness, as K_b or as the worm number W = f eta L^4 / K_b.
+    pub bending: BendingSpec,
+    /// The muscles: preferred curvature kappa(s, t). Default: `Passive`.
+    #[serde(default)]
+    pub gait: GaitSpec,
+    /// Initial placement and shape. Default: head at the origin, heading +x, straight.
+    #[serde(default)]
+    pub placement: PlacementSpec,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn paper_link_length() -> f64 {
+    2.2
+}
+
+/// Bending stiffness of a worm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum BendingSpec {
+    /// The bending modulus K_b directly.
+    Modulus(f64),
+    /// The worm number W = f eta L^4 / K_b (the paper's Sp^4); needs a `Wave` gait for f.
+    WormNumber(f64),
+}
+
+/// Preferred curvature of a worm, kappa(s, t), about the plane normal z.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub enum GaitSpec {
+    /// No preferred curvature: a passive elastic filament.
+    #[default]
+    Passive,
+    /// A constant preferred curvature kappa (1/length) along the whole body.
+    Static {
+        /// The preferred curvature kappa.
+        curvature: f64,
+    },
+    /// The travelling wave kappa(s, t) = -kappa0(s) sin(k s - 2 pi f t + phase), head to tail.
+    Wave(WaveSpec),
+}
+
+/// The travelling curvature wave of the paper (MODEL.md section 2, "Gait").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveSpec {
+    /// K0 L, the curvature amplitude in units of 1/L. The paper: 8.25.
+    pub amplitude_times_length: f64,
+    /// k L / (2 pi), wavelengths along the body. The paper: 0.75 (k = 1.5 pi / L).
+    pub wavelengths_per_body: f64,
+    /// Beat frequency f. Default: 1.0.
+    #[serde(default = "one")]
+    pub frequency: f64,
+    /// Phase offset added to the wave's argument, in radians. Default: 0.0.
+    #[serde(default)]
+    pub phase: f64,
+    /// How the amplitude varies along the body. Default: `HeadToTail` (the paper's).
+    #[serde(default)]
+    pub envelope: EnvelopeSpec,
+}
+
+/// Amplitude profile kappa0(s) of the wave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum EnvelopeSpec {
+    /// kappa0 = K0 for s <= L/2 and 2 K0 (L - s) / L beyond (the paper's eq. 17).
+    #[default]
+    HeadToTail,
+    /// kappa0 = K0 along the whole body.
+    Constant,
+}
+
+/// Where a worm starts and in what shape.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacementSpec {
+    /// Centre of the head bead (bead 0). Default: (0, 0, 0).
+    pub head: [f64; 3],
+    /// Swimming direction (tail to head) in the x-y plane, degrees from +x. Default: 0.0.
+    pub heading_degrees: f64,
+    /// Initial centreline shape. Default: `Straight`.
+    pub shape: ShapeSpec,
+}
+
+impl Default for PlacementSpec {
+    fn default() -> Self {
+        Self {
+            head: [0.0; 3],
+            heading_degrees: 0.0,
+            shape: ShapeSpec::Straight,
+        }
+    }
+}
+
+/// Initial centreline of a worm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub enum ShapeSpec {
+    /// All tangents along the heading.
+    #[default]
+    Straight,
+    /// A circular arc of the given curvature (1/length, positive bends towards +z x heading),
+    /// laid so that every link satisfies the constraint exactly.
+    Arc {
+        /// The arc's curvature.
+        curvature: f64,
+    },
+}
+
+/// A group of fixed pillars.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum PillarSpec {
+    /// One pillar of radius `radius` centred at `center`.
+    At {
+        /// Pillar centre.
+        center: [f64; 3],
+        /// Pillar radius R.
+        radius: f64,
+    },
+}
+
+/// The hydrodynamics backend.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub enum HydrodynamicsSpec {
+    /// Isotropic self-drag only, no interactions.
+    LocalDrag,
+    /// Free-space Rotne-Prager-Yamakawa with translation-rotation couplings.
+    #[default]
+    Rpy,
+}
+
+/// The steric barrier between beads and pillars and between non-adjacent beads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BarrierSpec {
+    /// F_ref L^2 / K_b, the barrier strength in bending units. Default: 114.0 (the paper's).
+    pub strength: f64,
+    /// R_ref / (a_n + a_m), the range of the barrier. Default: 1.1 (the paper's).
+    pub range: f64,
+}
+
+impl Default for BarrierSpec {
+    fn default() -> Self {
+        Self {
+            strength: 114.0,
+            range: 1.1,
+        }
+    }
+}
+
+/// The constraint solve and the time integrator (MODEL.md section 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSpec {
+    /// Accept a step when every |g_j| < tolerance * dL. Default: 3.1e-4 (the paper's).
+    pub tolerance: f64,
+    /// Broyden iterations allowed per step before the step fails. Default: 100.
+    pub max_iterations: usize,
+    /// The time integrator. Default: `Ab2`.
+    pub scheme: SchemeSpec,
+    /// Broyden's method options.
+    pub broyden: BroydenSpec,
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self {
+            tolerance: 3.1e-4,
+            max_iterations: 100,
+            scheme: SchemeSpec::default(),
+            broyden: BroydenSpec::default(),
+        }
+    }
+}
+
+/// Time integrators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum SchemeSpec {
+    /// First-order explicit Euler (for comparisons and order tests).
+    Euler,
+    /// Second-order Adams-Bashforth on positions and on the rotation of tangents, Euler for
+    /// the first step; forces explicit as in the paper's supplement.
+    #[default]
+    Ab2,
+}
+
+/// Options of Broyden's method for the multipliers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BroydenSpec {
+    /// The initial Jacobian of each step. Default: `LocalDrag`.
+    pub initial_jacobian: InitialJacobianSpec,
+    /// Start each step from lambda = 3 l(n-1) - 3 l(n-2) + l(n-3) (the seed's eq. 14);
+    /// otherwise from the last step's multipliers. Default: true.
+    pub extrapolate: bool,
+}
+
+impl Default for BroydenSpec {
+    fn default() -> Self {
+        Self {
+            initial_jacobian: InitialJacobianSpec::LocalDrag,
+            extrapolate: true,
+        }
+    }
+}
+
+/// How Broyden's initial Jacobian dg/dlambda is built each step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum InitialJacobianSpec {
+    /// The exact linearisation under isotropic self-drag, block-tridiagonal per worm.
+    #[default]
+    LocalDrag,
+    /// A scaled identity (the plain secant method; for comparisons).
+    Identity,
+}
+
+/// Time step and duration. A "period" is 1/f of the first worm with a `Wave` gait.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// The time step.
+    pub step: StepSpec,
+    /// How long to run.
+    pub duration: DurationSpec,
+}
+
+/// The time step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum StepSpec {
+    /// dt directly.
+    Dt(f64),
+    /// dt = period / n.
+    StepsPerPeriod(usize),
+}
+
+/// The length of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum DurationSpec {
+    /// Simulated time.
+    Time(f64),
+    /// Simulated periods.
+    Periods(f64),
+}
+
+/// Output location and cadence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// The run directory. Default: `out/<scene name>`; `wormsim run --out` overrides it.
+    pub directory: Option<String>,
+    /// How often a frame (bead and worm rows) is written. Default: `PerPeriod(20)`.
+    pub frame_interval: FrameIntervalSpec,
+    /// Frames per Parquet part before it is closed and a new one begun. Default: 100.
+    pub frames_per_part: usize,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            directory: None,
+            frame_interval: FrameIntervalSpec::PerPeriod(20),
+            frames_per_part: 100,
+        }
+    }
+}
+
+/// Frame cadence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum FrameIntervalSpec {
+    /// A frame every n steps.
+    Steps(usize),
+    /// n frames per period (rounded to whole steps).
+    PerPeriod(usize),
+}

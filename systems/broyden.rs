@@ -1,0 +1,134 @@
+//! Broyden's method for the multipliers (MODEL.md section 4; the seed's eq. 15 solved
+//! quasi-Newton): "good" Broyden on the inverse Jacobian, H_{k+1} = H_k +
+//! (s - H_k y)(s^T H_k)/(s^T H_k y), with H_0 = J_0^{-1} from a block-diagonal initial
+//! Jacobian (one Cholesky factor per worm) and the rank-one updates stored as vector
+//! pairs, so applying H costs O(k n) and nothing is ever formed densely.
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use std::ops::Range;
+
+/// H_0 = J_0^{-1}, block diagonal.
+enum InitialInverse {
+    /// One Cholesky factor per block of indices.
+    Blocks(Vec<(Range<usize>, Cholesky<f64, Dyn>)>),
+    /// A scaled identity.
+    Scaled(f64),
+}
+
+/// The Broyden state of one step.
+pub struct Broyden {
+    initial: InitialInverse,
+    /// Rank-one updates: H = H_0 + sum_k u_k w_k^T.
+    updates: Vec<(DVector<f64>, DVector<f64>)>,
+}
+
+/// The initial Jacobian was not positive definite.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotPositiveDefinite {
+    /// The block (worm) whose Jacobian failed.
+    pub block: usize,
+}
+
+impl Broyden {
+    /// Start from a block-diagonal J_0 given as (index range, symmetric block).
+    pub fn from_blocks(blocks: Vec<(Range<usize>, DMatrix<f64>)>) -> Result<Self, NotPositiveDefinite> {
+        let factors = blocks
+            .into_iter()
+            .enumerate()
+            .map(|(block, (range, matrix))| {
+                Cholesky::new(matrix)
+                    .map(|c| (range, c))
+                    .ok_or(NotPositiveDefinite { block })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            initial: InitialInverse::Blocks(factors),
+            updates: Vec::new(),
+        })
+    }
+
+    /// Start from J_0 = `scale` I.
+    pub fn scaled_identity(scale: f64) -> Self {
+        Self {
+            initial: InitialInverse::Scaled(1.0 / scale),
+            updates: Vec::new(),
+        }
+    }
+
+    fn apply_initial(&self, v: &DVector<f64>) -> DVector<f64> {
+        match &self.initial {
+            InitialInverse::Scaled(inverse) => v * *inverse,
+            InitialInverse::Blocks(factors) => {
+                let mut out = v.clone();
+                for (range, factor) in factors {
+                    let block = DVector::from_column_slice(&v.as_slice()[range.clone()]);
+                    let solved = factor.solve(&block);
+                    out.rows_mut(range.start, range.len()).copy_from(&solved);
+                }
+                out
+            }
+        }
+    }
+
+    /// H v.
+    pub fn apply(&self, v: &DVector<f64>) -> DVector<f64> {
+        let mut out = self.apply_initial(v);
+        for (u, w) in &self.updates {
+            out.axpy(w.dot(v), u, 1.0);
+        }
+        out
+    }
+
+    /// H^T v (H_0 is symmetric).
+    fn apply_transpose(&self, v: &DVector<f64>) -> DVector<f64> {
+        let mut out = self.apply_initial(v);
+        for (u, w) in &self.updates {
+            out.axpy(u.dot(v), w, 1.0);
+        }
+        out
+    }
+
+    /// The quasi-Newton step -H g.
+    pub fn step(&self, residual: &DVector<f64>) -> DVector<f64> {
+        -self.apply(residual)
+    }
+
+    /// Update H with the secant pair: step `s` taken, residual change `y`.
+    /// Skips the update when s^T H y vanishes (it would divide by zero).
+    pub fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>) {
+        let hy = self.apply(y);
+        let denominator = s.dot(&hy);
+        if denominator.abs() <= f64::EPSILON * s.norm() * hy.norm() {
+            return;
+        }
+        let u = (s - &hy) / denominator;
+        let w = self.apply_transpose(s);
+        self.updates.push((u, w));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a linear problem g = A x - b, Broyden from a rough J_0 converges.
+    #[test]
+    fn solves_a_linear_system_from_a_rough_start() {
+        let a = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.0, 1.0, 3.0, 0.5, 0.0, 0.5, 2.0]);
+        let b = DVector::from_column_slice(&[1.0, -2.0, 0.5]);
+        let mut broyden = Broyden::scaled_identity(3.0);
+        let mut x = DVector::zeros(3);
+        let mut g = &a * &x - &b;
+        for _ in 0..20 {
+            if g.norm() < 1e-12 {
+                break;
+            }
+            let s = broyden.step(&g);
+            x += &s;
+            let g_new = &a * &x - &b;
+            broyden.update(&s, &(&g_new - &g));
+            g = g_new;
+        }
+        assert!(g.norm() < 1e-12, "residual {}", g.norm());
+    }
+}

@@ -1,0 +1,37 @@
+//! The `Hydrodynamics` stage of each constraint iteration: one mobility solve of the
+//! current iterate's total loads at the accepted positions, through whichever backend
+//! the scene chose.
+
+use crate::arrays::SolverArrays;
+use crate::engine::StepFailure;
+use crate::mobility::Loads;
+use crate::resources::{Failure, Hydrodynamics};
+use crate::systems::solve::ConstraintProgress;
+use bevy_ecs::prelude::*;
+
+/// Solve (F, T) -> (V, Omega) for every bead.
+pub fn mobility_solve(
+    mut arrays: ResMut<SolverArrays>,
+    mut backend: ResMut<Hydrodynamics>,
+    mut progress: ResMut<ConstraintProgress>,
+    mut failure: ResMut<Failure>,
+) {
+    let SolverArrays {
+        positions,
+        radii,
+        forces,
+        torques,
+        motion,
+        ..
+    } = &mut *arrays;
+    let loads = Loads {
+        positions,
+        radii,
+        forces,
+        torques,
+    };
+    progress.mobility_solves += 1;
+    if let Err(error) = backend.0.apply(&loads, motion) {
+        failure.0 = Some(StepFailure::Hydrodynamics(error));
+    }
+}
