@@ -3,6 +3,7 @@
 //! advances it. This is the library's entry point for running, inspecting and extending
 //! a scene: `Simulation::add_systems` puts a user's system into a named stage.
 
+use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::*;
 use crate::mobility::{Mobility, MobilityError};
@@ -13,7 +14,6 @@ use crate::scene::schema::HydrodynamicsSpec;
 use crate::schedule::{StepSchedule, StepSet, iteration_schedule, step_schedule};
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 use crate::systems::solve::ConstraintProgress;
-use crate::Vec3;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::ScheduleSystem;
 use thiserror::Error;
@@ -157,7 +157,16 @@ impl Simulation {
                 },
             ));
         }
-        world.insert_resource(SolverArrays::new(&layouts));
+        let mut arrays = SolverArrays::new(&layouts);
+        let initial = scene.worms.iter().flat_map(|w| {
+            (0..w.beads).map(move |n| (w.positions[n], w.tangents[n], w.bead_radius))
+        });
+        for (p, (position, tangent, radius)) in initial.enumerate() {
+            arrays.positions[p] = position;
+            arrays.tangents[p] = tangent;
+            arrays.radii[p] = radius;
+        }
+        world.insert_resource(arrays);
         world.add_schedule(step_schedule());
         world.add_schedule(iteration_schedule());
         Self { world }
@@ -169,10 +178,9 @@ impl Simulation {
         set: StepSet,
         systems: impl IntoScheduleConfigs<ScheduleSystem, M>,
     ) -> &mut Self {
-        self.world
-            .schedule_scope(StepSchedule, |_, schedule| {
-                schedule.add_systems(systems.in_set(set));
-            });
+        self.world.schedule_scope(StepSchedule, |_, schedule| {
+            schedule.add_systems(systems.in_set(set));
+        });
         self
     }
 
@@ -213,7 +221,8 @@ impl Simulation {
         directory: &std::path::Path,
         scene: &ResolvedScene,
     ) -> Result<(), OutputError> {
-        self.world.insert_resource(Recorder::create(directory, scene)?);
+        self.world
+            .insert_resource(Recorder::create(directory, scene)?);
         record_frame(&mut self.world)
     }
 

@@ -12,7 +12,11 @@ use wormsim::run::{RunError, RunSummary, prepare_output, run_to_end};
 use wormsim::scene::{self, ResolvedScene};
 
 #[derive(Parser)]
-#[command(name = "wormsim", version, about = "Mechanical worms swimming at low Reynolds number")]
+#[command(
+    name = "wormsim",
+    version,
+    about = "Mechanical worms swimming at low Reynolds number"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,7 +72,11 @@ fn load(path: &Path) -> Result<ResolvedScene, ExitCode> {
 
 /// The derived numbers a user checks before a run.
 fn describe(scene: &ResolvedScene) -> String {
-    let mut lines = vec![format!("scene {} ({})", scene.name, scene.source_path.display())];
+    let mut lines = vec![format!(
+        "scene {} ({})",
+        scene.name,
+        scene.source_path.display()
+    )];
     for (i, w) in scene.worms.iter().enumerate() {
         let worm_number = w
             .worm_number
@@ -98,7 +106,11 @@ fn describe(scene: &ResolvedScene) -> String {
         "stability: estimated largest stable dt {:.3e} (dt is {:.2}x of it{})",
         scene.stable_dt_estimate,
         margin,
-        if margin > 1.0 { "; the run may go unstable" } else { "" }
+        if margin > 1.0 {
+            "; the run may go unstable"
+        } else {
+            ""
+        }
     ));
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")
@@ -119,10 +131,9 @@ fn progress_bar(scene: &ResolvedScene) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
-    let style = ProgressStyle::with_template(
-        "{bar:30} {pos}/{len} steps  {msg}  {per_sec}  ETA {eta}",
-    )
-    .unwrap_or_else(|_| ProgressStyle::default_bar());
+    let style =
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  {per_sec}  ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
     bar.set_style(style);
     bar
 }
@@ -160,7 +171,10 @@ fn run(path: &Path, out: Option<PathBuf>, threads: Option<usize>, overwrite: boo
             eprintln!("error: --threads = 0: must be at least 1");
             return ExitCode::from(BAD_INPUT);
         }
-        if let Err(e) = rayon::ThreadPoolBuilder::new().num_threads(n).build_global() {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
             eprintln!("error: --threads = {n}: {e}");
             return ExitCode::from(BAD_INPUT);
         }
@@ -168,7 +182,11 @@ fn run(path: &Path, out: Option<PathBuf>, threads: Option<usize>, overwrite: boo
     let out = out.unwrap_or_else(|| scene.output_directory.clone());
     let failed = |e: RunError| {
         eprintln!("error: {e}");
-        ExitCode::from(if e.is_bad_input() { BAD_INPUT } else { RUN_FAILED })
+        ExitCode::from(if e.is_bad_input() {
+            BAD_INPUT
+        } else {
+            RUN_FAILED
+        })
     };
     if let Err(e) = prepare_output(&out, overwrite) {
         return failed(e);

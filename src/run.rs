@@ -3,10 +3,10 @@
 //! summarise: mean swimming speed over the last period as V/(f L), the worst constraint
 //! residual, iterations and mobility solves per step.
 
+use crate::Vec3;
 use crate::engine::{Simulation, StepError};
 use crate::output::OutputError;
 use crate::scene::ResolvedScene;
-use crate::Vec3;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use thiserror::Error;

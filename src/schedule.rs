@@ -11,9 +11,7 @@ use crate::output;
 use crate::resources::{no_failure, start_step_timer};
 use crate::systems::{barrier, drive, elastic, hydro, solve};
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{
-    LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor,
-};
+use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor};
 
 /// The outer schedule: one accepted time step.
 #[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
@@ -67,7 +65,12 @@ fn settings() -> ScheduleBuildSettings {
 }
 
 /// Zero every bead's `Force` and `Torque`.
-pub fn clear_loads(mut loads: Query<(&mut crate::components::Force, &mut crate::components::Torque)>) {
+pub fn clear_loads(
+    mut loads: Query<(
+        &mut crate::components::Force,
+        &mut crate::components::Torque,
+    )>,
+) {
     for (mut force, mut torque) in &mut loads {
         force.0 = crate::Vec3::zeros();
         torque.0 = crate::Vec3::zeros();
@@ -126,9 +129,7 @@ pub fn iteration_schedule() -> Schedule {
         )
             .chain(),
     );
-    schedule.configure_sets(
-        (IterationSet::Advance, IterationSet::Residual).run_if(no_failure),
-    );
+    schedule.configure_sets((IterationSet::Advance, IterationSet::Residual).run_if(no_failure));
     schedule.add_systems((
         solve::apply_constraint_loads.in_set(IterationSet::ApplyMultipliers),
         hydro::stage::mobility_solve.in_set(IterationSet::Hydrodynamics),

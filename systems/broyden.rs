@@ -31,7 +31,9 @@ pub struct NotPositiveDefinite {
 
 impl Broyden {
     /// Start from a block-diagonal J_0 given as (index range, symmetric block).
-    pub fn from_blocks(blocks: Vec<(Range<usize>, DMatrix<f64>)>) -> Result<Self, NotPositiveDefinite> {
+    pub fn from_blocks(
+        blocks: Vec<(Range<usize>, DMatrix<f64>)>,
+    ) -> Result<Self, NotPositiveDefinite> {
         let factors = blocks
             .into_iter()
             .enumerate()

@@ -72,13 +72,23 @@ pub fn local_drag_jacobian(
     let projector = |n: usize| identity - tangents[n] * tangents[n].transpose();
     let rotational = 0.25 * worm.link_length * worm.link_length * rotational_mobility;
     for j in 0..links {
-        let (p_j, p_next) = (projector(worm.beads.start + j), projector(worm.beads.start + j + 1));
-        let diagonal = dt_weight * (2.0 * translational_mobility * identity + rotational * (p_j + p_next));
-        jacobian.fixed_view_mut::<3, 3>(3 * j, 3 * j).copy_from(&diagonal);
+        let (p_j, p_next) = (
+            projector(worm.beads.start + j),
+            projector(worm.beads.start + j + 1),
+        );
+        let diagonal =
+            dt_weight * (2.0 * translational_mobility * identity + rotational * (p_j + p_next));
+        jacobian
+            .fixed_view_mut::<3, 3>(3 * j, 3 * j)
+            .copy_from(&diagonal);
         if j + 1 < links {
             let off = dt_weight * (-translational_mobility * identity + rotational * p_next);
-            jacobian.fixed_view_mut::<3, 3>(3 * j, 3 * (j + 1)).copy_from(&off);
-            jacobian.fixed_view_mut::<3, 3>(3 * (j + 1), 3 * j).copy_from(&off.transpose());
+            jacobian
+                .fixed_view_mut::<3, 3>(3 * j, 3 * (j + 1))
+                .copy_from(&off);
+            jacobian
+                .fixed_view_mut::<3, 3>(3 * (j + 1), 3 * j)
+                .copy_from(&off.transpose());
         }
     }
     jacobian
@@ -93,7 +103,11 @@ mod tests {
     #[test]
     fn constraint_loads_are_force_free_and_torque_free_up_to_the_residual() {
         let n = 6;
-        let worms = [(bevy_ecs::entity::Entity::PLACEHOLDER, vec![bevy_ecs::entity::Entity::PLACEHOLDER; n], 2.2)];
+        let worms = [(
+            bevy_ecs::entity::Entity::PLACEHOLDER,
+            vec![bevy_ecs::entity::Entity::PLACEHOLDER; n],
+            2.2,
+        )];
         let mut arrays = SolverArrays::new(&worms);
         for i in 0..n {
             let angle = 0.4 * i as f64;
@@ -110,12 +124,20 @@ mod tests {
             .map(|i| arrays.torques[i] + arrays.positions[i].cross(&arrays.forces[i]))
             .sum();
         let mut residuals = vec![Vec3::zeros(); n - 1];
-        link_residuals(&arrays.worms, &arrays.positions, &arrays.tangents, &mut residuals);
+        link_residuals(
+            &arrays.worms,
+            &arrays.positions,
+            &arrays.tangents,
+            &mut residuals,
+        );
         let expected: Vec3 = residuals
             .iter()
             .zip(&arrays.multipliers)
             .map(|(g, l)| g.cross(l))
             .sum();
-        assert!((torque_about_origin - expected).norm() < 1e-10, "{torque_about_origin} vs {expected}");
+        assert!(
+            (torque_about_origin - expected).norm() < 1e-10,
+            "{torque_about_origin} vs {expected}"
+        );
     }
 }

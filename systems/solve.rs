@@ -7,8 +7,7 @@
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::{
-    AngularVelocity, Force, Multipliers, ParticleIndex, Position, Radius, Tangent, Torque,
-    Velocity,
+    AngularVelocity, Force, Multipliers, ParticleIndex, Position, Radius, Tangent, Torque, Velocity,
 };
 use crate::engine::StepFailure;
 use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
@@ -41,7 +40,14 @@ pub struct ConstraintProgress {
 /// Copy the accepted configuration and this step's external loads into the arrays.
 pub fn gather_step(
     mut arrays: ResMut<SolverArrays>,
-    beads: Query<(&ParticleIndex, &Position, &Tangent, &Radius, &Force, &Torque)>,
+    beads: Query<(
+        &ParticleIndex,
+        &Position,
+        &Tangent,
+        &Radius,
+        &Force,
+        &Torque,
+    )>,
 ) {
     for (index, position, tangent, radius, force, torque) in &beads {
         let p = index.0;
@@ -112,7 +118,9 @@ pub fn start_broyden(
         }
         InitialJacobianSpec::Identity => {
             let a = arrays.radii.first().copied().unwrap_or(1.0);
-            Ok(Broyden::scaled_identity(2.0 * dt_weight * drag.translational(a)))
+            Ok(Broyden::scaled_identity(
+                2.0 * dt_weight * drag.translational(a),
+            ))
         }
     };
     *progress = ConstraintProgress::default();
@@ -154,7 +162,11 @@ pub fn apply_constraint_loads(mut arrays: ResMut<SolverArrays>) {
 }
 
 /// Iteration stage 3: tentative kinematics from the current motion.
-pub fn advance_trial(config: Res<SolverConfig>, clock: Res<SimClock>, mut arrays: ResMut<SolverArrays>) {
+pub fn advance_trial(
+    config: Res<SolverConfig>,
+    clock: Res<SimClock>,
+    mut arrays: ResMut<SolverArrays>,
+) {
     let SolverArrays {
         positions,
         tangents,
@@ -176,7 +188,10 @@ pub fn advance_trial(config: Res<SolverConfig>, clock: Res<SimClock>, mut arrays
 }
 
 fn flatten(vectors: &[Vec3]) -> DVector<f64> {
-    DVector::from_iterator(3 * vectors.len(), vectors.iter().flat_map(|v| v.iter().copied()))
+    DVector::from_iterator(
+        3 * vectors.len(),
+        vectors.iter().flat_map(|v| v.iter().copied()),
+    )
 }
 
 /// Iteration stage 4: residuals of the tentative configuration; if they are not yet

@@ -7,13 +7,13 @@
 pub mod part;
 pub mod tables;
 
+use crate::Vec3;
 use crate::components::{
     AngularVelocity, BeadOf, Beads, Fixed, Position, Radius, Tangent, Velocity, WormIndex,
 };
 use crate::engine::StepFailure;
 use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
-use crate::Vec3;
 use bevy_ecs::prelude::*;
 pub use part::{OutputError, PartWriter};
 use std::path::Path;
@@ -64,7 +64,10 @@ pub fn file_metadata(scene: &ResolvedScene) -> Vec<(String, String)> {
     vec![
         ("wormsim.version".into(), env!("CARGO_PKG_VERSION").into()),
         ("wormsim.scene".into(), scene.source_text.clone()),
-        ("wormsim.scene_path".into(), scene.source_path.display().to_string()),
+        (
+            "wormsim.scene_path".into(),
+            scene.source_path.display().to_string(),
+        ),
         ("wormsim.settings".into(), scene.settings_ron()),
     ]
 }
@@ -79,7 +82,12 @@ impl Recorder {
             pillars: if scene.pillars.is_empty() {
                 None
             } else {
-                Some(Table::create(directory, "pillars", tables::pillar_schema(), &metadata)?)
+                Some(Table::create(
+                    directory,
+                    "pillars",
+                    tables::pillar_schema(),
+                    &metadata,
+                )?)
             },
             steps: Table::create(directory, "steps", tables::step_schema(), &metadata)?,
             frame_every: scene.frame_every,
@@ -117,13 +125,7 @@ impl Recorder {
 /// part is full, close it.
 pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
     let clock = *world.resource::<SimClock>();
-    let mut beads = world.query::<(
-        &BeadOf,
-        &Position,
-        &Tangent,
-        &Velocity,
-        &AngularVelocity,
-    )>();
+    let mut beads = world.query::<(&BeadOf, &Position, &Tangent, &Velocity, &AngularVelocity)>();
     let mut bead_rows: Vec<_> = beads
         .iter(world)
         .map(|(of, y, t, v, w)| (of.worm_index, of.index, y.0, t.0, v.0, w.0))
@@ -153,17 +155,29 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
 
     let mut recorder = world.resource_mut::<Recorder>();
     let frame = recorder.frames_written;
-    let head = [Cell::U64(frame), Cell::U64(clock.step), Cell::F64(clock.time)];
+    let head = [
+        Cell::U64(frame),
+        Cell::U64(clock.step),
+        Cell::F64(clock.time),
+    ];
     for (worm, bead, y, t, v, w) in bead_rows {
         let mut cells = head.to_vec();
         cells.extend([Cell::U32(worm as u32), Cell::U32(bead as u32)]);
-        cells.extend([y, t, v, w].iter().flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))));
+        cells.extend(
+            [y, t, v, w]
+                .iter()
+                .flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))),
+        );
         recorder.beads.rows.push(&cells);
     }
     for (worm, com, first) in worm_rows {
         let mut cells = head.to_vec();
         cells.push(Cell::U32(worm as u32));
-        cells.extend([com, first].iter().flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))));
+        cells.extend(
+            [com, first]
+                .iter()
+                .flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))),
+        );
         recorder.worms.rows.push(&cells);
     }
     if let Some(table) = recorder.pillars.as_mut() {

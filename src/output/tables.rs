@@ -40,7 +40,9 @@ fn schema(columns: &[(&str, Kind, &str)]) -> SchemaRef {
     ))
 }
 
-fn with_frame(rest: &[(&'static str, Kind, &'static str)]) -> Vec<(&'static str, Kind, &'static str)> {
+fn with_frame(
+    rest: &[(&'static str, Kind, &'static str)],
+) -> Vec<(&'static str, Kind, &'static str)> {
     FRAME.iter().chain(rest).copied().collect()
 }
 

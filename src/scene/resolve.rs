@@ -184,7 +184,9 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         GaitSpec::Wave(wave) => Some(wave.frequency),
         _ => None,
     });
-    let period = frequency.filter(|f| f.is_finite() && *f > 0.0).map(|f| 1.0 / f);
+    let period = frequency
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .map(|f| 1.0 / f);
 
     let worms: Vec<ResolvedWorm> = scene
         .worms
@@ -373,8 +375,14 @@ fn resolve_worm(
             }
         }
         GaitSpec::Wave(wave) => {
-            check.finite(&field("gait.amplitude_times_length"), wave.amplitude_times_length);
-            check.finite(&field("gait.wavelengths_per_body"), wave.wavelengths_per_body);
+            check.finite(
+                &field("gait.amplitude_times_length"),
+                wave.amplitude_times_length,
+            );
+            check.finite(
+                &field("gait.wavelengths_per_body"),
+                wave.wavelengths_per_body,
+            );
             check.positive(&field("gait.frequency"), wave.frequency);
             check.finite(&field("gait.phase"), wave.phase);
             Gait::Wave {
@@ -393,7 +401,11 @@ fn resolve_worm(
     let (bending_modulus, worm_number) = match spec.bending {
         BendingSpec::Modulus(kb) => {
             check.positive(&field("bending"), kb);
-            (kb, gait.frequency().map(|f| f * viscosity * length.powi(4) / kb))
+            (
+                kb,
+                gait.frequency()
+                    .map(|f| f * viscosity * length.powi(4) / kb),
+            )
         }
         BendingSpec::WormNumber(w) => {
             if check.positive(&field("bending"), w) {
@@ -417,7 +429,10 @@ fn resolve_worm(
     for (axis, c) in placement.head.iter().enumerate() {
         check.finite(&field(&format!("placement.head[{axis}]")), *c);
     }
-    check.finite(&field("placement.heading_degrees"), placement.heading_degrees);
+    check.finite(
+        &field("placement.heading_degrees"),
+        placement.heading_degrees,
+    );
     let curvature = match placement.shape {
         ShapeSpec::Straight => 0.0,
         ShapeSpec::Arc { curvature } => {

@@ -67,13 +67,12 @@ impl Rpy {
         }
         let a = ai;
         let x = r / a;
-        let translation = ((1.0 - 9.0 * x / 32.0) * identity + (3.0 * x / 32.0) * rr)
-            / (6.0 * PI * eta * a);
+        let translation =
+            ((1.0 - 9.0 * x / 32.0) * identity + (3.0 * x / 32.0) * rr) / (6.0 * PI * eta * a);
         let rotation = ((1.0 - 27.0 * x / 32.0 + 5.0 * x.powi(3) / 64.0) * identity
             + (9.0 * x / 32.0 - 3.0 * x.powi(3) / 64.0) * rr)
             / (8.0 * PI * eta * a.powi(3));
-        let coupling =
-            -(x - 3.0 * x * x / 8.0) * cross_matrix(rhat) / (16.0 * PI * eta * a * a);
+        let coupling = -(x - 3.0 * x * x / 8.0) * cross_matrix(rhat) / (16.0 * PI * eta * a * a);
         Some(PairBlocks {
             translation,
             rotation,

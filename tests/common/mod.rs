@@ -1,0 +1,58 @@
+//! Helpers shared by the integration tests: scenes from inline RON, runs without output,
+//! centre-of-mass bookkeeping.
+
+#![allow(dead_code)]
+
+use std::path::Path;
+use wormsim::scene::{self, ResolvedScene};
+use wormsim::{Simulation, Vec3};
+
+/// Resolve inline scene text (panics with the scene error: the test's own input).
+pub fn scene(text: &str) -> ResolvedScene {
+    let source = scene::parse(text, Path::new("<test>")).unwrap_or_else(|e| panic!("{e}"));
+    scene::resolve::resolve(&source).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Read a scene of `scenes/`, then let `edit` change it before resolving.
+pub fn scene_file(name: &str, edit: impl FnOnce(&mut scene::Scene)) -> ResolvedScene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenes")
+        .join(name);
+    let mut source = scene::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    edit(&mut source.scene);
+    scene::resolve::resolve(&source).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Centre of mass of worm `w`.
+pub fn com(simulation: &Simulation, w: usize) -> Vec3 {
+    let ys = &simulation.worm_positions()[w];
+    ys.iter().sum::<Vec3>() / ys.len() as f64
+}
+
+/// Step to the scene's end, panicking on a failed step.
+pub fn run(simulation: &mut Simulation, steps: u64) {
+    for _ in 0..steps {
+        simulation.step().unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+/// The free swimmer's speed V/(f L) over its last period, and the run's worst residual.
+pub fn free_swimmer_speed(steps_per_period: usize, periods: f64) -> (f64, Vec3, f64) {
+    let resolved = scene_file("free_swimmer.ron", |s| {
+        s.time.step = scene::schema::StepSpec::StepsPerPeriod(steps_per_period);
+        s.time.duration = scene::schema::DurationSpec::Periods(periods);
+    });
+    let mut simulation = Simulation::new(&resolved).unwrap();
+    let window = steps_per_period as u64;
+    let mut worst: f64 = 0.0;
+    let mut start = com(&simulation, 0);
+    for step in 1..=resolved.steps {
+        simulation.step().unwrap_or_else(|e| panic!("{e}"));
+        worst = worst.max(simulation.diagnostics().max_residual_over_dl);
+        if step == resolved.steps - window {
+            start = com(&simulation, 0);
+        }
+    }
+    let displacement = com(&simulation, 0) - start;
+    (displacement.norm() / 33.0, displacement, worst)
+}

@@ -1,0 +1,86 @@
+//! The Parquet output read back by real clients: the CLI runs a scene, then pyarrow and
+//! polars (tests/python/check_output.py) check row counts, column types, metadata and
+//! that each worm's centre of mass is the mean of its bead positions. The Python
+//! interpreter is `$WORMSIM_PYTHON` if set, else a virtual environment made once under
+//! `target/py-venv` with the pinned packages of tests/python/requirements.txt.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("WORMSIM_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let venv = root.join("target/py-venv");
+    let interpreter = venv.join("bin/python");
+    let ready = Command::new(&interpreter)
+        .args(["-c", "import pyarrow, polars"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ready {
+        let made = Command::new("python3")
+            .arg("-m")
+            .arg("venv")
+            .arg(&venv)
+            .status();
+        assert!(
+            made.is_ok_and(|s| s.success()),
+            "python3 -m venv {} failed",
+            venv.display()
+        );
+        let installed = Command::new(&interpreter)
+            .args(["-m", "pip", "install", "--quiet", "-r"])
+            .arg(root.join("tests/python/requirements.txt"))
+            .status();
+        assert!(
+            installed.is_ok_and(|s| s.success()),
+            "installing pyarrow and polars into {} failed (set WORMSIM_PYTHON to an \
+             interpreter that has them)",
+            venv.display()
+        );
+    }
+    interpreter
+}
+
+#[test]
+fn parquet_output_reads_back_in_pyarrow_and_polars() {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("output_python");
+    let scene = Path::new(env!("CARGO_TARGET_TMPDIR")).join("output_python.ron");
+    // Two worms, 0.5 periods at 4000 steps/period = 2000 steps, a frame every 100 steps
+    // (21 frames with the initial one) in parts of 4 frames.
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two_worms.ron"))
+            .unwrap()
+            .replace("Periods(2.0)", "Periods(0.5)")
+            .replace(
+                "frame_interval: PerPeriod(20), frames_per_part: 100",
+                "frame_interval: Steps(100), frames_per_part: 4",
+            );
+    std::fs::write(&scene, text).unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .arg("--overwrite")
+        .status()
+        .unwrap();
+    assert!(status.success(), "wormsim run failed: {status}");
+    let parts = std::fs::read_dir(out.join("beads")).unwrap().count();
+    assert_eq!(parts, 6, "21 frames in parts of 4 make 6 parts");
+    let output = Command::new(python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_output.py"))
+        .arg(&out)
+        .args([
+            "--frames", "21", "--beads", "30", "--worms", "2", "--steps", "2000",
+        ])
+        .output()
+        .unwrap();
+    println!("{}", String::from_utf8_lossy(&output.stdout));
+    assert!(
+        output.status.success(),
+        "check_output.py: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
