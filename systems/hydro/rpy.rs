@@ -18,6 +18,38 @@ pub struct Rpy {
     viscosity: f64,
 }
 
+/// The scalar coefficients of the pair blocks for particles i, j at separation r_ij:
+///   M_tt = tt_identity I + tt_rr r r^T,  M_rr = rr_identity I + rr_rr r r^T,
+///   M_rt w = coupling (w x r)   (r the unit vector from j to i).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairCoefficients {
+    /// Isotropic part of translation from force.
+    pub tt_identity: f64,
+    /// Radial part of translation from force.
+    pub tt_rr: f64,
+    /// Isotropic part of rotation from torque.
+    pub rr_identity: f64,
+    /// Radial part of rotation from torque.
+    pub rr_rr: f64,
+    /// Rotation of i from force on j: Omega_i = coupling F_j x rhat.
+    pub coupling: f64,
+}
+
+impl PairCoefficients {
+    /// V_i and Omega_i from the loads (F_j, T_j) for unit separation `rhat`.
+    /// By symmetry of the grand mobility, V_i from T_j is coupling (T_j x rhat).
+    #[inline]
+    pub fn apply(&self, rhat: Vec3, force: Vec3, torque: Vec3) -> (Vec3, Vec3) {
+        let velocity = self.tt_identity * force
+            + self.tt_rr * rhat.dot(&force) * rhat
+            + self.coupling * torque.cross(&rhat);
+        let angular = self.rr_identity * torque
+            + self.rr_rr * rhat.dot(&torque) * rhat
+            + self.coupling * force.cross(&rhat);
+        (velocity, angular)
+    }
+}
+
 /// The 3x3 blocks coupling particle j's loads to particle i's motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairBlocks {
@@ -25,7 +57,7 @@ pub struct PairBlocks {
     pub translation: Matrix3<f64>,
     /// Omega_i from T_j.
     pub rotation: Matrix3<f64>,
-    /// Omega_i from F_j (its transpose gives V_j from T_i).
+    /// Omega_i from F_j (V_i from T_j is its transpose at r_ji, i.e. the same matrix).
     pub coupling: Matrix3<f64>,
 }
 
@@ -34,32 +66,29 @@ fn cross_matrix(v: Vec3) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+/// Below this many particles the pair sums run on one thread (rayon's overhead wins).
+const PARALLEL_THRESHOLD: usize = 256;
+
 impl Rpy {
     /// An RPY backend for fluid viscosity eta.
     pub fn new(viscosity: f64) -> Self {
         Self { viscosity }
     }
 
-    /// The pair blocks for particles of radii `ai`, `aj` at separation `r_ij = Y_i - Y_j`
-    /// (i != j), or `None` for overlapping unequal spheres (no form implemented).
-    pub fn pair(&self, r_ij: Vec3, ai: f64, aj: f64) -> Option<PairBlocks> {
+    /// The pair coefficients for radii `ai`, `aj` at distance `r` (i != j), or `None`
+    /// for overlapping unequal spheres (no form implemented).
+    pub fn coefficients(&self, r: f64, ai: f64, aj: f64) -> Option<PairCoefficients> {
         let eta = self.viscosity;
-        let r = r_ij.norm();
-        let rhat = r_ij / r;
-        let rr = rhat * rhat.transpose();
-        let identity = Matrix3::identity();
         if r >= ai + aj {
             let sum_sq = ai * ai + aj * aj;
-            let translation = ((1.0 + sum_sq / (3.0 * r * r)) * identity
-                + (1.0 - sum_sq / (r * r)) * rr)
-                / (8.0 * PI * eta * r);
-            let rotation = -(identity - 3.0 * rr) / (16.0 * PI * eta * r.powi(3));
-            // Omega_i = F_j x rhat / (8 pi eta r^2) = -[rhat]x F_j / (8 pi eta r^2).
-            let coupling = -cross_matrix(rhat) / (8.0 * PI * eta * r * r);
-            return Some(PairBlocks {
-                translation,
-                rotation,
-                coupling,
+            let stokeslet = 1.0 / (8.0 * PI * eta * r);
+            let rotlet_dipole = 1.0 / (16.0 * PI * eta * r.powi(3));
+            return Some(PairCoefficients {
+                tt_identity: stokeslet * (1.0 + sum_sq / (3.0 * r * r)),
+                tt_rr: stokeslet * (1.0 - sum_sq / (r * r)),
+                rr_identity: -rotlet_dipole,
+                rr_rr: 3.0 * rotlet_dipole,
+                coupling: 1.0 / (8.0 * PI * eta * r * r),
             });
         }
         if (ai - aj).abs() > 1e-12 * ai.max(aj) {
@@ -67,17 +96,55 @@ impl Rpy {
         }
         let a = ai;
         let x = r / a;
-        let translation =
-            ((1.0 - 9.0 * x / 32.0) * identity + (3.0 * x / 32.0) * rr) / (6.0 * PI * eta * a);
-        let rotation = ((1.0 - 27.0 * x / 32.0 + 5.0 * x.powi(3) / 64.0) * identity
-            + (9.0 * x / 32.0 - 3.0 * x.powi(3) / 64.0) * rr)
-            / (8.0 * PI * eta * a.powi(3));
-        let coupling = -(x - 3.0 * x * x / 8.0) * cross_matrix(rhat) / (16.0 * PI * eta * a * a);
-        Some(PairBlocks {
-            translation,
-            rotation,
-            coupling,
+        let translation = 1.0 / (6.0 * PI * eta * a);
+        let rotation = 1.0 / (8.0 * PI * eta * a.powi(3));
+        Some(PairCoefficients {
+            tt_identity: translation * (1.0 - 9.0 * x / 32.0),
+            tt_rr: translation * (3.0 * x / 32.0),
+            rr_identity: rotation * (1.0 - 27.0 * x / 32.0 + 5.0 * x.powi(3) / 64.0),
+            rr_rr: rotation * (9.0 * x / 32.0 - 3.0 * x.powi(3) / 64.0),
+            coupling: (x - 3.0 * x * x / 8.0) / (16.0 * PI * eta * a * a),
         })
+    }
+
+    /// The pair blocks as matrices (for assembling and checking the grand mobility).
+    pub fn pair(&self, r_ij: Vec3, ai: f64, aj: f64) -> Option<PairBlocks> {
+        let r = r_ij.norm();
+        let rhat = r_ij / r;
+        let c = self.coefficients(r, ai, aj)?;
+        let rr = rhat * rhat.transpose();
+        let identity = Matrix3::identity();
+        Some(PairBlocks {
+            translation: c.tt_identity * identity + c.tt_rr * rr,
+            rotation: c.rr_identity * identity + c.rr_rr * rr,
+            // F x rhat = -[rhat]x F.
+            coupling: -c.coupling * cross_matrix(rhat),
+        })
+    }
+
+    /// Motion of particle i from every particle's loads, summed over j in order.
+    fn row(&self, loads: &Loads<'_>, i: usize) -> Result<(Vec3, Vec3), MobilityError> {
+        let eta = self.viscosity;
+        let ai = loads.radii[i];
+        let mut v = loads.forces[i] / (6.0 * PI * eta * ai);
+        let mut w = loads.torques[i] / (8.0 * PI * eta * ai.powi(3));
+        for j in (0..loads.len()).filter(|&j| j != i) {
+            let r_ij = loads.positions[i] - loads.positions[j];
+            let r = r_ij.norm();
+            let c = self.coefficients(r, ai, loads.radii[j]).ok_or(
+                MobilityError::UnsupportedOverlap {
+                    backend: "Rpy",
+                    first: i.min(j),
+                    second: i.max(j),
+                    separation: r,
+                    contact: ai + loads.radii[j],
+                },
+            )?;
+            let (dv, dw) = c.apply(r_ij / r, loads.forces[j], loads.torques[j]);
+            v += dv;
+            w += dw;
+        }
+        Ok((v, w))
     }
 }
 
@@ -90,39 +157,26 @@ impl Mobility for Rpy {
         check_loads(loads)?;
         let n = loads.len();
         motion.reset(n);
-        let eta = self.viscosity;
-        let rows: Vec<Result<(Vec3, Vec3), MobilityError>> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let ai = loads.radii[i];
-                let mut v = loads.forces[i] / (6.0 * PI * eta * ai);
-                let mut w = loads.torques[i] / (8.0 * PI * eta * ai.powi(3));
-                for j in (0..n).filter(|&j| j != i) {
-                    let r_ij = loads.positions[i] - loads.positions[j];
-                    let blocks = self.pair(r_ij, ai, loads.radii[j]).ok_or(
-                        MobilityError::UnsupportedOverlap {
-                            backend: "Rpy",
-                            first: i.min(j),
-                            second: i.max(j),
-                            separation: r_ij.norm(),
-                            contact: ai + loads.radii[j],
-                        },
-                    )?;
-                    // V_i gets M_tt F_j + M_tr T_j, where M_tr(i, j) = M_rt(j, i)^T and
-                    // M_rt(j, i) is the coupling at r_ji = -r_ij, i.e. -coupling.
-                    v += blocks.translation * loads.forces[j]
-                        - blocks.coupling.transpose() * loads.torques[j];
-                    w += blocks.rotation * loads.torques[j] + blocks.coupling * loads.forces[j];
-                }
-                Ok((v, w))
-            })
-            .collect();
-        for (i, row) in rows.into_iter().enumerate() {
-            let (v, w) = row?;
-            motion.velocities[i] = v;
-            motion.angular_velocities[i] = w;
+        let this = &*self;
+        let write = |(i, (v, w)): (usize, (&mut Vec3, &mut Vec3))| {
+            let (vi, wi) = this.row(loads, i)?;
+            *v = vi;
+            *w = wi;
+            Ok::<(), MobilityError>(())
+        };
+        let rows = motion
+            .velocities
+            .iter_mut()
+            .zip(motion.angular_velocities.iter_mut());
+        if n < PARALLEL_THRESHOLD {
+            rows.enumerate().try_for_each(write)
+        } else {
+            let rows = motion
+                .velocities
+                .par_iter_mut()
+                .zip(motion.angular_velocities.par_iter_mut());
+            rows.enumerate().try_for_each(write)
         }
-        Ok(())
     }
 }
 
@@ -145,6 +199,50 @@ mod tests {
         ] {
             assert!((p - q).norm() < 1e-7 * q.norm(), "{p} vs {q}");
         }
+    }
+
+    /// The grand mobility assembled column by column from `apply` is symmetric and
+    /// positive definite, overlapping pairs included.
+    #[test]
+    fn grand_mobility_is_symmetric_positive_definite() {
+        let positions: Vec<Vec3> = (0..8)
+            .map(|i| {
+                let t = i as f64;
+                Vec3::new(1.7 * t, (1.3 * t).sin() * 1.5, 0.4 * (0.7 * t).cos())
+            })
+            .collect();
+        let radii = vec![1.0; positions.len()];
+        let n = positions.len();
+        let mut matrix = nalgebra::DMatrix::zeros(6 * n, 6 * n);
+        let mut rpy = Rpy::new(0.9);
+        let mut motion = Motion::default();
+        for column in 0..6 * n {
+            let mut forces = vec![Vec3::zeros(); n];
+            let mut torques = vec![Vec3::zeros(); n];
+            let (p, k) = (column / 6, column % 6);
+            if k < 3 {
+                forces[p][k] = 1.0;
+            } else {
+                torques[p][k - 3] = 1.0;
+            }
+            let loads = Loads {
+                positions: &positions,
+                radii: &radii,
+                forces: &forces,
+                torques: &torques,
+            };
+            rpy.apply(&loads, &mut motion).unwrap();
+            for q in 0..n {
+                for d in 0..3 {
+                    matrix[(6 * q + d, column)] = motion.velocities[q][d];
+                    matrix[(6 * q + 3 + d, column)] = motion.angular_velocities[q][d];
+                }
+            }
+        }
+        let asymmetry = (&matrix - matrix.transpose()).norm() / matrix.norm();
+        assert!(asymmetry < 1e-14, "asymmetry {asymmetry}");
+        let smallest = matrix.symmetric_eigenvalues().min();
+        assert!(smallest > 0.0, "smallest eigenvalue {smallest}");
     }
 
     /// Far field: the coupling is the Stokeslet's vorticity, Omega = F x r / (8 pi eta r^3).
