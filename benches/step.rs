@@ -41,7 +41,8 @@ fn bench_step(c: &mut Criterion) {
                 forces: &forces,
                 torques: &torques,
             };
-            rpy.apply(black_box(&loads), &mut motion).expect("RPY solves");
+            rpy.apply(black_box(&loads), &mut motion)
+                .expect("RPY solves");
         })
     });
 }

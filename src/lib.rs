@@ -13,6 +13,7 @@ pub mod resources;
 pub mod run;
 pub mod scene;
 pub mod schedule;
+pub mod snapshot;
 #[path = "../systems/mod.rs"]
 pub mod systems;
 
