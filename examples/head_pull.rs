@@ -25,14 +25,18 @@ pub fn pull_heads(worms: Query<(&HeadPull, &Beads)>, mut forces: Query<&mut Forc
 }
 
 /// Give every worm of `simulation` a head pull `force` and schedule the system.
-pub fn add_head_pull(simulation: &mut Simulation, force: Vec3) {
+pub fn add_head_pull(
+    simulation: &mut Simulation,
+    force: Vec3,
+) -> Result<(), wormsim::engine::BuildError> {
     let world = simulation.world_mut();
     let mut worms = world.query_filtered::<Entity, With<WormIndex>>();
     let entities: Vec<Entity> = worms.iter(world).collect();
     for entity in entities {
         world.entity_mut(entity).insert(HeadPull(force));
     }
-    simulation.add_systems(StepSet::External, pull_heads);
+    simulation.add_systems(StepSet::External, pull_heads)?;
+    Ok(())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -41,7 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| "scenes/free_swimmer.ron".into());
     let scene = wormsim::scene::load(Path::new(&path))?;
     let mut simulation = Simulation::new(&scene)?;
-    add_head_pull(&mut simulation, Vec3::new(100.0, 0.0, 0.0));
+    add_head_pull(&mut simulation, Vec3::new(100.0, 0.0, 0.0))?;
     let start = simulation.worm_positions();
     for _ in 0..scene.steps {
         simulation.step()?;

@@ -5,6 +5,7 @@
 //! links likewise, so worm w's links are `layout.links` and its beads `layout.beads`.
 
 use crate::Vec3;
+use crate::components::Gait;
 use crate::mobility::Motion;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
@@ -20,6 +21,32 @@ pub struct WormLayout {
     pub links: Range<usize>,
     /// Rest link length dL.
     pub link_length: f64,
+    /// Bending modulus K_b.
+    pub bending_modulus: f64,
+    /// The worm's gait.
+    pub gait: Gait,
+}
+
+impl WormLayout {
+    /// Worm length L = N dL.
+    pub fn length(&self) -> f64 {
+        self.beads.len() as f64 * self.link_length
+    }
+}
+
+/// What the multistep schemes remember of the last accepted step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct History {
+    /// Y^{n-1}: bead centres before the last step.
+    pub positions: Vec<Vec3>,
+    /// The rotation vector that took t^{n-1} to t^n, per bead.
+    pub rotations: Vec<Vec3>,
+    /// The motion (V, Omega) the last step used.
+    pub motion: Motion,
+    /// External forces of the last step (for extrapolating explicit loads).
+    pub external_forces: Vec<Vec3>,
+    /// External torques of the last step.
+    pub external_torques: Vec<Vec3>,
 }
 
 /// The solver's working state for one step.
@@ -37,20 +64,30 @@ pub struct SolverArrays {
     pub radii: Vec<f64>,
     /// External forces (barrier, user) gathered from `Force`.
     pub external_forces: Vec<Vec3>,
-    /// External torques (elastic, drive, user) gathered from `Torque`.
+    /// External torques (user) gathered from `Torque`.
     pub external_torques: Vec<Vec3>,
+    /// Bending and drive torques tau^E + tau^D of the configuration the scheme evaluates
+    /// them at (t^n for the explicit schemes, the iterate for the implicit one).
+    pub internal_torques: Vec<Vec3>,
     /// Total force of the current iterate: external plus F^C(lambda).
     pub forces: Vec<Vec3>,
-    /// Total torque of the current iterate: external plus tau^C(lambda).
+    /// Total torque of the current iterate: external, internal and tau^C(lambda).
     pub torques: Vec<Vec3>,
     /// Motion of the current iterate.
     pub motion: Motion,
-    /// Motion of the last accepted step (the multistep history), if any.
-    pub previous_motion: Option<Motion>,
+    /// The last accepted step, if the multistep history is valid (it is not at the start
+    /// or after a step was subdivided).
+    pub history: Option<History>,
     /// Tentative Y^{n+1} of the current iterate.
     pub trial_positions: Vec<Vec3>,
     /// Tentative t^{n+1} of the current iterate.
     pub trial_tangents: Vec<Vec3>,
+    /// Rotation vectors taking t^n to the iterate's t^{n+1}.
+    pub trial_rotations: Vec<Vec3>,
+    /// Implicit scheme: residual of the position update of each bead.
+    pub position_residuals: Vec<Vec3>,
+    /// Implicit scheme: residual of the rotation update of each bead.
+    pub rotation_residuals: Vec<Vec3>,
     /// lambda_j of the current iterate.
     pub multipliers: Vec<Vec3>,
     /// g_j of the current iterate's tentative configuration.
@@ -58,21 +95,21 @@ pub struct SolverArrays {
 }
 
 impl SolverArrays {
-    /// Lay out arrays for worms with the given entities, bead counts and link lengths.
-    pub fn new(worms: &[(Entity, Vec<Entity>, f64)]) -> Self {
+    /// Lay out arrays for worms, each given by its layout fields and bead entities
+    /// (the ranges of `layout` are assigned here, in the given order).
+    pub fn new(worms: &[(WormLayout, Vec<Entity>)]) -> Self {
         let mut arrays = SolverArrays::default();
         let (mut bead, mut link) = (0, 0);
-        for (entity, beads, link_length) in worms {
+        for (layout, beads) in worms {
             let n = beads.len();
             arrays.worms.push(WormLayout {
-                entity: *entity,
                 beads: bead..bead + n,
-                links: link..link + n - 1,
-                link_length: *link_length,
+                links: link..link + n.saturating_sub(1),
+                ..layout.clone()
             });
             arrays.entities.extend(beads.iter().copied());
             bead += n;
-            link += n - 1;
+            link += n.saturating_sub(1);
         }
         let zeros = vec![Vec3::zeros(); bead];
         arrays.positions = zeros.clone();
@@ -80,14 +117,32 @@ impl SolverArrays {
         arrays.radii = vec![0.0; bead];
         arrays.external_forces = zeros.clone();
         arrays.external_torques = zeros.clone();
+        arrays.internal_torques = zeros.clone();
         arrays.forces = zeros.clone();
         arrays.torques = zeros.clone();
         arrays.trial_positions = zeros.clone();
-        arrays.trial_tangents = zeros;
+        arrays.trial_tangents = zeros.clone();
+        arrays.trial_rotations = zeros.clone();
+        arrays.position_residuals = zeros.clone();
+        arrays.rotation_residuals = zeros;
         arrays.motion = Motion::zeros(bead);
         arrays.multipliers = vec![Vec3::zeros(); link];
         arrays.residuals = vec![Vec3::zeros(); link];
         arrays
+    }
+
+    /// Arrays for one passive worm of `beads` beads (K_b = 1), for tests and tools that
+    /// work on a configuration without a world.
+    pub fn single_worm(beads: usize, link_length: f64) -> Self {
+        let layout = WormLayout {
+            entity: Entity::PLACEHOLDER,
+            beads: 0..0,
+            links: 0..0,
+            link_length,
+            bending_modulus: 1.0,
+            gait: Gait::Passive,
+        };
+        Self::new(&[(layout, vec![Entity::PLACEHOLDER; beads])])
     }
 
     /// Number of links (multiplier vectors) over all worms.

@@ -5,16 +5,21 @@
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
+use crate::arrays::WormLayout;
 use crate::components::*;
 use crate::mobility::{Mobility, MobilityError};
 use crate::output::{OutputError, Recorder, record_frame};
 use crate::resources::*;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::HydrodynamicsSpec;
-use crate::schedule::{StepSchedule, StepSet, iteration_schedule, step_schedule};
+use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
+use crate::schedule::{
+    ConstraintIteration, StepSchedule, StepSet, iteration_schedule, step_schedule,
+};
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
+use crate::systems::implicit::{ImplicitStep, JacobianCache};
 use crate::systems::solve::ConstraintProgress;
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
 use bevy_ecs::system::ScheduleSystem;
 use thiserror::Error;
 
@@ -66,6 +71,10 @@ pub enum BuildError {
     /// The backend needs something the scene lacks.
     #[error("hydrodynamics: {0}")]
     Hydrodynamics(String),
+    /// The schedule cannot be built (for example two systems of one set that write the
+    /// same data in no defined order).
+    #[error("schedule: {0}")]
+    Schedule(String),
 }
 
 /// A scene's world and its schedules.
@@ -80,18 +89,17 @@ impl Simulation {
             HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
             HydrodynamicsSpec::Rpy => Box::new(Rpy::new(scene.viscosity)),
         };
-        Ok(Self::with_backend(scene, backend))
+        Self::with_backend(scene, backend)
     }
 
     /// Build the world for `scene` with a backend of the caller's choosing.
-    pub fn with_backend(scene: &ResolvedScene, backend: Box<dyn Mobility>) -> Self {
+    pub fn with_backend(
+        scene: &ResolvedScene,
+        backend: Box<dyn Mobility>,
+    ) -> Result<Self, BuildError> {
         let mut world = World::new();
         let solver = &scene.scene.solver;
-        world.insert_resource(SimClock {
-            time: 0.0,
-            dt: scene.dt,
-            step: 0,
-        });
+        world.insert_resource(SimClock::new(scene.dt));
         world.insert_resource(Fluid {
             viscosity: scene.viscosity,
         });
@@ -99,15 +107,26 @@ impl Simulation {
         world.insert_resource(BarrierRange(scene.scene.barrier.range));
         world.insert_resource(SolverConfig {
             tolerance: solver.tolerance,
+            kinematic_tolerance: solver.kinematic_tolerance,
             max_iterations: solver.max_iterations,
+            max_halvings: solver.max_halvings,
             scheme: solver.scheme,
-            initial_jacobian: solver.broyden.initial_jacobian,
+            initial_jacobian: match (solver.broyden.initial_jacobian, &scene.scene.hydrodynamics) {
+                (InitialJacobianSpec::Auto, HydrodynamicsSpec::LocalDrag) => {
+                    InitialJacobianSpec::LocalDrag
+                }
+                (InitialJacobianSpec::Auto, _) => InitialJacobianSpec::Rpy,
+                (chosen, _) => chosen,
+            },
             extrapolate: solver.broyden.extrapolate,
+            jacobian_reuse_steps: solver.broyden.jacobian_reuse_steps,
         });
         world.insert_resource(Hydrodynamics(backend));
         world.insert_resource(StepDiagnostics::default());
         world.insert_resource(Failure::default());
         world.insert_resource(ConstraintProgress::default());
+        world.insert_resource(ImplicitStep::default());
+        world.insert_resource(JacobianCache::default());
 
         let mut layouts = Vec::new();
         let mut particle = 0;
@@ -146,7 +165,15 @@ impl Simulation {
                 })
                 .collect();
             world.entity_mut(worm_entity).insert(Beads(beads.clone()));
-            layouts.push((worm_entity, beads, worm.link_length));
+            let layout = WormLayout {
+                entity: worm_entity,
+                beads: 0..0,
+                links: 0..0,
+                link_length: worm.link_length,
+                bending_modulus: worm.bending_modulus,
+                gait: worm.gait,
+            };
+            layouts.push((layout, beads));
         }
         for (index, pillar) in scene.pillars.iter().enumerate() {
             world.spawn((
@@ -169,40 +196,105 @@ impl Simulation {
         world.insert_resource(arrays);
         world.add_schedule(step_schedule());
         world.add_schedule(iteration_schedule());
-        Self { world }
+        let mut simulation = Self { world };
+        simulation.initialize_schedule(ConstraintIteration)?;
+        simulation.initialize_schedule(StepSchedule)?;
+        Ok(simulation)
     }
 
-    /// Add systems to a stage of the step schedule (the extension point).
+    fn initialize_schedule(&mut self, label: impl ScheduleLabel + Clone) -> Result<(), BuildError> {
+        self.world.schedule_scope(label, |world, schedule| {
+            schedule
+                .initialize(world)
+                .map(|_| ())
+                .map_err(|e| BuildError::Schedule(e.to_string(schedule.graph(), world)))
+        })
+    }
+
+    /// Add systems to a stage of the step schedule (the extension point). The schedule is
+    /// rebuilt at once, so a conflict with another system of the stage is reported here.
     pub fn add_systems<M>(
         &mut self,
         set: StepSet,
         systems: impl IntoScheduleConfigs<ScheduleSystem, M>,
-    ) -> &mut Self {
+    ) -> Result<&mut Self, BuildError> {
         self.world.schedule_scope(StepSchedule, |_, schedule| {
             schedule.add_systems(systems.in_set(set));
         });
-        self
+        self.initialize_schedule(StepSchedule)?;
+        Ok(self)
     }
 
-    /// Advance one time step.
+    /// Advance one time step. A step whose solve does not converge is taken again from
+    /// the same state as 2, 4, ... substeps (up to `max_halvings` times), restarting the
+    /// multistep history; the next step returns to the full dt.
     pub fn step(&mut self) -> Result<(), StepError> {
-        let clock = *self.world.resource::<SimClock>();
-        self.world.run_schedule(StepSchedule);
-        if let Some(failure) = self.world.resource_mut::<Failure>().0.take() {
-            let location = match &failure {
-                StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. }) => {
-                    self.describe_particle(*particle)
-                }
-                _ => String::new(),
+        let clock = self.clock();
+        let max_halvings = self.world.resource::<SolverConfig>().max_halvings;
+        *self.world.resource_mut::<StepDiagnostics>() = StepDiagnostics::starting_now();
+        let mut before = None;
+        let mut halvings = 0;
+        loop {
+            let outcome = self.attempt_step();
+            let failure = match outcome {
+                Ok(()) => break,
+                Err(failure) => failure,
             };
-            return Err(StepError {
+            let retry =
+                matches!(failure, StepFailure::NotConverged { .. }) && halvings < max_halvings;
+            if !retry {
+                self.world.resource_mut::<SimClock>().substeps = 1;
+                return Err(self.step_error(clock, failure));
+            }
+            // The first attempt commits nothing before it fails (one substep), so the
+            // state now is the accepted state before the step: keep it for every retry.
+            let saved = before.get_or_insert_with(|| self.snapshot()).clone();
+            self.restore(&saved).map_err(|e| StepError {
                 step: clock.step + 1,
                 time: clock.time,
-                failure,
-                location,
-            });
+                failure: StepFailure::Output(e.to_string()),
+                location: String::new(),
+            })?;
+            halvings += 1;
+            self.world.resource_mut::<SolverArrays>().history = None;
+            let mut clock_now = self.world.resource_mut::<SimClock>();
+            clock_now.substeps = 1 << halvings;
+            clock_now.substep = 0;
+        }
+        if halvings > 0 {
+            self.world.resource_mut::<StepDiagnostics>().substeps = 1 << halvings;
+            self.world.resource_mut::<SimClock>().substeps = 1;
+            // The history is at the substep's dt: restart the multistep scheme.
+            self.world.resource_mut::<SolverArrays>().history = None;
         }
         Ok(())
+    }
+
+    /// Run the step schedule until the step completes (all its substeps) or fails.
+    fn attempt_step(&mut self) -> Result<(), StepFailure> {
+        let target = self.clock().step + 1;
+        while self.clock().step < target {
+            self.world.run_schedule(StepSchedule);
+            if let Some(failure) = self.world.resource_mut::<Failure>().0.take() {
+                return Err(failure);
+            }
+        }
+        Ok(())
+    }
+
+    fn step_error(&mut self, clock: SimClock, failure: StepFailure) -> StepError {
+        let location = match &failure {
+            StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. }) => {
+                self.describe_particle(*particle)
+            }
+            _ => String::new(),
+        };
+        StepError {
+            step: clock.step + 1,
+            time: clock.time,
+            failure,
+            location,
+        }
     }
 
     fn describe_particle(&mut self, particle: usize) -> String {

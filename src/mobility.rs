@@ -34,7 +34,7 @@ impl Loads<'_> {
 }
 
 /// Rigid-body motion of every particle: the result of one mobility solve.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Motion {
     /// Translational velocity V_p.
     pub velocities: Vec<Vec3>,

@@ -7,7 +7,8 @@ use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
 use bevy_ecs::prelude::*;
 use std::time::{Duration, Instant};
 
-/// Simulated time.
+/// Simulated time. A step that does not converge is retried as `substeps` substeps of
+/// dt / substeps; `step` counts whole steps, so frames and time stay on the dt grid.
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct SimClock {
     /// Time t of the current (last accepted) configuration.
@@ -16,6 +17,28 @@ pub struct SimClock {
     pub dt: f64,
     /// Number of accepted steps so far.
     pub step: u64,
+    /// Substeps the current step is divided into (1 unless it is being retried).
+    pub substeps: u32,
+    /// Substeps of the current step already accepted.
+    pub substep: u32,
+}
+
+impl SimClock {
+    /// A clock at t = 0.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            time: 0.0,
+            dt,
+            step: 0,
+            substeps: 1,
+            substep: 0,
+        }
+    }
+
+    /// The step the integrator takes now: dt / substeps.
+    pub fn step_dt(&self) -> f64 {
+        self.dt / self.substeps as f64
+    }
 }
 
 /// The fluid.
@@ -38,38 +61,68 @@ pub struct BarrierRange(pub f64);
 pub struct SolverConfig {
     /// Accept when every |g_j| < tolerance * dL.
     pub tolerance: f64,
+    /// Implicit scheme: bound on the scaled kinematic residuals.
+    pub kinematic_tolerance: f64,
     /// Broyden iterations allowed per step.
     pub max_iterations: usize,
+    /// Times a step may be halved before the run fails.
+    pub max_halvings: u32,
     /// The time integrator.
     pub scheme: SchemeSpec,
     /// Broyden's initial Jacobian.
     pub initial_jacobian: InitialJacobianSpec,
     /// Extrapolate the multipliers from the last three steps (seed eq. 14).
     pub extrapolate: bool,
+    /// Implicit scheme: steps an inverted initial Jacobian may be reused for.
+    pub jacobian_reuse_steps: usize,
 }
 
 /// The hydrodynamics backend, owned once and reused by every solve.
 #[derive(Resource)]
 pub struct Hydrodynamics(pub Box<dyn Mobility>);
 
-/// What the last accepted step cost and how well it converged.
+/// What the last accepted step cost and how well it converged, summed over its
+/// substeps and over attempts that were retried.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepDiagnostics {
-    /// Broyden iterations (residual evaluations after the initial guess).
+    /// Broyden iterations (residual evaluations after each initial guess).
     pub iterations: usize,
-    /// Mobility solves (one per residual evaluation, the initial one included).
+    /// Mobility solves (one per residual evaluation, the initial ones included).
     pub mobility_solves: usize,
-    /// max_j |g_j| / dL of the accepted configuration.
+    /// The largest accepted max_j |g_j| / dL.
     pub max_residual_over_dl: f64,
+    /// Substeps the step finally took (1 unless it was retried in halves).
+    pub substeps: u32,
     /// Wall-clock time of the whole step.
     pub wall: Duration,
-    /// When the step in progress began.
+    /// When the step began.
     pub started: Option<Instant>,
 }
 
-/// `Prepare`: note when the step begins (its wall time is taken at `Commit`).
-pub fn start_step_timer(mut diagnostics: ResMut<StepDiagnostics>) {
-    diagnostics.started = Some(Instant::now());
+impl StepDiagnostics {
+    /// Fresh diagnostics for a step starting now.
+    pub fn starting_now() -> Self {
+        Self {
+            substeps: 1,
+            started: Some(Instant::now()),
+            ..Default::default()
+        }
+    }
+}
+
+/// Whether the last commit completed a whole step (a run condition for `Output`).
+pub fn whole_step_completed(clock: Res<SimClock>) -> bool {
+    clock.substep == 0
+}
+
+/// Whether the scheme is implicit (a run condition).
+pub fn implicit_scheme(config: Res<SolverConfig>) -> bool {
+    config.scheme.is_implicit()
+}
+
+/// Whether the scheme is explicit (a run condition).
+pub fn explicit_scheme(config: Res<SolverConfig>) -> bool {
+    !config.scheme.is_implicit()
 }
 
 /// Set by a stage that cannot go on; the step loop stops the run and reports it.

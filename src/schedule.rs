@@ -3,13 +3,16 @@
 //! `Prepare -> Elastic -> Drive -> Barrier -> External -> Constraint -> Commit -> Output`.
 //! Inside `Constraint`, the nonlinear solve runs the [`ConstraintIteration`] schedule once
 //! per Broyden iteration, its [`IterationSet`]s chained as
-//! `ApplyMultipliers -> Hydrodynamics -> Advance -> Residual`.
+//! `ApplyMultipliers -> Hydrodynamics -> Advance -> Residual` (the implicit scheme's
+//! iterate is itself the tentative configuration, so it has no `Advance` system).
 //! Both use the single-threaded executor with ambiguity detection set to error:
 //! parallelism lives inside the heavy systems, so results never depend on scheduling.
 
+use crate::Vec3;
+use crate::components::{Force, Torque};
 use crate::output;
-use crate::resources::{no_failure, start_step_timer};
-use crate::systems::{barrier, drive, elastic, hydro, solve};
+use crate::resources::{explicit_scheme, implicit_scheme, no_failure, whole_step_completed};
+use crate::systems::{barrier, drive, elastic, hydro, implicit, solve};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor};
 
@@ -65,19 +68,16 @@ fn settings() -> ScheduleBuildSettings {
 }
 
 /// Zero every bead's `Force` and `Torque`.
-pub fn clear_loads(
-    mut loads: Query<(
-        &mut crate::components::Force,
-        &mut crate::components::Torque,
-    )>,
-) {
+pub fn clear_loads(mut loads: Query<(&mut Force, &mut Torque)>) {
     for (mut force, mut torque) in &mut loads {
-        force.0 = crate::Vec3::zeros();
-        torque.0 = crate::Vec3::zeros();
+        force.0 = Vec3::zeros();
+        torque.0 = Vec3::zeros();
     }
 }
 
-/// The outer schedule with the engine's own systems.
+/// The outer schedule with the engine's own systems. The explicit schemes evaluate the
+/// bending and drive torques once per step in `Elastic` and `Drive`; the implicit one
+/// evaluates them at every iterate inside the constraint iteration instead.
 pub fn step_schedule() -> Schedule {
     let mut schedule = Schedule::new(StepSchedule);
     schedule.set_executor(SingleThreadedExecutor::new());
@@ -96,15 +96,24 @@ pub fn step_schedule() -> Schedule {
             .chain(),
     );
     schedule.configure_sets((StepSet::Commit, StepSet::Output).run_if(no_failure));
+    schedule.configure_sets(StepSet::Output.run_if(whole_step_completed));
     schedule.add_systems((
-        (start_step_timer, clear_loads).in_set(StepSet::Prepare),
-        elastic::elastic_torques.in_set(StepSet::Elastic),
-        drive::drive_torques.in_set(StepSet::Drive),
+        (clear_loads, solve::gather_configuration).in_set(StepSet::Prepare),
+        elastic::elastic_torques
+            .run_if(explicit_scheme)
+            .in_set(StepSet::Elastic),
+        drive::drive_torques
+            .run_if(explicit_scheme)
+            .in_set(StepSet::Drive),
         barrier::barrier_forces.in_set(StepSet::Barrier),
         (
-            solve::gather_step,
+            solve::gather_external_loads,
             solve::initial_multipliers,
-            solve::start_broyden,
+            (
+                solve::start_explicit_solve.run_if(explicit_scheme),
+                implicit::start_implicit_solve.run_if(implicit_scheme),
+            )
+                .chain(),
             solve::solve_constraints.run_if(no_failure),
         )
             .chain()
@@ -131,10 +140,22 @@ pub fn iteration_schedule() -> Schedule {
     );
     schedule.configure_sets((IterationSet::Advance, IterationSet::Residual).run_if(no_failure));
     schedule.add_systems((
-        solve::apply_constraint_loads.in_set(IterationSet::ApplyMultipliers),
+        (
+            solve::apply_explicit_loads.run_if(explicit_scheme),
+            implicit::apply_implicit_loads.run_if(implicit_scheme),
+        )
+            .chain()
+            .in_set(IterationSet::ApplyMultipliers),
         hydro::stage::mobility_solve.in_set(IterationSet::Hydrodynamics),
-        solve::advance_trial.in_set(IterationSet::Advance),
-        solve::residual_and_update.in_set(IterationSet::Residual),
+        solve::advance_explicit
+            .run_if(explicit_scheme)
+            .in_set(IterationSet::Advance),
+        (
+            solve::explicit_residual_and_update.run_if(explicit_scheme),
+            implicit::implicit_residual_and_update.run_if(implicit_scheme),
+        )
+            .chain()
+            .in_set(IterationSet::Residual),
     ));
     schedule
 }

@@ -1,11 +1,11 @@
 //! The complete dynamical state of a simulation, everything needed to continue a run
-//! exactly as if it had never stopped: clock, bead configuration and motion, the
-//! multipliers with the history their extrapolation reads, and the integrator's history.
+//! exactly as if it had never stopped: clock, bead configuration, the multipliers with
+//! the history their extrapolation reads, and the multistep schemes' history.
 //! Vectors are plain `[f64; 3]` so the snapshot serialises with serde to any format; RON
 //! writes f64 in shortest round-trip form, so a written snapshot restores bit for bit.
 
 use crate::Vec3;
-use crate::arrays::SolverArrays;
+use crate::arrays::{History, SolverArrays};
 use crate::components::{AngularVelocity, Multipliers, ParticleIndex, Position, Tangent, Velocity};
 use crate::engine::Simulation;
 use crate::mobility::Motion;
@@ -13,13 +13,22 @@ use crate::resources::SimClock;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// Motion of every bead, in particle order.
+/// The multistep history of the last accepted step, per bead in particle order (see
+/// [`crate::arrays::History`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MotionState {
-    /// V.
+pub struct HistoryState {
+    /// Y^{n-1}.
+    pub positions: Vec<[f64; 3]>,
+    /// Rotation vectors of the last step.
+    pub rotations: Vec<[f64; 3]>,
+    /// V of the last step.
     pub velocities: Vec<[f64; 3]>,
-    /// Omega.
+    /// Omega of the last step.
     pub angular_velocities: Vec<[f64; 3]>,
+    /// External forces of the last step.
+    pub external_forces: Vec<[f64; 3]>,
+    /// External torques of the last step.
+    pub external_torques: Vec<[f64; 3]>,
 }
 
 /// A simulation's state at the end of an accepted step.
@@ -35,8 +44,12 @@ pub struct Snapshot {
     pub positions: Vec<[f64; 3]>,
     /// Bead tangents in particle order.
     pub tangents: Vec<[f64; 3]>,
-    /// Bead motion of the last accepted step (also the multistep history).
-    pub motion: Option<MotionState>,
+    /// Bead motion (V, Omega) of the last accepted step, as written to the output.
+    pub velocities: Vec<[f64; 3]>,
+    /// Angular velocities of the last accepted step.
+    pub angular_velocities: Vec<[f64; 3]>,
+    /// The multistep history, if valid.
+    pub history: Option<HistoryState>,
     /// Multipliers of the last accepted step, all links in order.
     pub multipliers: Vec<[f64; 3]>,
     /// Per worm, the multipliers of the last three steps, newest first.
@@ -85,9 +98,15 @@ impl Simulation {
             step: clock.step,
             positions: plain(&arrays.positions),
             tangents: plain(&arrays.tangents),
-            motion: arrays.previous_motion.as_ref().map(|m| MotionState {
-                velocities: plain(&m.velocities),
-                angular_velocities: plain(&m.angular_velocities),
+            velocities: plain(&arrays.motion.velocities),
+            angular_velocities: plain(&arrays.motion.angular_velocities),
+            history: arrays.history.as_ref().map(|h| HistoryState {
+                positions: plain(&h.positions),
+                rotations: plain(&h.rotations),
+                velocities: plain(&h.motion.velocities),
+                angular_velocities: plain(&h.motion.angular_velocities),
+                external_forces: plain(&h.external_forces),
+                external_torques: plain(&h.external_torques),
             }),
             multipliers: plain(&arrays.multipliers),
             multiplier_history,
@@ -132,19 +151,30 @@ impl Simulation {
         }
         *world.resource_mut::<SimClock>() = SimClock {
             time: snapshot.time,
-            dt: snapshot.dt,
-            step: snapshot.step,
+            ..SimClock::new(snapshot.dt)
         };
-        let motion = snapshot.motion.as_ref().map(|m| Motion {
-            velocities: vectors(&m.velocities),
-            angular_velocities: vectors(&m.angular_velocities),
+        world.resource_mut::<SimClock>().step = snapshot.step;
+        let motion = Motion {
+            velocities: vectors(&snapshot.velocities),
+            angular_velocities: vectors(&snapshot.angular_velocities),
+        };
+        let history = snapshot.history.as_ref().map(|h| History {
+            positions: vectors(&h.positions),
+            rotations: vectors(&h.rotations),
+            motion: Motion {
+                velocities: vectors(&h.velocities),
+                angular_velocities: vectors(&h.angular_velocities),
+            },
+            external_forces: vectors(&h.external_forces),
+            external_torques: vectors(&h.external_torques),
         });
         let worms = {
             let mut arrays = world.resource_mut::<SolverArrays>();
             arrays.positions = vectors(&snapshot.positions);
             arrays.tangents = vectors(&snapshot.tangents);
             arrays.multipliers = vectors(&snapshot.multipliers);
-            arrays.previous_motion = motion.clone();
+            arrays.motion = motion.clone();
+            arrays.history = history;
             arrays.worms.clone()
         };
         for (layout, history) in worms.iter().zip(&snapshot.multiplier_history) {
@@ -163,12 +193,12 @@ impl Simulation {
             let p = index.0;
             position.0 = Vec3::from(snapshot.positions[p]);
             tangent.0 = Vec3::from(snapshot.tangents[p]);
-            let (v, w) = motion
-                .as_ref()
-                .map(|m| (m.velocities[p], m.angular_velocities[p]))
+            velocity.0 = motion.velocities.get(p).copied().unwrap_or_default();
+            angular.0 = motion
+                .angular_velocities
+                .get(p)
+                .copied()
                 .unwrap_or_default();
-            velocity.0 = v;
-            angular.0 = w;
         }
         Ok(())
     }

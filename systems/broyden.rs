@@ -1,18 +1,41 @@
 //! Broyden's method for the multipliers (MODEL.md section 4; the seed's eq. 15 solved
 //! quasi-Newton): "good" Broyden on the inverse Jacobian, H_{k+1} = H_k +
 //! (s - H_k y)(s^T H_k)/(s^T H_k y), with H_0 = J_0^{-1} from a block-diagonal initial
-//! Jacobian (one Cholesky factor per worm) and the rank-one updates stored as vector
-//! pairs, so applying H costs O(k n) and nothing is ever formed densely.
+//! Jacobian (one dense inverse per worm) and the rank-one updates stored as vector
+//! pairs, so applying H costs O(k n) beyond the blocks and is never formed densely.
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::{DMatrix, DVector};
 use std::ops::Range;
+use std::sync::Arc;
 
 /// H_0 = J_0^{-1}, block diagonal.
 enum InitialInverse {
-    /// One Cholesky factor per block of indices.
-    Blocks(Vec<(Range<usize>, Cholesky<f64, Dyn>)>),
+    /// One inverse per block of indices (shared: it may be reused across steps).
+    Blocks(InverseBlocks),
     /// A scaled identity.
     Scaled(f64),
+}
+
+/// Block-diagonal H_0: each block's index range and its inverse Jacobian.
+pub type InverseBlocks = Arc<Vec<(Range<usize>, DMatrix<f64>)>>;
+
+/// Invert each block of a block-diagonal J_0.
+pub fn invert_blocks(
+    blocks: Vec<(Range<usize>, DMatrix<f64>)>,
+) -> Result<InverseBlocks, SingularJacobian> {
+    blocks
+        .into_iter()
+        .enumerate()
+        .map(|(block, (range, matrix))| {
+            matrix
+                .lu()
+                .try_inverse()
+                .filter(|inverse| inverse.iter().all(|x| x.is_finite()))
+                .map(|inverse| (range, inverse))
+                .ok_or(SingularJacobian { block })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(Arc::new)
 }
 
 /// The Broyden state of one step.
@@ -22,31 +45,27 @@ pub struct Broyden {
     updates: Vec<(DVector<f64>, DVector<f64>)>,
 }
 
-/// The initial Jacobian was not positive definite.
+/// A block of the initial Jacobian was singular.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NotPositiveDefinite {
+pub struct SingularJacobian {
     /// The block (worm) whose Jacobian failed.
     pub block: usize,
 }
 
 impl Broyden {
-    /// Start from a block-diagonal J_0 given as (index range, symmetric block).
+    /// Start from a block-diagonal J_0 given as (index range, block).
     pub fn from_blocks(
         blocks: Vec<(Range<usize>, DMatrix<f64>)>,
-    ) -> Result<Self, NotPositiveDefinite> {
-        let factors = blocks
-            .into_iter()
-            .enumerate()
-            .map(|(block, (range, matrix))| {
-                Cholesky::new(matrix)
-                    .map(|c| (range, c))
-                    .ok_or(NotPositiveDefinite { block })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self {
-            initial: InitialInverse::Blocks(factors),
+    ) -> Result<Self, SingularJacobian> {
+        Ok(Self::from_inverses(invert_blocks(blocks)?))
+    }
+
+    /// Start from H_0 given as inverted blocks.
+    pub fn from_inverses(inverses: InverseBlocks) -> Self {
+        Self {
+            initial: InitialInverse::Blocks(inverses),
             updates: Vec::new(),
-        })
+        }
     }
 
     /// Start from J_0 = `scale` I.
@@ -57,15 +76,19 @@ impl Broyden {
         }
     }
 
-    fn apply_initial(&self, v: &DVector<f64>) -> DVector<f64> {
+    fn apply_initial(&self, v: &DVector<f64>, transpose: bool) -> DVector<f64> {
         match &self.initial {
             InitialInverse::Scaled(inverse) => v * *inverse,
-            InitialInverse::Blocks(factors) => {
+            InitialInverse::Blocks(inverses) => {
                 let mut out = v.clone();
-                for (range, factor) in factors {
-                    let block = DVector::from_column_slice(&v.as_slice()[range.clone()]);
-                    let solved = factor.solve(&block);
-                    out.rows_mut(range.start, range.len()).copy_from(&solved);
+                for (range, inverse) in inverses.iter() {
+                    let block = v.rows(range.start, range.len());
+                    let mut target = out.rows_mut(range.start, range.len());
+                    if transpose {
+                        target.gemv_tr(1.0, inverse, &block, 0.0);
+                    } else {
+                        target.gemv(1.0, inverse, &block, 0.0);
+                    }
                 }
                 out
             }
@@ -74,16 +97,16 @@ impl Broyden {
 
     /// H v.
     pub fn apply(&self, v: &DVector<f64>) -> DVector<f64> {
-        let mut out = self.apply_initial(v);
+        let mut out = self.apply_initial(v, false);
         for (u, w) in &self.updates {
             out.axpy(w.dot(v), u, 1.0);
         }
         out
     }
 
-    /// H^T v (H_0 is symmetric).
+    /// H^T v.
     fn apply_transpose(&self, v: &DVector<f64>) -> DVector<f64> {
-        let mut out = self.apply_initial(v);
+        let mut out = self.apply_initial(v, true);
         for (u, w) in &self.updates {
             out.axpy(u.dot(v), w, 1.0);
         }
@@ -93,6 +116,11 @@ impl Broyden {
     /// The quasi-Newton step -H g.
     pub fn step(&self, residual: &DVector<f64>) -> DVector<f64> {
         -self.apply(residual)
+    }
+
+    /// Number of rank-one updates held.
+    pub fn updates(&self) -> usize {
+        self.updates.len()
     }
 
     /// Update H with the secant pair: step `s` taken, residual change `y`.

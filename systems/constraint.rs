@@ -5,28 +5,21 @@
 //! and the linearisation dg/dlambda under isotropic self-drag that starts Broyden's method.
 
 use crate::Vec3;
-use crate::arrays::{SolverArrays, WormLayout};
+use crate::arrays::WormLayout;
 use nalgebra::{DMatrix, Matrix3};
 
-/// Set the total loads of the current iterate: external loads plus F^C and tau^C of
-/// `arrays.multipliers`, with the tangents of the accepted configuration t^n.
-pub fn apply_multipliers(arrays: &mut SolverArrays) {
-    let SolverArrays {
-        worms,
-        tangents,
-        external_forces,
-        external_torques,
-        forces,
-        torques,
-        multipliers,
-        ..
-    } = arrays;
-    forces.copy_from_slice(external_forces);
-    torques.copy_from_slice(external_torques);
-    for worm in worms.iter() {
+/// Add F^C and tau^C of `multipliers` to `forces` and `torques`, with the tangents
+/// `tangents` (t^n for the explicit schemes, the iterate's for the implicit one).
+pub fn add_constraint_loads(
+    worms: &[WormLayout],
+    tangents: &[Vec3],
+    multipliers: &[Vec3],
+    forces: &mut [Vec3],
+    torques: &mut [Vec3],
+) {
+    for worm in worms {
         let half = 0.5 * worm.link_length;
-        let lambda = &multipliers[worm.links.clone()];
-        for (j, l) in lambda.iter().enumerate() {
+        for (j, l) in multipliers[worm.links.clone()].iter().enumerate() {
             let (n, next) = (worm.beads.start + j, worm.beads.start + j + 1);
             // Link j pulls bead j by -lambda_j and bead j+1 by +lambda_j.
             forces[n] -= l;
@@ -103,12 +96,7 @@ mod tests {
     #[test]
     fn constraint_loads_are_force_free_and_torque_free_up_to_the_residual() {
         let n = 6;
-        let worms = [(
-            bevy_ecs::entity::Entity::PLACEHOLDER,
-            vec![bevy_ecs::entity::Entity::PLACEHOLDER; n],
-            2.2,
-        )];
-        let mut arrays = SolverArrays::new(&worms);
+        let mut arrays = crate::arrays::SolverArrays::single_worm(n, 2.2);
         for i in 0..n {
             let angle = 0.4 * i as f64;
             arrays.tangents[i] = Vec3::new(angle.cos(), angle.sin(), 0.1 * angle).normalize();
@@ -117,7 +105,15 @@ mod tests {
         for (j, l) in arrays.multipliers.iter_mut().enumerate() {
             *l = Vec3::new(1.0 + j as f64, -0.5 * j as f64, 0.25);
         }
-        apply_multipliers(&mut arrays);
+        let crate::arrays::SolverArrays {
+            worms,
+            tangents,
+            multipliers,
+            forces,
+            torques,
+            ..
+        } = &mut arrays;
+        add_constraint_loads(worms, tangents, multipliers, forces, torques);
         let total_force: Vec3 = arrays.forces.iter().sum();
         assert!(total_force.norm() < 1e-12);
         let torque_about_origin: Vec3 = (0..n)

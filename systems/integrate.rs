@@ -10,9 +10,12 @@ use crate::mobility::Motion;
 use crate::scene::schema::SchemeSpec;
 
 /// Weights (on V^n, on V^{n-1}) of the scheme, given whether a previous step exists.
+/// (For the implicit scheme: the weight c of dt V^{n+1}, 2/3 for BDF2, 1 for its
+/// implicit-Euler start.)
 pub fn velocity_weights(scheme: SchemeSpec, has_history: bool) -> (f64, f64) {
     match (scheme, has_history) {
         (SchemeSpec::Ab2, true) => (1.5, -0.5),
+        (SchemeSpec::Bdf2, true) => (2.0 / 3.0, 0.0),
         _ => (1.0, 0.0),
     }
 }
@@ -45,8 +48,13 @@ pub struct StepInput<'a> {
     pub previous: Option<&'a Motion>,
 }
 
-/// The tentative configuration Y^{n+1}, t^{n+1}.
-pub fn advance(input: &StepInput<'_>, positions: &mut [Vec3], tangents: &mut [Vec3]) {
+/// The tentative configuration Y^{n+1}, t^{n+1}, and the rotation vectors applied.
+pub fn advance(
+    input: &StepInput<'_>,
+    positions: &mut [Vec3],
+    tangents: &mut [Vec3],
+    rotations: &mut [Vec3],
+) {
     let (now, before) = velocity_weights(input.scheme, input.previous.is_some());
     for p in 0..input.positions.len() {
         let mut velocity = now * input.motion.velocities[p];
@@ -56,7 +64,8 @@ pub fn advance(input: &StepInput<'_>, positions: &mut [Vec3], tangents: &mut [Ve
             angular += before * previous.angular_velocities[p];
         }
         positions[p] = input.positions[p] + input.dt * velocity;
-        tangents[p] = rotate(input.tangents[p], input.dt * angular);
+        rotations[p] = input.dt * angular;
+        tangents[p] = rotate(input.tangents[p], rotations[p]);
     }
 }
 

@@ -8,5 +8,6 @@ pub mod constraint;
 pub mod drive;
 pub mod elastic;
 pub mod hydro;
+pub mod implicit;
 pub mod integrate;
 pub mod solve;

@@ -1,11 +1,13 @@
-//! The `Constraint` stage as systems (MODEL.md section 4): gather the step's arrays,
-//! start the multipliers from the seed's extrapolation, then run the staged
-//! `ConstraintIteration` schedule (apply multipliers -> Hydrodynamics -> advance ->
-//! residual and Broyden update) until every |g_j| < tolerance dL; `Commit` then scatters
-//! the accepted configuration back to the components.
+//! The `Constraint` and `Commit` stages as systems (MODEL.md section 4): gather the step's
+//! arrays, start the unknowns (the multipliers, and for the implicit scheme the new
+//! configuration too) from extrapolation, then run the staged `ConstraintIteration`
+//! schedule (apply loads -> Hydrodynamics -> advance -> residual and Broyden update)
+//! until the residuals are below tolerance; `Commit` then scatters the accepted
+//! configuration back to the components and records the multistep history. The explicit
+//! schemes' iteration systems live here, the implicit scheme's in `implicit`.
 
 use crate::Vec3;
-use crate::arrays::SolverArrays;
+use crate::arrays::{History, SolverArrays};
 use crate::components::{
     AngularVelocity, Force, Multipliers, ParticleIndex, Position, Radius, Tangent, Torque, Velocity,
 };
@@ -14,17 +16,19 @@ use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
 use crate::scene::schema::InitialJacobianSpec;
 use crate::schedule::ConstraintIteration;
 use crate::systems::broyden::Broyden;
-use crate::systems::constraint::{apply_multipliers, link_residuals, local_drag_jacobian};
+use crate::systems::constraint::{add_constraint_loads, link_residuals, local_drag_jacobian};
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::integrate::{StepInput, advance, velocity_weights};
 use bevy_ecs::prelude::*;
 use nalgebra::DVector;
 
-/// Progress of the current step's constraint solve.
+/// Progress of the current step's nonlinear solve.
 #[derive(Resource, Default)]
 pub struct ConstraintProgress {
     /// Broyden's inverse-Jacobian estimate for this step.
     pub broyden: Option<Broyden>,
+    /// The unknowns of the current iterate, scaled (the scheme decides their layout).
+    pub unknowns: DVector<f64>,
     /// Residual evaluations so far this step (the initial guess's included).
     pub evaluations: usize,
     /// Mobility solves so far this step.
@@ -33,29 +37,50 @@ pub struct ConstraintProgress {
     pub last: Option<(DVector<f64>, DVector<f64>)>,
     /// max_j |g_j| / dL of the latest iterate.
     pub max_residual_over_dl: f64,
-    /// Whether the latest iterate satisfies every constraint.
+    /// Whether the latest iterate is accepted.
     pub converged: bool,
 }
 
-/// Copy the accepted configuration and this step's external loads into the arrays.
-pub fn gather_step(
+/// Flatten 3-vectors into one column.
+pub fn flatten(vectors: &[Vec3]) -> DVector<f64> {
+    DVector::from_iterator(
+        3 * vectors.len(),
+        vectors.iter().flat_map(|v| v.iter().copied()),
+    )
+}
+
+/// The 3-vector at `index` of a flattened column.
+pub fn vector_at(column: &DVector<f64>, index: usize) -> Vec3 {
+    Vec3::new(
+        column[3 * index],
+        column[3 * index + 1],
+        column[3 * index + 2],
+    )
+}
+
+/// `Prepare`: copy the accepted configuration into the arrays and clear the internal
+/// torques (the explicit `Elastic` and `Drive` stages refill them).
+pub fn gather_configuration(
     mut arrays: ResMut<SolverArrays>,
-    beads: Query<(
-        &ParticleIndex,
-        &Position,
-        &Tangent,
-        &Radius,
-        &Force,
-        &Torque,
-    )>,
+    beads: Query<(&ParticleIndex, &Position, &Tangent, &Radius)>,
 ) {
-    for (index, position, tangent, radius, force, torque) in &beads {
+    for (index, position, tangent, radius) in &beads {
         let p = index.0;
         arrays.positions[p] = position.0;
         arrays.tangents[p] = tangent.0;
         arrays.radii[p] = radius.0;
-        arrays.external_forces[p] = force.0;
-        arrays.external_torques[p] = torque.0;
+    }
+    arrays.internal_torques.fill(Vec3::zeros());
+}
+
+/// `Constraint`, first: this step's external loads (barrier, user) into the arrays.
+pub fn gather_external_loads(
+    mut arrays: ResMut<SolverArrays>,
+    beads: Query<(&ParticleIndex, &Force, &Torque)>,
+) {
+    for (index, force, torque) in &beads {
+        arrays.external_forces[index.0] = force.0;
+        arrays.external_torques[index.0] = torque.0;
     }
 }
 
@@ -85,8 +110,8 @@ pub fn initial_multipliers(
     }
 }
 
-/// Build this step's Broyden state from the initial Jacobian of the configuration.
-pub fn start_broyden(
+/// Explicit schemes: the unknowns are the multipliers; J_0 = dg/dlambda under self-drag.
+pub fn start_explicit_solve(
     config: Res<SolverConfig>,
     clock: Res<SimClock>,
     fluid: Res<Fluid>,
@@ -94,11 +119,11 @@ pub fn start_broyden(
     mut progress: ResMut<ConstraintProgress>,
     mut failure: ResMut<Failure>,
 ) {
-    let (weight, _) = velocity_weights(config.scheme, arrays.previous_motion.is_some());
+    let (weight, _) = velocity_weights(config.scheme, arrays.history.is_some());
     let drag = LocalDrag::new(fluid.viscosity);
-    let dt_weight = weight * clock.dt;
+    let dt_weight = weight * clock.step_dt();
     let broyden = match config.initial_jacobian {
-        InitialJacobianSpec::LocalDrag => {
+        InitialJacobianSpec::LocalDrag | InitialJacobianSpec::Rpy | InitialJacobianSpec::Auto => {
             let blocks = arrays
                 .worms
                 .iter()
@@ -123,16 +148,17 @@ pub fn start_broyden(
             ))
         }
     };
-    *progress = ConstraintProgress::default();
+    *progress = ConstraintProgress {
+        unknowns: flatten(&arrays.multipliers),
+        ..Default::default()
+    };
     match broyden {
         Ok(b) => progress.broyden = Some(b),
-        Err(e) => {
-            failure.0 = Some(StepFailure::Jacobian { worm: e.block });
-        }
+        Err(e) => failure.0 = Some(StepFailure::Jacobian { worm: e.block }),
     }
 }
 
-/// Drive the `ConstraintIteration` schedule until the constraints hold.
+/// Drive the `ConstraintIteration` schedule until the iterate is accepted.
 pub fn solve_constraints(world: &mut World) {
     let max_iterations = world.resource::<SolverConfig>().max_iterations;
     loop {
@@ -156,13 +182,35 @@ pub fn solve_constraints(world: &mut World) {
     }
 }
 
-/// Iteration stage 1: total loads from the current multipliers.
-pub fn apply_constraint_loads(mut arrays: ResMut<SolverArrays>) {
-    apply_multipliers(&mut arrays);
+/// Explicit iteration stage 1: multipliers from the unknowns; total loads at t^n.
+pub fn apply_explicit_loads(progress: Res<ConstraintProgress>, mut arrays: ResMut<SolverArrays>) {
+    let SolverArrays {
+        worms,
+        tangents,
+        external_forces,
+        external_torques,
+        internal_torques,
+        forces,
+        torques,
+        multipliers,
+        ..
+    } = &mut *arrays;
+    for (j, l) in multipliers.iter_mut().enumerate() {
+        *l = vector_at(&progress.unknowns, j);
+    }
+    forces.copy_from_slice(external_forces);
+    for ((t, external), internal) in torques
+        .iter_mut()
+        .zip(&*external_torques)
+        .zip(&*internal_torques)
+    {
+        *t = external + internal;
+    }
+    add_constraint_loads(worms, tangents, multipliers, forces, torques);
 }
 
-/// Iteration stage 3: tentative kinematics from the current motion.
-pub fn advance_trial(
+/// Explicit iteration stage 3: tentative kinematics from the current motion.
+pub fn advance_explicit(
     config: Res<SolverConfig>,
     clock: Res<SimClock>,
     mut arrays: ResMut<SolverArrays>,
@@ -171,32 +219,48 @@ pub fn advance_trial(
         positions,
         tangents,
         motion,
-        previous_motion,
+        history,
         trial_positions,
         trial_tangents,
+        trial_rotations,
         ..
     } = &mut *arrays;
     let input = StepInput {
         scheme: config.scheme,
-        dt: clock.dt,
+        dt: clock.step_dt(),
         positions,
         tangents,
         motion,
-        previous: previous_motion.as_ref(),
+        previous: history.as_ref().map(|h| &h.motion),
     };
-    advance(&input, trial_positions, trial_tangents);
+    advance(&input, trial_positions, trial_tangents, trial_rotations);
 }
 
-fn flatten(vectors: &[Vec3]) -> DVector<f64> {
-    DVector::from_iterator(
-        3 * vectors.len(),
-        vectors.iter().flat_map(|v| v.iter().copied()),
-    )
+/// The secant update and the next unknowns, given the iterate's residual vector, unless
+/// the iterate is accepted.
+pub fn broyden_iterate(progress: &mut ConstraintProgress, residual: DVector<f64>) {
+    if progress.converged {
+        return;
+    }
+    let ConstraintProgress {
+        broyden,
+        last,
+        unknowns,
+        ..
+    } = progress;
+    let Some(broyden) = broyden.as_mut() else {
+        return;
+    };
+    if let Some((previous, s)) = last.take() {
+        broyden.update(&s, &(&residual - previous));
+    }
+    let s = broyden.step(&residual);
+    *unknowns += &s;
+    *last = Some((residual, s));
 }
 
-/// Iteration stage 4: residuals of the tentative configuration; if they are not yet
-/// small enough, the secant update and the next multipliers.
-pub fn residual_and_update(
+/// Explicit iteration stage 4: g_j of the tentative configuration; accept, or update.
+pub fn explicit_residual_and_update(
     config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut progress: ResMut<ConstraintProgress>,
@@ -212,26 +276,11 @@ pub fn residual_and_update(
     progress.evaluations += 1;
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
     progress.converged = progress.max_residual_over_dl < config.tolerance;
-    if progress.converged {
-        return;
-    }
-    let g = flatten(&arrays.residuals);
-    let ConstraintProgress { broyden, last, .. } = &mut *progress;
-    let Some(broyden) = broyden.as_mut() else {
-        return;
-    };
-    if let Some((g_previous, s)) = last.take() {
-        broyden.update(&s, &(&g - g_previous));
-    }
-    let s = broyden.step(&g);
-    for (j, l) in arrays.multipliers.iter_mut().enumerate() {
-        *l += nalgebra::Vector3::new(s[3 * j], s[3 * j + 1], s[3 * j + 2]);
-    }
-    *last = Some((g, s));
+    broyden_iterate(&mut progress, flatten(&arrays.residuals));
 }
 
 /// `Commit`: accept the step; scatter the new configuration and motion to the
-/// components, push the multiplier history, advance the clock, record diagnostics.
+/// components, record the multistep history and the multipliers, advance the clock.
 #[allow(clippy::too_many_arguments)]
 pub fn commit_step(
     mut clock: ResMut<SimClock>,
@@ -267,20 +316,32 @@ pub fn commit_step(
         tangents,
         trial_positions,
         trial_tangents,
+        trial_rotations,
         motion,
-        previous_motion,
+        external_forces,
+        external_torques,
+        history,
         ..
     } = &mut *arrays;
+    *history = Some(History {
+        positions: positions.clone(),
+        rotations: trial_rotations.clone(),
+        motion: motion.clone(),
+        external_forces: external_forces.clone(),
+        external_torques: external_torques.clone(),
+    });
     positions.copy_from_slice(trial_positions);
     tangents.copy_from_slice(trial_tangents);
-    match previous_motion {
-        Some(previous) => previous.clone_from(motion),
-        None => *previous_motion = Some(motion.clone()),
+    clock.substep += 1;
+    if clock.substep >= clock.substeps {
+        clock.substep = 0;
+        clock.step += 1;
     }
-    clock.step += 1;
-    clock.time = clock.step as f64 * clock.dt;
-    diagnostics.iterations = progress.evaluations.saturating_sub(1);
-    diagnostics.mobility_solves = progress.mobility_solves;
-    diagnostics.max_residual_over_dl = progress.max_residual_over_dl;
+    clock.time = clock.step as f64 * clock.dt + clock.substep as f64 * clock.step_dt();
     diagnostics.wall = diagnostics.started.map(|t| t.elapsed()).unwrap_or_default();
+    diagnostics.iterations += progress.evaluations.saturating_sub(1);
+    diagnostics.mobility_solves += progress.mobility_solves;
+    diagnostics.max_residual_over_dl = diagnostics
+        .max_residual_over_dl
+        .max(progress.max_residual_over_dl);
 }

@@ -27,7 +27,7 @@ fn head_pull_drifts_at_the_local_drag_velocity() {
     let mut simulation = Simulation::new(&resolved).unwrap();
     let heading = 40f64.to_radians();
     let force = 25.0 * Vec3::new(heading.cos(), heading.sin(), 0.0);
-    head_pull::add_head_pull(&mut simulation, force);
+    head_pull::add_head_pull(&mut simulation, force).unwrap();
     let start = com(&simulation, 0);
     run(&mut simulation, resolved.steps);
     let velocity = (com(&simulation, 0) - start) / simulation.clock().time;

@@ -6,9 +6,10 @@ mod common;
 
 use common::*;
 use wormsim::arrays::SolverArrays;
-use wormsim::components::{BeadOf, Torque};
 use wormsim::scene::schema::{DurationSpec, SchemeSpec, StepSpec};
-use wormsim::systems::constraint::{apply_multipliers, link_residuals};
+use wormsim::systems::constraint::{add_constraint_loads, link_residuals};
+use wormsim::systems::drive::add_drive_torques;
+use wormsim::systems::elastic::add_bending_torques;
 use wormsim::{Simulation, Vec3};
 
 #[test]
@@ -43,63 +44,59 @@ const FREE_SWIMMER_SHORT: &str = r#"Scene(
 fn internal_loads_are_force_free_and_torque_free() {
     let resolved = scene(FREE_SWIMMER_SHORT);
     let mut simulation = Simulation::new(&resolved).unwrap();
-    for _ in 0..200 {
-        simulation.step().unwrap();
-        // Elastic and drive torques of this step are pure couples: they sum to zero.
-        let world = simulation.world_mut();
-        let mut torques = world.query::<(&BeadOf, &Torque)>();
-        let (sum, scale) = torques
-            .iter(world)
-            .fold((Vec3::zeros(), 0.0f64), |(s, m), (_, t)| {
-                (s + t.0, m.max(t.0.norm()))
-            });
-        assert!(
-            sum.norm() < 1e-12 * scale,
-            "sum of tau^E + tau^D = {sum} (scale {scale})"
-        );
-    }
-    // Constraint loads of the accepted multipliers on the accepted configuration.
+    run(&mut simulation, 200);
     let live = simulation.world().resource::<SolverArrays>();
-    let mut arrays = SolverArrays::new(&[(
-        live.worms[0].entity,
-        live.entities.clone(),
-        live.worms[0].link_length,
-    )]);
-    arrays.positions.copy_from_slice(&live.positions);
-    arrays.tangents.copy_from_slice(&live.tangents);
-    arrays.multipliers.copy_from_slice(&live.multipliers);
-    apply_multipliers(&mut arrays);
-    let scale = arrays
+    let worm = &live.worms[0];
+    // Elastic and drive torques of the committed configuration are pure couples.
+    let mut internal = vec![Vec3::zeros(); live.positions.len()];
+    add_bending_torques(worm, &live.tangents, &mut internal);
+    add_drive_torques(worm, simulation.clock().time, &mut internal);
+    let sum: Vec3 = internal.iter().sum();
+    let scale = internal.iter().map(|t| t.norm()).fold(0.0, f64::max);
+    assert!(
+        sum.norm() < 1e-12 * scale,
+        "sum of tau^E + tau^D = {sum} (scale {scale})"
+    );
+    // Constraint loads of the accepted multipliers on the accepted configuration.
+    let mut forces = vec![Vec3::zeros(); live.positions.len()];
+    let mut torques = vec![Vec3::zeros(); live.positions.len()];
+    add_constraint_loads(
+        &live.worms,
+        &live.tangents,
+        &live.multipliers,
+        &mut forces,
+        &mut torques,
+    );
+    let scale = live
         .multipliers
         .iter()
         .map(|l| l.norm())
         .fold(0.0, f64::max);
-    let force: Vec3 = arrays.forces.iter().sum();
+    let force: Vec3 = forces.iter().sum();
     assert!(
         force.norm() < 1e-12 * scale,
         "sum F^C = {force} (|lambda| up to {scale})"
     );
-    let torque: Vec3 = (0..arrays.positions.len())
-        .map(|n| arrays.torques[n] + arrays.positions[n].cross(&arrays.forces[n]))
+    let torque: Vec3 = (0..live.positions.len())
+        .map(|n| torques[n] + live.positions[n].cross(&forces[n]))
         .sum();
-    let mut residuals = vec![Vec3::zeros(); arrays.link_count()];
-    link_residuals(
-        &arrays.worms,
-        &arrays.positions,
-        &arrays.tangents,
-        &mut residuals,
-    );
+    let mut residuals = vec![Vec3::zeros(); live.link_count()];
+    link_residuals(&live.worms, &live.positions, &live.tangents, &mut residuals);
     let expected: Vec3 = residuals
         .iter()
-        .zip(&arrays.multipliers)
+        .zip(&live.multipliers)
         .map(|(g, l)| g.cross(l))
         .sum();
     let bound: f64 = residuals
         .iter()
-        .zip(&arrays.multipliers)
+        .zip(&live.multipliers)
         .map(|(g, l)| g.norm() * l.norm())
         .sum();
-    println!("sum (tau^C + Y x F^C) = {torque}, sum g x lambda = {expected}, bound {bound:.3e}");
+    println!(
+        "|sum (tau^C + Y x F^C)| = {:.3e}, |sum g x lambda| = {:.3e}, bound {bound:.3e}",
+        torque.norm(),
+        expected.norm()
+    );
     assert!(torque.norm() <= bound + 1e-9 * scale);
     assert!((torque - expected).norm() < 1e-9 * scale);
 }
@@ -144,6 +141,7 @@ fn head_after_one_period(scheme: SchemeSpec, steps_per_period: usize) -> Vec3 {
         s.time.step = StepSpec::StepsPerPeriod(steps_per_period);
         s.time.duration = DurationSpec::Periods(1.0);
         s.solver.tolerance = 1e-11;
+        s.solver.kinematic_tolerance = 1e-11;
         s.solver.scheme = scheme;
     });
     let mut simulation = Simulation::new(&resolved).unwrap();
@@ -171,4 +169,10 @@ fn ab2_converges_at_second_order_and_euler_at_first() {
     assert!((ab2 - 2.0).abs() < 0.15, "Ab2 order {ab2}");
     let euler = observed_order(SchemeSpec::Euler, 2500);
     assert!((euler - 1.0).abs() < 0.15, "Euler order {euler}");
+}
+
+#[test]
+fn bdf2_converges_at_second_order() {
+    let bdf2 = observed_order(SchemeSpec::Bdf2, 300);
+    assert!((bdf2 - 2.0).abs() < 0.15, "Bdf2 order {bdf2}");
 }

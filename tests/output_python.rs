@@ -47,15 +47,15 @@ fn python() -> PathBuf {
 fn parquet_output_reads_back_in_pyarrow_and_polars() {
     let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("output_python");
     let scene = Path::new(env!("CARGO_TARGET_TMPDIR")).join("output_python.ron");
-    // Two worms, 0.5 periods at 4000 steps/period = 2000 steps, a frame every 100 steps
+    // Two worms, 1 period at 300 steps/period = 300 steps, a frame every 15 steps
     // (21 frames with the initial one) in parts of 4 frames.
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two_worms.ron"))
             .unwrap()
-            .replace("Periods(2.0)", "Periods(0.5)")
+            .replace("Periods(2.0)", "Periods(1.0)")
             .replace(
                 "frame_interval: PerPeriod(20), frames_per_part: 100",
-                "frame_interval: Steps(100), frames_per_part: 4",
+                "frame_interval: Steps(15), frames_per_part: 4",
             );
     std::fs::write(&scene, text).unwrap();
     let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
@@ -73,7 +73,7 @@ fn parquet_output_reads_back_in_pyarrow_and_polars() {
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_output.py"))
         .arg(&out)
         .args([
-            "--frames", "21", "--beads", "30", "--worms", "2", "--steps", "2000",
+            "--frames", "21", "--beads", "30", "--worms", "2", "--steps", "300",
         ])
         .output()
         .unwrap();

@@ -215,7 +215,7 @@ pub fn write_output(world: &mut World) {
         Cell::F64(diagnostics.max_residual_over_dl),
         Cell::F64(diagnostics.wall.as_secs_f64()),
     ]);
-    if clock.step % recorder.frame_every == 0
+    if clock.step.is_multiple_of(recorder.frame_every)
         && let Err(e) = record_frame(world)
     {
         world.resource_mut::<Failure>().0 = Some(StepFailure::Output(e.to_string()));

@@ -173,7 +173,16 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         );
     }
     check.positive("solver.tolerance", scene.solver.tolerance);
+    check.positive(
+        "solver.kinematic_tolerance",
+        scene.solver.kinematic_tolerance,
+    );
     check.at_least("solver.max_iterations", scene.solver.max_iterations, 1);
+    check.at_least(
+        "solver.broyden.jacobian_reuse_steps",
+        scene.solver.broyden.jacobian_reuse_steps,
+        1,
+    );
     check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
     if scene.worms.is_empty() {
         check.fail("worms", "[]", "a scene needs at least one worm");
@@ -328,6 +337,8 @@ pub fn stable_dt(worms: &[ResolvedWorm], viscosity: f64, scheme: SchemeSpec) -> 
     let stability_interval = match scheme {
         SchemeSpec::Euler => 2.0,
         SchemeSpec::Ab2 => 1.0,
+        // Bending is implicit: no step limit from it.
+        SchemeSpec::Bdf2 => return f64::INFINITY,
     };
     worms
         .iter()

@@ -222,9 +222,18 @@ impl Default for BarrierSpec {
 pub struct SolverSpec {
     /// Accept a step when every |g_j| < tolerance * dL. Default: 3.1e-4 (the paper's).
     pub tolerance: f64,
-    /// Broyden iterations allowed per step before the step fails. Default: 100.
+    /// `Bdf2` only: also require every position-update residual below
+    /// kinematic_tolerance * dL and every rotation-update residual below
+    /// kinematic_tolerance (radians). These residuals are errors in V dt itself, so they
+    /// must be far below a step's displacement. Default: 1e-7.
+    pub kinematic_tolerance: f64,
+    /// Broyden iterations allowed per step before the step is retried in halves.
+    /// Default: 100.
     pub max_iterations: usize,
-    /// The time integrator. Default: `Ab2`.
+    /// How many times a step that does not converge may be halved (into 2, 4, ... 2^k
+    /// substeps) before the run fails. Default: 4.
+    pub max_halvings: u32,
+    /// The time integrator. Default: `Bdf2`.
     pub scheme: SchemeSpec,
     /// Broyden's method options.
     pub broyden: BroydenSpec,
@@ -234,7 +243,9 @@ impl Default for SolverSpec {
     fn default() -> Self {
         Self {
             tolerance: 3.1e-4,
+            kinematic_tolerance: 1e-7,
             max_iterations: 100,
+            max_halvings: 4,
             scheme: SchemeSpec::default(),
             broyden: BroydenSpec::default(),
         }
@@ -247,38 +258,62 @@ pub enum SchemeSpec {
     /// First-order explicit Euler (for comparisons and order tests).
     Euler,
     /// Second-order Adams-Bashforth on positions and on the rotation of tangents, Euler for
-    /// the first step; forces explicit as in the paper's supplement.
-    #[default]
+    /// the first step; forces explicit as in the paper's supplement. Needs small steps
+    /// (about 4000 per period for the paper's free swimmer).
     Ab2,
+    /// Second-order backward differentiation with elastic, drive and constraint loads and
+    /// the mobility at the new time level (implicit Euler for the first step), solved for
+    /// positions, tangent rotations and multipliers together; barrier and user loads
+    /// extrapolated. Stable at a few hundred steps per period.
+    #[default]
+    Bdf2,
+}
+
+impl SchemeSpec {
+    /// Whether the scheme solves for the new configuration implicitly.
+    pub fn is_implicit(self) -> bool {
+        matches!(self, SchemeSpec::Bdf2)
+    }
 }
 
 /// Options of Broyden's method for the multipliers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BroydenSpec {
-    /// The initial Jacobian of each step. Default: `LocalDrag`.
+    /// The initial Jacobian of each step. Default: `Auto`.
     pub initial_jacobian: InitialJacobianSpec,
     /// Start each step from lambda = 3 l(n-1) - 3 l(n-2) + l(n-3) (the seed's eq. 14);
     /// otherwise from the last step's multipliers. Default: true.
     pub extrapolate: bool,
+    /// `Bdf2` only: reuse the inverted initial Jacobian for up to this many steps (it is
+    /// rebuilt sooner when a step needed more than two Broyden iterations, and whenever
+    /// dt or the scheme's weights change); 1 rebuilds it every step. Default: 20.
+    pub jacobian_reuse_steps: usize,
 }
 
 impl Default for BroydenSpec {
     fn default() -> Self {
         Self {
-            initial_jacobian: InitialJacobianSpec::LocalDrag,
+            initial_jacobian: InitialJacobianSpec::Auto,
             extrapolate: true,
+            jacobian_reuse_steps: 20,
         }
     }
 }
 
-/// How Broyden's initial Jacobian dg/dlambda is built each step.
+/// How Broyden's initial Jacobian is built each step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum InitialJacobianSpec {
-    /// The exact linearisation under isotropic self-drag, block-tridiagonal per worm.
+    /// `LocalDrag` with the `LocalDrag` backend (where it is exact), `Rpy` otherwise.
     #[default]
+    Auto,
+    /// The linearisation with each worm's own free-space RPY mobility (its beads'
+    /// interactions included, other worms and pillars left out), one block per worm.
+    /// Explicit schemes use `LocalDrag` in its place.
+    Rpy,
+    /// The linearisation under isotropic self-drag, one block per worm.
     LocalDrag,
-    /// A scaled identity (the plain secant method; for comparisons).
+    /// A scaled identity (the plain secant method; explicit schemes only, for comparisons).
     Identity,
 }
 

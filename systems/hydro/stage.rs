@@ -1,16 +1,18 @@
 //! The `Hydrodynamics` stage of each constraint iteration: one mobility solve of the
-//! current iterate's total loads at the accepted positions, through whichever backend
-//! the scene chose.
+//! current iterate's total loads, at the accepted positions for the explicit schemes and
+//! at the iterate's positions for the implicit one, through whichever backend the scene
+//! chose.
 
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
 use crate::mobility::Loads;
-use crate::resources::{Failure, Hydrodynamics};
+use crate::resources::{Failure, Hydrodynamics, SolverConfig};
 use crate::systems::solve::ConstraintProgress;
 use bevy_ecs::prelude::*;
 
 /// Solve (F, T) -> (V, Omega) for every bead.
 pub fn mobility_solve(
+    config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
     mut progress: ResMut<ConstraintProgress>,
@@ -18,6 +20,7 @@ pub fn mobility_solve(
 ) {
     let SolverArrays {
         positions,
+        trial_positions,
         radii,
         forces,
         torques,
@@ -25,7 +28,11 @@ pub fn mobility_solve(
         ..
     } = &mut *arrays;
     let loads = Loads {
-        positions,
+        positions: if config.scheme.is_implicit() {
+            trial_positions
+        } else {
+            positions
+        },
         radii,
         forces,
         torques,

@@ -36,9 +36,15 @@ pub fn run(simulation: &mut Simulation, steps: u64) {
     }
 }
 
-/// The free swimmer's speed V/(f L) over its last period, and the run's worst residual.
-pub fn free_swimmer_speed(steps_per_period: usize, periods: f64) -> (f64, Vec3, f64) {
+/// The free swimmer's speed V/(f L) over its last period with `scheme`, its
+/// displacement over that period, and the run's worst constraint residual.
+pub fn free_swimmer_speed(
+    scheme: scene::schema::SchemeSpec,
+    steps_per_period: usize,
+    periods: f64,
+) -> (f64, Vec3, f64) {
     let resolved = scene_file("free_swimmer.ron", |s| {
+        s.solver.scheme = scheme;
         s.time.step = scene::schema::StepSpec::StepsPerPeriod(steps_per_period);
         s.time.duration = scene::schema::DurationSpec::Periods(periods);
     });

@@ -1,0 +1,517 @@
+//! The implicit scheme (`Bdf2`, MODEL.md section 4): second-order backward
+//! differentiation with the elastic, drive and constraint loads and the mobility all at
+//! the new time level, implicit Euler for the first step after a start or a restart.
+//! Per bead,
+//!   R_Y = Y^{n+1} - Y* - c dt V^{n+1},   R_theta = theta^{n+1} - theta* - c dt Omega^{n+1},
+//! with Y* = Y^n + (Y^n - Y^{n-1})/3, theta* = theta^n/3 and c = 2/3 (BDF2; Y* = Y^n,
+//! theta* = 0, c = 1 for implicit Euler), t^{n+1} = exp(theta^{n+1}) t^n (the Lie-group
+//! form of BDF2 on the tangents), and per link g_j(Y^{n+1}, t^{n+1}) = 0. The unknowns
+//! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
+//! from extrapolation and from a Jacobian of the same equations with each worm's own
+//! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
+//! worm. Barrier and user loads are explicit, extrapolated as 2 F^n - F^{n-1}.
+
+use crate::Vec3;
+use crate::arrays::{SolverArrays, WormLayout};
+use crate::engine::StepFailure;
+use crate::resources::{Failure, Fluid, SimClock, SolverConfig};
+use crate::scene::schema::InitialJacobianSpec;
+use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
+use crate::systems::constraint::{add_constraint_loads, link_residuals};
+use crate::systems::drive::add_drive_torques;
+use crate::systems::elastic::add_bending_torques;
+use crate::systems::hydro::local::LocalDrag;
+use crate::systems::hydro::rpy::Rpy;
+use crate::systems::integrate::{rotate, velocity_weights};
+use crate::systems::solve::{ConstraintProgress, broyden_iterate, vector_at};
+use bevy_ecs::prelude::*;
+use nalgebra::{DMatrix, DVector};
+
+/// The fixed parts of this step's equations.
+#[derive(Resource, Debug, Default, Clone)]
+pub struct ImplicitStep {
+    /// c, the weight of dt V^{n+1}.
+    pub weight: f64,
+    /// The step's dt.
+    pub dt: f64,
+    /// t^{n+1}, where the drive is evaluated.
+    pub time: f64,
+    /// Y* per bead.
+    pub target_positions: Vec<Vec3>,
+    /// theta* per bead.
+    pub target_rotations: Vec<Vec3>,
+    /// Extrapolated external forces.
+    pub external_forces: Vec<Vec3>,
+    /// Extrapolated external torques.
+    pub external_torques: Vec<Vec3>,
+    /// Start of each worm's block in the unknown vector.
+    pub offsets: Vec<usize>,
+    /// Multiplier scale per worm: lambda = lambda_scale * unknown.
+    pub multiplier_scales: Vec<f64>,
+}
+
+/// The inverted initial Jacobian, kept across steps while it stays good.
+#[derive(Resource, Debug, Default, Clone, PartialEq)]
+pub struct JacobianCache {
+    /// The inverse blocks, if built.
+    pub inverses: Option<InverseBlocks>,
+    /// The (weight c, dt) it was built for.
+    pub built_for: (f64, f64),
+    /// Steps it has been used for.
+    pub age: usize,
+    /// Residual evaluations the last accepted step needed.
+    pub last_evaluations: usize,
+}
+
+impl JacobianCache {
+    /// Whether the cached inverse may serve a step with weight c and `dt`.
+    fn serves(&self, weight: f64, dt: f64, reuse_steps: usize) -> bool {
+        self.inverses.is_some()
+            && self.built_for == (weight, dt)
+            && self.age < reuse_steps
+            && self.last_evaluations <= 3
+    }
+}
+
+/// Length of a worm's block of unknowns: 3N positions, 3N rotations, 3(N-1) multipliers.
+fn block_len(beads: usize) -> usize {
+    9 * beads - 3
+}
+
+/// Where a worm's unknowns sit within its block.
+struct BlockLayout {
+    beads: usize,
+}
+
+impl BlockLayout {
+    fn position(&self, n: usize) -> usize {
+        3 * n
+    }
+    fn rotation(&self, n: usize) -> usize {
+        3 * (self.beads + n)
+    }
+    fn multiplier(&self, j: usize) -> usize {
+        3 * (2 * self.beads + j)
+    }
+}
+
+fn read(x: &[f64], at: usize) -> Vec3 {
+    Vec3::new(x[at], x[at + 1], x[at + 2])
+}
+
+fn write(x: &mut [f64], at: usize, v: Vec3) {
+    x[at..at + 3].copy_from_slice(v.as_slice());
+}
+
+/// A worm's unknowns unpacked into physical quantities, in local bead order.
+struct WormIterate {
+    positions: Vec<Vec3>,
+    rotations: Vec<Vec3>,
+    tangents: Vec<Vec3>,
+    multipliers: Vec<Vec3>,
+}
+
+fn unpack(
+    x: &[f64],
+    worm: &WormLayout,
+    tangents_now: &[Vec3],
+    multiplier_scale: f64,
+) -> WormIterate {
+    let beads = worm.beads.len();
+    let layout = BlockLayout { beads };
+    let positions: Vec<Vec3> = (0..beads)
+        .map(|n| worm.link_length * read(x, layout.position(n)))
+        .collect();
+    let rotations: Vec<Vec3> = (0..beads).map(|n| read(x, layout.rotation(n))).collect();
+    let tangents = (0..beads)
+        .map(|n| rotate(tangents_now[n], rotations[n]))
+        .collect();
+    let multipliers = (0..beads - 1)
+        .map(|j| multiplier_scale * read(x, layout.multiplier(j)))
+        .collect();
+    WormIterate {
+        positions,
+        rotations,
+        tangents,
+        multipliers,
+    }
+}
+
+/// A copy of `worm` whose beads and links are numbered from zero (for per-worm arrays).
+fn local(worm: &WormLayout) -> WormLayout {
+    WormLayout {
+        beads: 0..worm.beads.len(),
+        links: 0..worm.links.len(),
+        ..worm.clone()
+    }
+}
+
+/// Loads (F, T) of one worm's iterate: extrapolated external, internal at `time`, and
+/// constraint loads with the iterate's tangents.
+fn worm_loads(
+    worm: &WormLayout,
+    iterate: &WormIterate,
+    external_forces: &[Vec3],
+    external_torques: &[Vec3],
+    time: f64,
+) -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut forces = external_forces.to_vec();
+    let mut torques = external_torques.to_vec();
+    let worm = local(worm);
+    add_bending_torques(&worm, &iterate.tangents, &mut torques);
+    add_drive_torques(&worm, time, &mut torques);
+    add_constraint_loads(
+        std::slice::from_ref(&worm),
+        &iterate.tangents,
+        &iterate.multipliers,
+        &mut forces,
+        &mut torques,
+    );
+    (forces, torques)
+}
+
+/// Scaled residual block of one worm given its iterate and motion.
+#[allow(clippy::too_many_arguments)]
+fn residual_block(
+    worm: &WormLayout,
+    iterate: &WormIterate,
+    velocities: &[Vec3],
+    angular_velocities: &[Vec3],
+    target_positions: &[Vec3],
+    target_rotations: &[Vec3],
+    step_weight: f64,
+    out: &mut [f64],
+) {
+    let beads = worm.beads.len();
+    let layout = BlockLayout { beads };
+    let dl = worm.link_length;
+    for n in 0..beads {
+        let r_y = iterate.positions[n] - target_positions[n] - step_weight * velocities[n];
+        let r_theta =
+            iterate.rotations[n] - target_rotations[n] - step_weight * angular_velocities[n];
+        write(out, layout.position(n), r_y / dl);
+        write(out, layout.rotation(n), r_theta);
+    }
+    let mut g = vec![Vec3::zeros(); beads - 1];
+    link_residuals(
+        std::slice::from_ref(&local(worm)),
+        &iterate.positions,
+        &iterate.tangents,
+        &mut g,
+    );
+    for (j, g_j) in g.iter().enumerate() {
+        write(out, layout.multiplier(j), g_j / dl);
+    }
+}
+
+/// The 6N x 6N mobility of one worm's beads at `positions` used by the Jacobian model:
+/// generalized vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}].
+fn worm_mobility(
+    kind: InitialJacobianSpec,
+    viscosity: f64,
+    positions: &[Vec3],
+    radius: f64,
+) -> DMatrix<f64> {
+    let n = positions.len();
+    let mut m = DMatrix::zeros(6 * n, 6 * n);
+    let drag = LocalDrag::new(viscosity);
+    for p in 0..n {
+        for d in 0..3 {
+            m[(3 * p + d, 3 * p + d)] = drag.translational(radius);
+            m[(3 * (n + p) + d, 3 * (n + p) + d)] = drag.rotational(radius);
+        }
+    }
+    if kind == InitialJacobianSpec::LocalDrag {
+        return m;
+    }
+    let rpy = Rpy::new(viscosity);
+    for p in 0..n {
+        for q in (0..n).filter(|&q| q != p) {
+            let Some(blocks) = rpy.pair(positions[p] - positions[q], radius, radius) else {
+                continue;
+            };
+            m.fixed_view_mut::<3, 3>(3 * p, 3 * q)
+                .copy_from(&blocks.translation);
+            m.fixed_view_mut::<3, 3>(3 * (n + p), 3 * (n + q))
+                .copy_from(&blocks.rotation);
+            m.fixed_view_mut::<3, 3>(3 * (n + p), 3 * q)
+                .copy_from(&blocks.coupling);
+            m.fixed_view_mut::<3, 3>(3 * p, 3 * (n + q))
+                .copy_from(&blocks.coupling);
+        }
+    }
+    m
+}
+
+/// Everything the Jacobian model of one worm needs.
+struct WormModel<'a> {
+    worm: &'a WormLayout,
+    tangents_now: &'a [Vec3],
+    target_positions: &'a [Vec3],
+    target_rotations: &'a [Vec3],
+    external_forces: &'a [Vec3],
+    external_torques: &'a [Vec3],
+    mobility: DMatrix<f64>,
+    step: &'a ImplicitStep,
+    multiplier_scale: f64,
+}
+
+impl WormModel<'_> {
+    /// The scaled residual with the model mobility in place of the backend.
+    fn residual(&self, x: &[f64]) -> DVector<f64> {
+        let beads = self.worm.beads.len();
+        let iterate = unpack(x, self.worm, self.tangents_now, self.multiplier_scale);
+        let (forces, torques) = worm_loads(
+            self.worm,
+            &iterate,
+            self.external_forces,
+            self.external_torques,
+            self.step.time,
+        );
+        let loads = DVector::from_iterator(
+            6 * beads,
+            forces
+                .iter()
+                .chain(&torques)
+                .flat_map(|v| v.iter().copied()),
+        );
+        let motion = &self.mobility * loads;
+        let velocities: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, p)).collect();
+        let angular: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, beads + p)).collect();
+        let step_weight = self.step.weight * self.step.dt;
+        let scaled_v: Vec<Vec3> = velocities.iter().map(|v| v * step_weight).collect();
+        let scaled_w: Vec<Vec3> = angular.iter().map(|w| w * step_weight).collect();
+        let mut out = DVector::zeros(block_len(beads));
+        residual_block(
+            self.worm,
+            &iterate,
+            &scaled_v,
+            &scaled_w,
+            self.target_positions,
+            self.target_rotations,
+            1.0,
+            out.as_mut_slice(),
+        );
+        out
+    }
+
+    /// dR/dx by forward differences at `x`.
+    fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        const STEP: f64 = 1e-7;
+        let base = self.residual(x);
+        let mut jacobian = DMatrix::zeros(x.len(), x.len());
+        let mut probe = x.to_vec();
+        for k in 0..x.len() {
+            let h = STEP * x[k].abs().max(1.0);
+            probe[k] = x[k] + h;
+            let column = (self.residual(&probe) - &base) / h;
+            jacobian.set_column(k, &column);
+            probe[k] = x[k];
+        }
+        jacobian
+    }
+}
+
+/// `Constraint` (implicit): fix this step's targets, start the unknowns from
+/// extrapolation and build (or reuse) Broyden's initial inverse Jacobian.
+#[allow(clippy::too_many_arguments)]
+pub fn start_implicit_solve(
+    config: Res<SolverConfig>,
+    mut cache: ResMut<JacobianCache>,
+    clock: Res<SimClock>,
+    fluid: Res<Fluid>,
+    arrays: Res<SolverArrays>,
+    mut step: ResMut<ImplicitStep>,
+    mut progress: ResMut<ConstraintProgress>,
+    mut failure: ResMut<Failure>,
+) {
+    let history = arrays.history.as_ref();
+    let (weight, _) = velocity_weights(config.scheme, history.is_some());
+    let dt = clock.step_dt();
+    let count = arrays.positions.len();
+    let mut targets = ImplicitStep {
+        weight,
+        dt,
+        time: clock.time + dt,
+        target_positions: arrays.positions.clone(),
+        target_rotations: vec![Vec3::zeros(); count],
+        external_forces: arrays.external_forces.clone(),
+        external_torques: arrays.external_torques.clone(),
+        offsets: Vec::new(),
+        multiplier_scales: Vec::new(),
+    };
+    if let Some(h) = history {
+        for p in 0..count {
+            targets.target_positions[p] += (arrays.positions[p] - h.positions[p]) / 3.0;
+            targets.target_rotations[p] = h.rotations[p] / 3.0;
+            targets.external_forces[p] = 2.0 * arrays.external_forces[p] - h.external_forces[p];
+            targets.external_torques[p] = 2.0 * arrays.external_torques[p] - h.external_torques[p];
+        }
+    }
+    let drag = LocalDrag::new(fluid.viscosity);
+    let total: usize = arrays.worms.iter().map(|w| block_len(w.beads.len())).sum();
+    let mut unknowns = DVector::zeros(total);
+    let mut offset = 0;
+    for worm in &arrays.worms {
+        let beads = worm.beads.len();
+        let layout = BlockLayout { beads };
+        let a = arrays.radii[worm.beads.start];
+        // A multiplier change of one unit moves a bead by about one link length.
+        let scale = worm.link_length / (weight * dt * drag.translational(a));
+        let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads)];
+        for (n, p) in worm.beads.clone().enumerate() {
+            let (guess_position, guess_rotation) = match history {
+                Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
+                None => (arrays.positions[p], Vec3::zeros()),
+            };
+            write(x, layout.position(n), guess_position / worm.link_length);
+            write(x, layout.rotation(n), guess_rotation);
+        }
+        for (j, link) in worm.links.clone().enumerate() {
+            write(x, layout.multiplier(j), arrays.multipliers[link] / scale);
+        }
+        targets.offsets.push(offset);
+        targets.multiplier_scales.push(scale);
+        offset += block_len(beads);
+    }
+    if !cache.serves(weight, dt, config.jacobian_reuse_steps) {
+        let blocks = arrays
+            .worms
+            .iter()
+            .enumerate()
+            .map(|(w, worm)| {
+                let range = worm.beads.clone();
+                let model = WormModel {
+                    worm,
+                    tangents_now: &arrays.tangents[range.clone()],
+                    target_positions: &targets.target_positions[range.clone()],
+                    target_rotations: &targets.target_rotations[range.clone()],
+                    external_forces: &targets.external_forces[range.clone()],
+                    external_torques: &targets.external_torques[range.clone()],
+                    mobility: worm_mobility(
+                        config.initial_jacobian,
+                        fluid.viscosity,
+                        &arrays.positions[range.clone()],
+                        arrays.radii[range.start],
+                    ),
+                    step: &targets,
+                    multiplier_scale: targets.multiplier_scales[w],
+                };
+                let start = targets.offsets[w];
+                let x = &unknowns.as_slice()[start..start + block_len(worm.beads.len())];
+                (start..start + x.len(), model.jacobian(x))
+            })
+            .collect();
+        match invert_blocks(blocks) {
+            Ok(inverses) => {
+                *cache = JacobianCache {
+                    inverses: Some(inverses),
+                    built_for: (weight, dt),
+                    age: 0,
+                    last_evaluations: 0,
+                };
+            }
+            Err(e) => {
+                failure.0 = Some(StepFailure::Jacobian { worm: e.block });
+                return;
+            }
+        }
+    }
+    cache.age += 1;
+    *progress = ConstraintProgress {
+        unknowns,
+        broyden: cache.inverses.clone().map(Broyden::from_inverses),
+        ..Default::default()
+    };
+    *step = targets;
+}
+
+/// Implicit iteration stage 1: the iterate from the unknowns; its total loads.
+pub fn apply_implicit_loads(
+    step: Res<ImplicitStep>,
+    progress: Res<ConstraintProgress>,
+    mut arrays: ResMut<SolverArrays>,
+) {
+    let arrays = &mut *arrays;
+    for (w, worm) in arrays.worms.iter().enumerate() {
+        let range = worm.beads.clone();
+        let start = step.offsets[w];
+        let x = &progress.unknowns.as_slice()[start..start + block_len(range.len())];
+        let iterate = unpack(
+            x,
+            worm,
+            &arrays.tangents[range.clone()],
+            step.multiplier_scales[w],
+        );
+        let (forces, torques) = worm_loads(
+            worm,
+            &iterate,
+            &step.external_forces[range.clone()],
+            &step.external_torques[range.clone()],
+            step.time,
+        );
+        arrays.trial_positions[range.clone()].copy_from_slice(&iterate.positions);
+        arrays.trial_rotations[range.clone()].copy_from_slice(&iterate.rotations);
+        arrays.trial_tangents[range.clone()].copy_from_slice(&iterate.tangents);
+        arrays.multipliers[worm.links.clone()].copy_from_slice(&iterate.multipliers);
+        arrays.forces[range.clone()].copy_from_slice(&forces);
+        arrays.torques[range].copy_from_slice(&torques);
+    }
+}
+
+/// Implicit iteration stages 3 and 4: the residuals of the iterate; accept, or update.
+pub fn implicit_residual_and_update(
+    config: Res<SolverConfig>,
+    mut cache: ResMut<JacobianCache>,
+    step: Res<ImplicitStep>,
+    mut arrays: ResMut<SolverArrays>,
+    mut progress: ResMut<ConstraintProgress>,
+) {
+    let arrays = &mut *arrays;
+    let mut residual = DVector::zeros(progress.unknowns.len());
+    let step_weight = step.weight * step.dt;
+    for (w, worm) in arrays.worms.iter().enumerate() {
+        let range = worm.beads.clone();
+        let iterate = WormIterate {
+            positions: arrays.trial_positions[range.clone()].to_vec(),
+            rotations: arrays.trial_rotations[range.clone()].to_vec(),
+            tangents: arrays.trial_tangents[range.clone()].to_vec(),
+            multipliers: arrays.multipliers[worm.links.clone()].to_vec(),
+        };
+        let start = step.offsets[w];
+        let out = &mut residual.as_mut_slice()[start..start + block_len(range.len())];
+        residual_block(
+            worm,
+            &iterate,
+            &arrays.motion.velocities[range.clone()],
+            &arrays.motion.angular_velocities[range.clone()],
+            &step.target_positions[range.clone()],
+            &step.target_rotations[range.clone()],
+            step_weight,
+            out,
+        );
+        let layout = BlockLayout { beads: range.len() };
+        for p in range.clone() {
+            let n = p - range.start;
+            arrays.position_residuals[p] = worm.link_length * read(out, layout.position(n));
+            arrays.rotation_residuals[p] = read(out, layout.rotation(n));
+        }
+        for (j, link) in worm.links.clone().enumerate() {
+            arrays.residuals[link] = worm.link_length * read(out, layout.multiplier(j));
+        }
+    }
+    progress.evaluations += 1;
+    let kinematic = step
+        .offsets
+        .iter()
+        .zip(&arrays.worms)
+        .flat_map(|(start, worm)| residual.as_slice()[*start..*start + 6 * worm.beads.len()].iter())
+        .fold(0.0f64, |m, r| m.max(r.abs()));
+    progress.max_residual_over_dl = arrays.max_residual_over_dl();
+    progress.converged =
+        progress.max_residual_over_dl < config.tolerance && kinematic < config.kinematic_tolerance;
+    if progress.converged {
+        cache.last_evaluations = progress.evaluations;
+    }
+    broyden_iterate(&mut progress, residual);
+}
