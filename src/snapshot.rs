@@ -10,7 +10,10 @@ use crate::components::{AngularVelocity, Multipliers, ParticleIndex, Position, T
 use crate::engine::Simulation;
 use crate::mobility::Motion;
 use crate::resources::SimClock;
+use crate::systems::implicit::JacobianCache;
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// The multistep history of the last accepted step, per bead in particle order (see
@@ -29,6 +32,21 @@ pub struct HistoryState {
     pub external_forces: Vec<[f64; 3]>,
     /// External torques of the last step.
     pub external_torques: Vec<[f64; 3]>,
+}
+
+/// The implicit scheme's reusable inverse Jacobian (see
+/// [`crate::systems::implicit::JacobianCache`]), so a resumed run iterates exactly as the
+/// uninterrupted one would.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JacobianState {
+    /// The (weight c, dt) it was built for.
+    pub built_for: (f64, f64),
+    /// Steps it has served.
+    pub age: usize,
+    /// Residual evaluations of the last accepted step.
+    pub last_evaluations: usize,
+    /// Each block: first index, size, entries in column-major order.
+    pub blocks: Vec<(usize, usize, Vec<f64>)>,
 }
 
 /// A simulation's state at the end of an accepted step.
@@ -54,6 +72,8 @@ pub struct Snapshot {
     pub multipliers: Vec<[f64; 3]>,
     /// Per worm, the multipliers of the last three steps, newest first.
     pub multiplier_history: Vec<Vec<Vec<[f64; 3]>>>,
+    /// The implicit scheme's cached inverse Jacobian, if any.
+    pub jacobian: Option<JacobianState>,
 }
 
 /// A snapshot does not fit the simulation it is restored into.
@@ -110,6 +130,18 @@ impl Simulation {
             }),
             multipliers: plain(&arrays.multipliers),
             multiplier_history,
+            jacobian: {
+                let cache = world.resource::<JacobianCache>();
+                cache.inverses.as_ref().map(|inverses| JacobianState {
+                    built_for: cache.built_for,
+                    age: cache.age,
+                    last_evaluations: cache.last_evaluations,
+                    blocks: inverses
+                        .iter()
+                        .map(|(range, m)| (range.start, range.len(), m.as_slice().to_vec()))
+                        .collect(),
+                })
+            },
         }
     }
 
@@ -149,6 +181,31 @@ impl Simulation {
                 }
             }
         }
+        let cache = match &snapshot.jacobian {
+            None => JacobianCache::default(),
+            Some(state) => {
+                let mut blocks = Vec::with_capacity(state.blocks.len());
+                for (start, size, entries) in &state.blocks {
+                    if entries.len() != size * size {
+                        return Err(SnapshotMismatch {
+                            what: "Jacobian block entries",
+                            expected: size * size,
+                            found: entries.len(),
+                        });
+                    }
+                    blocks.push((
+                        *start..start + size,
+                        DMatrix::from_column_slice(*size, *size, entries),
+                    ));
+                }
+                JacobianCache {
+                    inverses: Some(Arc::new(blocks)),
+                    built_for: state.built_for,
+                    age: state.age,
+                    last_evaluations: state.last_evaluations,
+                }
+            }
+        };
         *world.resource_mut::<SimClock>() = SimClock {
             time: snapshot.time,
             ..SimClock::new(snapshot.dt)
@@ -177,6 +234,7 @@ impl Simulation {
             arrays.history = history;
             arrays.worms.clone()
         };
+        *world.resource_mut::<JacobianCache>() = cache;
         for (layout, history) in worms.iter().zip(&snapshot.multiplier_history) {
             if let Some(mut multipliers) = world.get_mut::<Multipliers>(layout.entity) {
                 multipliers.history = history.iter().map(|h| vectors(h)).collect();
