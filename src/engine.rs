@@ -244,7 +244,11 @@ impl Simulation {
                 matches!(failure, StepFailure::NotConverged { .. }) && halvings < max_halvings;
             if !retry {
                 self.world.resource_mut::<SimClock>().substeps = 1;
-                return Err(self.step_error(clock, failure));
+                let mut error = self.step_error(clock, failure);
+                if halvings > 0 {
+                    error.location += &format!(", also as {} substeps", 1u32 << halvings);
+                }
+                return Err(error);
             }
             // The first attempt commits nothing before it fails (one substep), so the
             // state now is the accepted state before the step: keep it for every retry.
@@ -256,13 +260,13 @@ impl Simulation {
                 location: String::new(),
             })?;
             halvings += 1;
+            self.world.resource_mut::<StepDiagnostics>().substeps = 1 << halvings;
             self.world.resource_mut::<SolverArrays>().history = None;
             let mut clock_now = self.world.resource_mut::<SimClock>();
             clock_now.substeps = 1 << halvings;
             clock_now.substep = 0;
         }
         if halvings > 0 {
-            self.world.resource_mut::<StepDiagnostics>().substeps = 1 << halvings;
             self.world.resource_mut::<SimClock>().substeps = 1;
             // The history is at the substep's dt: restart the multistep scheme.
             self.world.resource_mut::<SolverArrays>().history = None;
@@ -343,8 +347,8 @@ impl Simulation {
     }
 
     /// Diagnostics of the last accepted step.
-    pub fn diagnostics(&self) -> StepDiagnostics {
-        *self.world.resource::<StepDiagnostics>()
+    pub fn diagnostics(&self) -> &StepDiagnostics {
+        self.world.resource::<StepDiagnostics>()
     }
 
     /// Bead positions of every worm, head first, worms in output order.

@@ -101,17 +101,20 @@ fn describe(scene: &ResolvedScene) -> String {
         "time: dt = {:.6e}{per_period}, {} steps, frame every {} steps, {} frames per part",
         scene.dt, scene.steps, scene.frame_every, scene.frames_per_part
     ));
-    let margin = scene.dt / scene.stable_dt_estimate;
-    lines.push(format!(
-        "stability: estimated largest stable dt {:.3e} (dt is {:.2}x of it{})",
-        scene.stable_dt_estimate,
-        margin,
-        if margin > 1.0 {
+    if scene.stable_dt_estimate.is_finite() {
+        let margin = scene.dt / scene.stable_dt_estimate;
+        let warning = if margin > 1.0 {
             "; the run may go unstable"
         } else {
             ""
-        }
-    ));
+        };
+        lines.push(format!(
+            "stability: estimated largest stable dt {:.3e} (dt is {margin:.2}x of it{warning})",
+            scene.stable_dt_estimate
+        ));
+    } else {
+        lines.push("stability: bending is implicit, no step limit from it".into());
+    }
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")
 }
@@ -158,6 +161,13 @@ fn print_summary(scene: &ResolvedScene, summary: &RunSummary, out: &Path) {
         "constraints: max |g_j|/dL = {:.3e}; {:.2} iterations and {:.2} mobility solves per step",
         summary.max_residual_over_dl, summary.mean_iterations, summary.mean_mobility_solves
     );
+    if summary.retried_steps > 0 {
+        println!(
+            "{} steps did not converge at the full dt and were retried in substeps (see the \
+             substeps column of steps/)",
+            summary.retried_steps
+        );
+    }
     println!("output: {}", out.display());
 }
 

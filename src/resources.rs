@@ -82,13 +82,16 @@ pub struct SolverConfig {
 pub struct Hydrodynamics(pub Box<dyn Mobility>);
 
 /// What the last accepted step cost and how well it converged, summed over its
-/// substeps and over attempts that were retried.
-#[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
+/// substeps and over the attempts that failed and were retried (their work is real).
+#[derive(Resource, Debug, Clone, PartialEq, Default)]
 pub struct StepDiagnostics {
     /// Broyden iterations (residual evaluations after each initial guess).
     pub iterations: usize,
     /// Mobility solves (one per residual evaluation, the initial ones included).
     pub mobility_solves: usize,
+    /// The largest scaled residual of every evaluation, in order (|g_j|/dL; for `Bdf2`
+    /// also the position residuals over dL and the rotation residuals).
+    pub residual_history: Vec<f64>,
     /// The largest accepted max_j |g_j| / dL.
     pub max_residual_over_dl: f64,
     /// Substeps the step finally took (1 unless it was retried in halves).

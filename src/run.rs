@@ -52,6 +52,8 @@ pub struct RunSummary {
     pub mean_iterations: f64,
     /// Mean mobility solves per step.
     pub mean_mobility_solves: f64,
+    /// Steps that did not converge at the full dt and were retried in substeps.
+    pub retried_steps: u64,
     /// Wall time of the stepping.
     pub wall: Duration,
 }
@@ -106,6 +108,7 @@ pub fn run_to_end(
     let window_start_step = scene.steps - window_steps;
     let mut window_start = centres_of_mass(simulation);
     let (mut iterations, mut solves, mut worst) = (0usize, 0usize, 0.0f64);
+    let mut retried_steps = 0;
     let mut taken = 0u64;
     let outcome = loop {
         if simulation.clock().step >= scene.steps {
@@ -119,6 +122,7 @@ pub fn run_to_end(
         iterations += diagnostics.iterations;
         solves += diagnostics.mobility_solves;
         worst = worst.max(diagnostics.max_residual_over_dl);
+        retried_steps += u64::from(diagnostics.substeps > 1);
         if simulation.clock().step == window_start_step {
             window_start = centres_of_mass(simulation);
         }
@@ -147,6 +151,7 @@ pub fn run_to_end(
         max_residual_over_dl: worst,
         mean_iterations: iterations as f64 / steps,
         mean_mobility_solves: solves as f64 / steps,
+        retried_steps,
         wall: start.elapsed(),
     })
 }

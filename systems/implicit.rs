@@ -14,7 +14,7 @@
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
 use crate::engine::StepFailure;
-use crate::resources::{Failure, Fluid, SimClock, SolverConfig};
+use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
 use crate::scene::schema::InitialJacobianSpec;
 use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
@@ -23,7 +23,7 @@ use crate::systems::elastic::add_bending_torques;
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::hydro::rpy::Rpy;
 use crate::systems::integrate::{rotate, velocity_weights};
-use crate::systems::solve::{ConstraintProgress, broyden_iterate, vector_at};
+use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
 
@@ -460,9 +460,11 @@ pub fn apply_implicit_loads(
 }
 
 /// Implicit iteration stages 3 and 4: the residuals of the iterate; accept, or update.
+#[allow(clippy::too_many_arguments)]
 pub fn implicit_residual_and_update(
     config: Res<SolverConfig>,
     mut cache: ResMut<JacobianCache>,
+    mut diagnostics: ResMut<StepDiagnostics>,
     step: Res<ImplicitStep>,
     mut arrays: ResMut<SolverArrays>,
     mut progress: ResMut<ConstraintProgress>,
@@ -500,7 +502,6 @@ pub fn implicit_residual_and_update(
             arrays.residuals[link] = worm.link_length * read(out, layout.multiplier(j));
         }
     }
-    progress.evaluations += 1;
     let kinematic = step
         .offsets
         .iter()
@@ -508,6 +509,7 @@ pub fn implicit_residual_and_update(
         .flat_map(|(start, worm)| residual.as_slice()[*start..*start + 6 * worm.beads.len()].iter())
         .fold(0.0f64, |m, r| m.max(r.abs()));
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
+    record_evaluation(&mut progress, &mut diagnostics, residual.amax());
     progress.converged =
         progress.max_residual_over_dl < config.tolerance && kinematic < config.kinematic_tolerance;
     if progress.converged {

@@ -31,8 +31,6 @@ pub struct ConstraintProgress {
     pub unknowns: DVector<f64>,
     /// Residual evaluations so far this step (the initial guess's included).
     pub evaluations: usize,
-    /// Mobility solves so far this step.
-    pub mobility_solves: usize,
     /// The last residual vector and the step that produced it (for the secant update).
     pub last: Option<(DVector<f64>, DVector<f64>)>,
     /// max_j |g_j| / dL of the latest iterate.
@@ -236,6 +234,19 @@ pub fn advance_explicit(
     advance(&input, trial_positions, trial_tangents, trial_rotations);
 }
 
+/// Count an evaluation of the residual whose largest scaled entry is `largest`.
+pub fn record_evaluation(
+    progress: &mut ConstraintProgress,
+    diagnostics: &mut StepDiagnostics,
+    largest: f64,
+) {
+    if progress.evaluations > 0 {
+        diagnostics.iterations += 1;
+    }
+    progress.evaluations += 1;
+    diagnostics.residual_history.push(largest);
+}
+
 /// The secant update and the next unknowns, given the iterate's residual vector, unless
 /// the iterate is accepted.
 pub fn broyden_iterate(progress: &mut ConstraintProgress, residual: DVector<f64>) {
@@ -264,6 +275,7 @@ pub fn explicit_residual_and_update(
     config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut progress: ResMut<ConstraintProgress>,
+    mut diagnostics: ResMut<StepDiagnostics>,
 ) {
     let SolverArrays {
         worms,
@@ -273,8 +285,9 @@ pub fn explicit_residual_and_update(
         ..
     } = &mut *arrays;
     link_residuals(worms, trial_positions, trial_tangents, residuals);
-    progress.evaluations += 1;
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
+    let largest = progress.max_residual_over_dl;
+    record_evaluation(&mut progress, &mut diagnostics, largest);
     progress.converged = progress.max_residual_over_dl < config.tolerance;
     broyden_iterate(&mut progress, flatten(&arrays.residuals));
 }
@@ -339,8 +352,6 @@ pub fn commit_step(
     }
     clock.time = clock.step as f64 * clock.dt + clock.substep as f64 * clock.step_dt();
     diagnostics.wall = diagnostics.started.map(|t| t.elapsed()).unwrap_or_default();
-    diagnostics.iterations += progress.evaluations.saturating_sub(1);
-    diagnostics.mobility_solves += progress.mobility_solves;
     diagnostics.max_residual_over_dl = diagnostics
         .max_residual_over_dl
         .max(progress.max_residual_over_dl);

@@ -203,7 +203,7 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
 /// The `Output` stage: a steps row every step, a frame every `frame_every` steps.
 pub fn write_output(world: &mut World) {
     let clock = *world.resource::<SimClock>();
-    let diagnostics = *world.resource::<StepDiagnostics>();
+    let diagnostics = world.resource::<StepDiagnostics>().clone();
     let Some(mut recorder) = world.get_resource_mut::<Recorder>() else {
         return;
     };
@@ -213,6 +213,8 @@ pub fn write_output(world: &mut World) {
         Cell::U32(diagnostics.iterations as u32),
         Cell::U32(diagnostics.mobility_solves as u32),
         Cell::F64(diagnostics.max_residual_over_dl),
+        Cell::U32(diagnostics.substeps),
+        Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
     ]);
     if clock.step.is_multiple_of(recorder.frame_every)

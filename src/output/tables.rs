@@ -2,6 +2,7 @@
 //! one row per bead (or worm, pillar, step) per frame, snake_case columns, each column's
 //! unit in its field metadata under the key `unit`.
 
+use arrow_array::builder::{Float64Builder, ListBuilder};
 use arrow_array::{ArrayRef, Float64Array, RecordBatch, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use std::collections::HashMap;
@@ -13,6 +14,12 @@ enum Kind {
     U64,
     U32,
     F64,
+    F64List,
+}
+
+/// The element field of list columns.
+fn list_item() -> Arc<Field> {
+    Arc::new(Field::new("item", DataType::Float64, false))
 }
 
 fn field(name: &str, kind: Kind, unit: &str) -> Field {
@@ -20,6 +27,7 @@ fn field(name: &str, kind: Kind, unit: &str) -> Field {
         Kind::U64 => DataType::UInt64,
         Kind::U32 => DataType::UInt32,
         Kind::F64 => DataType::Float64,
+        Kind::F64List => DataType::List(list_item()),
     };
     Field::new(name, data_type, false)
         .with_metadata(HashMap::from([("unit".to_string(), unit.to_string())]))
@@ -98,6 +106,8 @@ pub fn step_schema() -> SchemaRef {
         ("iterations", Kind::U32, "1"),
         ("mobility_solves", Kind::U32, "1"),
         ("max_residual_over_dl", Kind::F64, "1"),
+        ("substeps", Kind::U32, "1"),
+        ("residual_history", Kind::F64List, "1"),
         ("wall_seconds", Kind::F64, "s"),
     ])
 }
@@ -112,10 +122,11 @@ enum Column {
     U64(Vec<u64>),
     U32(Vec<u32>),
     F64(Vec<f64>),
+    F64List(Vec<Vec<f64>>),
 }
 
 /// One cell of a row.
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub enum Cell {
     /// An unsigned 64-bit count.
     U64(u64),
@@ -123,6 +134,8 @@ pub enum Cell {
     U32(u32),
     /// A real number.
     F64(f64),
+    /// A list of real numbers.
+    F64List(Vec<f64>),
 }
 
 impl Rows {
@@ -134,6 +147,7 @@ impl Rows {
             .map(|f| match f.data_type() {
                 DataType::UInt64 => Column::U64(Vec::new()),
                 DataType::UInt32 => Column::U32(Vec::new()),
+                DataType::List(_) => Column::F64List(Vec::new()),
                 _ => Column::F64(Vec::new()),
             })
             .collect();
@@ -148,6 +162,7 @@ impl Rows {
                 (Column::U64(c), Cell::U64(v)) => c.push(*v),
                 (Column::U32(c), Cell::U32(v)) => c.push(*v),
                 (Column::F64(c), Cell::F64(v)) => c.push(*v),
+                (Column::F64List(c), Cell::F64List(v)) => c.push(v.clone()),
                 _ => debug_assert!(false, "cell type does not match the schema"),
             }
         }
@@ -159,6 +174,7 @@ impl Rows {
             Some(Column::U64(c)) => c.len(),
             Some(Column::U32(c)) => c.len(),
             Some(Column::F64(c)) => c.len(),
+            Some(Column::F64List(c)) => c.len(),
             None => 0,
         }
     }
@@ -178,6 +194,15 @@ impl Rows {
                     Column::U64(c) => Arc::new(UInt64Array::from(std::mem::take(c))),
                     Column::U32(c) => Arc::new(UInt32Array::from(std::mem::take(c))),
                     Column::F64(c) => Arc::new(Float64Array::from(std::mem::take(c))),
+                    Column::F64List(c) => {
+                        let mut builder =
+                            ListBuilder::new(Float64Builder::new()).with_field(list_item());
+                        for list in std::mem::take(c) {
+                            builder.values().append_slice(&list);
+                            builder.append(true);
+                        }
+                        Arc::new(builder.finish())
+                    }
                 }
             })
             .collect();

@@ -6,8 +6,7 @@
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
 use crate::mobility::Loads;
-use crate::resources::{Failure, Hydrodynamics, SolverConfig};
-use crate::systems::solve::ConstraintProgress;
+use crate::resources::{Failure, Hydrodynamics, SolverConfig, StepDiagnostics};
 use bevy_ecs::prelude::*;
 
 /// Solve (F, T) -> (V, Omega) for every bead.
@@ -15,7 +14,7 @@ pub fn mobility_solve(
     config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
-    mut progress: ResMut<ConstraintProgress>,
+    mut diagnostics: ResMut<StepDiagnostics>,
     mut failure: ResMut<Failure>,
 ) {
     let SolverArrays {
@@ -37,7 +36,7 @@ pub fn mobility_solve(
         forces,
         torques,
     };
-    progress.mobility_solves += 1;
+    diagnostics.mobility_solves += 1;
     if let Err(error) = backend.0.apply(&loads, motion) {
         failure.0 = Some(StepFailure::Hydrodynamics(error));
     }
