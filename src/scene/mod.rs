@@ -5,6 +5,7 @@
 pub mod locate;
 pub mod resolve;
 pub mod schema;
+mod syntax;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -80,15 +81,17 @@ pub fn ron_options() -> ron::Options {
     ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
 }
 
-/// Parse scene text; `label` names the source in error messages.
+/// Parse scene text; `label` names the source in error messages. A leading UTF-8
+/// byte-order mark (which some editors write) is dropped.
 pub fn parse(text: &str, label: &Path) -> Result<SceneSource, SceneError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let scene: Scene = ron_options()
         .from_str(text)
         .map_err(|e| SceneError::Syntax {
             file: label.display().to_string(),
             line: e.span.start.line,
             column: e.span.start.col,
-            message: e.code.to_string(),
+            message: syntax::describe(text, &e),
         })?;
     Ok(SceneSource {
         path: label.to_path_buf(),
