@@ -3,6 +3,7 @@
 //! by field, value and place, and the dimensional numbers the engine runs on).
 
 pub mod locate;
+mod overlap;
 pub mod resolve;
 pub mod schema;
 mod syntax;

@@ -1,9 +1,13 @@
 //! Semantic validation of a parsed scene and its resolution into dimensional numbers:
 //! bending moduli from worm numbers, gaits in 1/length, dt and step counts, initial bead
 //! positions and tangents, barrier scales, frame cadence. Every problem found is
-//! reported at once, each naming its field, value and file:line:col.
+//! reported at once, in file order, each naming its field, value and file:line:col. Size
+//! limits ([`MAX_BEADS_PER_WORM`], [`MAX_PARTICLES`], [`MAX_STEPS`], [`MAX_ITERATIONS`])
+//! are checked before any bead array is built, so an absurd size is an error, not an
+//! allocation or a run that cannot finish.
 
-use super::locate::SourceMap;
+use super::locate::{Position, SourceMap};
+use super::overlap::check_geometry;
 use super::schema::*;
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
@@ -100,31 +104,72 @@ impl ResolvedScene {
 }
 
 /// Collects problems with their source positions.
-struct Checker<'a> {
+pub(super) struct Checker<'a> {
     map: SourceMap,
     file: &'a str,
-    problems: Vec<Problem>,
+    /// Each problem with the position it points at, for reporting in file order.
+    problems: Vec<(Option<Position>, Problem)>,
+}
+
+/// A number as a user reads it: as written for ordinary magnitudes, in scientific
+/// notation (`1e308`, `5e-324`) for huge and tiny ones.
+pub(super) struct Number(pub f64);
+
+impl std::fmt::Display for Number {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let magnitude = self.0.abs();
+        if self.0.is_finite() && self.0 != 0.0 && !(1e-4..1e15).contains(&magnitude) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
+/// Whether `value` is a finite number greater than zero.
+fn is_positive(value: f64) -> bool {
+    value.is_finite() && value > 0.0
 }
 
 impl Checker<'_> {
-    fn fail(&mut self, field: &str, value: impl std::fmt::Display, reason: impl Into<String>) {
-        let location = match self.map.find(field) {
+    pub(super) fn fail(
+        &mut self,
+        field: &str,
+        value: impl std::fmt::Display,
+        reason: impl Into<String>,
+    ) {
+        let position = self.map.find(field);
+        let location = match position {
             Some(p) => format!("{}:{}:{}", self.file, p.line, p.column),
             None => self.file.to_string(),
         };
-        self.problems.push(Problem {
+        let problem = Problem {
             field: field.to_string(),
             value: value.to_string(),
             reason: reason.into(),
             location,
-        });
+        };
+        self.problems.push((position, problem));
+    }
+
+    /// The problems found, in the order they appear in the file.
+    fn into_problems(mut self) -> Vec<Problem> {
+        self.problems.sort_by_key(|(position, _)| *position);
+        self.problems
+            .into_iter()
+            .map(|(_, problem)| problem)
+            .collect()
     }
 
     /// Require a finite, strictly positive number.
     fn positive(&mut self, field: &str, value: f64) -> bool {
-        let ok = value.is_finite() && value > 0.0;
+        let ok = is_positive(value);
         if !ok {
-            self.fail(field, value, "must be a finite number greater than zero");
+            self.fail(
+                field,
+                Number(value),
+                "must be a finite number greater than zero",
+            );
         }
         ok
     }
@@ -133,7 +178,7 @@ impl Checker<'_> {
     fn finite(&mut self, field: &str, value: f64) -> bool {
         let ok = value.is_finite();
         if !ok {
-            self.fail(field, value, "must be finite");
+            self.fail(field, Number(value), "must be finite");
         }
         ok
     }
@@ -146,7 +191,31 @@ impl Checker<'_> {
         }
         ok
     }
+
+    /// Require a whole number of at most `max`; `why` says what the limit protects.
+    fn at_most(&mut self, field: &str, value: usize, max: usize, why: &str) -> bool {
+        let ok = value <= max;
+        if !ok {
+            self.fail(field, value, format!("must be at most {max} ({why})"));
+        }
+        ok
+    }
 }
+
+/// Beads in one worm at most: the constraint solve factors a dense 3(N-1) x 3(N-1)
+/// initial Jacobian per worm every step, 72 MB and about 10^10 operations at this size.
+pub const MAX_BEADS_PER_WORM: usize = 1000;
+
+/// Beads and pillars in a scene at most: the barrier, the RPY mobility and the
+/// placement checks cost a pair evaluation per pair of particles.
+pub const MAX_PARTICLES: usize = 10_000;
+
+/// Time steps in a run at most (10^9 steps of a millisecond each take eleven days).
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
+/// Broyden iterations per step at most: each one keeps a pair of update vectors, and a
+/// step that has not converged after this many will not.
+pub const MAX_ITERATIONS: usize = 10_000;
 
 /// Validate a parsed scene and resolve it.
 pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
@@ -158,127 +227,48 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     };
     let scene = &source.scene;
     let viscosity = scene.fluid.viscosity;
-    check.positive("fluid.viscosity", viscosity);
-    if let Some(edges) = scene.periodic_box {
-        for (axis, edge) in edges.iter().enumerate() {
-            check.positive(&format!("periodic_box[{axis}]"), *edge);
-        }
-    }
-    check.positive("barrier.strength", scene.barrier.strength);
-    if scene.barrier.range.is_nan() || scene.barrier.range <= 1.0 {
-        check.fail(
-            "barrier.range",
-            scene.barrier.range,
-            "must be greater than 1 (R_ref = range (a_n + a_m) beyond contact)",
-        );
-    }
-    check.positive("solver.tolerance", scene.solver.tolerance);
-    check.at_least("solver.max_iterations", scene.solver.max_iterations, 1);
-    check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
-    if scene.worms.is_empty() {
-        check.fail("worms", "[]", "a scene needs at least one worm");
-    }
+    let viscosity_ok = check.positive("fluid.viscosity", viscosity);
+    let box_ok = check_box(&mut check, scene.periodic_box);
+    check_barrier_solver_output(&mut check, scene);
 
     // The reference frequency: the first worm that beats.
     let frequency = scene.worms.iter().find_map(|w| match &w.gait {
         GaitSpec::Wave(wave) => Some(wave.frequency),
         _ => None,
     });
-    let period = frequency.filter(|f| f.is_finite() && *f > 0.0).map(|f| 1.0 / f);
+    let period = frequency.filter(|f| is_positive(*f)).map(|f| 1.0 / f);
 
+    let lay_out = check_particle_count(&mut check, scene);
     let worms: Vec<ResolvedWorm> = scene
         .worms
         .iter()
         .enumerate()
-        .filter_map(|(index, spec)| resolve_worm(&mut check, index, spec, scene))
+        .filter_map(|(index, spec)| resolve_worm(&mut check, index, spec, scene, lay_out))
         .collect();
     let pillars = resolve_pillars(&mut check, &scene.pillars);
-    check_overlaps(&mut check, &worms, &pillars, scene.periodic_box);
+    if box_ok {
+        check_geometry(&mut check, &worms, &pillars, scene.periodic_box);
+    }
 
-    let dt = match scene.time.step {
-        StepSpec::Dt(dt) => check.positive("time.step", dt).then_some(dt),
-        StepSpec::StepsPerPeriod(n) => {
-            if !check.at_least("time.step", n, 1) {
-                None
-            } else if let Some(period) = period {
-                Some(period / n as f64)
-            } else {
-                check.fail(
-                    "time.step",
-                    format!("StepsPerPeriod({n})"),
-                    "a period needs a worm with a Wave gait; give Dt(..) instead",
-                );
-                None
-            }
-        }
-    };
-    let duration = match scene.time.duration {
-        DurationSpec::Time(t) => check.positive("time.duration", t).then_some(t),
-        DurationSpec::Periods(p) => {
-            if !check.positive("time.duration", p) {
-                None
-            } else if let Some(period) = period {
-                Some(p * period)
-            } else {
-                check.fail(
-                    "time.duration",
-                    format!("Periods({p})"),
-                    "a period needs a worm with a Wave gait; give Time(..) instead",
-                );
-                None
-            }
-        }
-    };
-    let steps = match (dt, duration) {
-        (Some(dt), Some(duration)) => (duration / dt).round().max(1.0) as u64,
-        _ => 1,
-    };
-    let frame_every = match scene.output.frame_interval {
-        FrameIntervalSpec::Steps(n) => {
-            check.at_least("output.frame_interval", n, 1);
-            n.max(1) as u64
-        }
-        FrameIntervalSpec::PerPeriod(n) => {
-            check.at_least("output.frame_interval", n, 1);
-            match (period, dt) {
-                (Some(period), Some(dt)) => ((period / dt / n.max(1) as f64).round() as u64).max(1),
-                (None, _) => {
-                    check.fail(
-                        "output.frame_interval",
-                        format!("PerPeriod({n})"),
-                        "a period needs a worm with a Wave gait; give Steps(..) instead",
-                    );
-                    1
-                }
-                _ => 1,
-            }
-        }
-    };
-
+    let time = resolve_time(
+        &mut check,
+        &scene.time,
+        &scene.output.frame_interval,
+        period,
+    );
     let stable_dt_estimate = stable_dt(&worms, viscosity, scene.solver.scheme);
-    if let Some(dt) = dt
-        && dt > UNSTABLE_FACTOR * stable_dt_estimate
-    {
-        let advice = match period {
-            Some(period) => format!(
-                "at least {} steps per period",
-                (period / stable_dt_estimate).ceil()
-            ),
-            None => format!("dt <= {stable_dt_estimate:.3e}"),
-        };
-        check.fail(
-            "time.step",
-            format!("dt = {dt:.3e}"),
-            format!(
-                "the {:?} scheme with explicit bending is unstable beyond dt ~ \
-                 {stable_dt_estimate:.3e} (stiffest bending mode under self-drag); use {advice}",
-                scene.solver.scheme
-            ),
+    if viscosity_ok && let Some(dt) = time.dt {
+        check_stability(
+            &mut check,
+            dt,
+            stable_dt_estimate,
+            period,
+            scene.solver.scheme,
         );
     }
 
     if !check.problems.is_empty() {
-        return Err(SceneError::Invalid(check.problems));
+        return Err(SceneError::Invalid(check.into_problems()));
     }
     let name = scene.name.clone().unwrap_or_else(|| {
         source
@@ -303,13 +293,226 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         worms,
         pillars,
         period,
-        dt: dt.unwrap_or(0.0),
-        steps,
-        frame_every,
+        dt: time.dt.unwrap_or(0.0),
+        steps: time.steps,
+        frame_every: time.frame_every,
         frames_per_part: scene.output.frames_per_part,
         output_directory,
         stable_dt_estimate,
     })
+}
+
+/// Box edges must be positive; returns whether the box (or its absence) is usable.
+fn check_box(check: &mut Checker<'_>, periodic_box: Option<[f64; 3]>) -> bool {
+    let mut ok = true;
+    if let Some(edges) = periodic_box {
+        for (axis, edge) in edges.iter().enumerate() {
+            ok &= check.positive(&format!("periodic_box[{axis}]"), *edge);
+        }
+    }
+    ok
+}
+
+/// The scalar settings outside the worms, pillars and time.
+fn check_barrier_solver_output(check: &mut Checker<'_>, scene: &Scene) {
+    check.positive("barrier.strength", scene.barrier.strength);
+    let range = scene.barrier.range;
+    if !(range.is_finite() && range > 1.0) {
+        check.fail(
+            "barrier.range",
+            Number(range),
+            "must be a finite number greater than 1 (R_ref = range (a_n + a_m) lies beyond contact)",
+        );
+    }
+    check.positive("solver.tolerance", scene.solver.tolerance);
+    if check.at_least("solver.max_iterations", scene.solver.max_iterations, 1) {
+        check.at_most(
+            "solver.max_iterations",
+            scene.solver.max_iterations,
+            MAX_ITERATIONS,
+            "Broyden keeps every update of a step; a step this far from converging has failed",
+        );
+    }
+    check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
+    if scene.worms.is_empty() {
+        check.fail("worms", "[]", "a scene needs at least one worm");
+    }
+    match &scene.output.directory {
+        Some(directory) if directory.trim().is_empty() => check.fail(
+            "output.directory",
+            format!("{directory:?}"),
+            "must name a directory; leave it out to write to out/<name>",
+        ),
+        Some(_) => {}
+        None => {
+            if let Some(name) = &scene.name
+                && !is_plain_directory_name(name)
+            {
+                check.fail(
+                    "name",
+                    format!("{name:?}"),
+                    "without output.directory the run is written to out/<name>, so the name \
+                     must be a plain directory name (not empty, no `/` or `\\`, not `.` or \
+                     `..`); rename the scene or set output.directory",
+                );
+            }
+        }
+    }
+}
+
+/// Whether `name` is one ordinary path component.
+fn is_plain_directory_name(name: &str) -> bool {
+    !name.trim().is_empty() && !name.contains(['/', '\\', '\0']) && name != "." && name != ".."
+}
+
+/// Check the scene's size before any bead array is built; returns whether the worms may
+/// be laid out. Worms over [`MAX_BEADS_PER_WORM`] are reported (and skipped) on their own.
+fn check_particle_count(check: &mut Checker<'_>, scene: &Scene) -> bool {
+    let beads = scene
+        .worms
+        .iter()
+        .map(|w| w.beads)
+        .filter(|&n| n <= MAX_BEADS_PER_WORM)
+        .fold(0usize, usize::saturating_add);
+    let pillars = scene.pillars.len();
+    let total = beads.saturating_add(pillars);
+    if total <= MAX_PARTICLES {
+        return true;
+    }
+    check.fail(
+        "worms",
+        format!("{beads} beads and {pillars} pillars"),
+        format!(
+            "a scene may hold at most {MAX_PARTICLES} beads and pillars together (the barrier \
+             and the mobility cost a pair evaluation per pair of them every step)"
+        ),
+    );
+    false
+}
+
+/// The resolved time step, step count and frame cadence.
+struct ResolvedTime {
+    /// dt, when the step and its period are valid.
+    dt: Option<f64>,
+    steps: u64,
+    frame_every: u64,
+}
+
+/// dt from the step (and the period), the step count from the duration, and the frame
+/// cadence.
+fn resolve_time(
+    check: &mut Checker<'_>,
+    time: &TimeSpec,
+    frame_interval: &FrameIntervalSpec,
+    period: Option<f64>,
+) -> ResolvedTime {
+    let dt = match time.step {
+        StepSpec::Dt(dt) => check.positive("time.step", dt).then_some(dt),
+        StepSpec::StepsPerPeriod(n) => {
+            if !check.at_least("time.step", n, 1) {
+                None
+            } else if let Some(period) = period {
+                Some(period / n as f64)
+            } else {
+                check.fail(
+                    "time.step",
+                    format!("StepsPerPeriod({n})"),
+                    "a period needs a worm with a Wave gait; give Dt(..) instead",
+                );
+                None
+            }
+        }
+    };
+    let duration = match time.duration {
+        DurationSpec::Time(t) => check.positive("time.duration", t).then_some(t),
+        DurationSpec::Periods(p) => {
+            if !check.positive("time.duration", p) {
+                None
+            } else if let Some(period) = period {
+                Some(p * period)
+            } else {
+                check.fail(
+                    "time.duration",
+                    format!("Periods({})", Number(p)),
+                    "a period needs a worm with a Wave gait; give Time(..) instead",
+                );
+                None
+            }
+        }
+    };
+    let steps = match (dt, duration) {
+        (Some(dt), Some(duration)) => {
+            let steps = (duration / dt).round().max(1.0);
+            if steps > MAX_STEPS as f64 {
+                check.fail(
+                    "time.duration",
+                    format!("{} over dt = {dt:e} is {steps:.3e} steps", Number(duration)),
+                    format!(
+                        "a run may take at most {MAX_STEPS:.0e} steps; shorten the duration \
+                         or lengthen the step"
+                    ),
+                );
+            }
+            steps as u64
+        }
+        _ => 1,
+    };
+    let frame_every = match *frame_interval {
+        FrameIntervalSpec::Steps(n) => {
+            check.at_least("output.frame_interval", n, 1);
+            n.max(1) as u64
+        }
+        FrameIntervalSpec::PerPeriod(n) => {
+            check.at_least("output.frame_interval", n, 1);
+            match (period, dt) {
+                (Some(period), Some(dt)) => ((period / dt / n.max(1) as f64).round() as u64).max(1),
+                (None, _) => {
+                    check.fail(
+                        "output.frame_interval",
+                        format!("PerPeriod({n})"),
+                        "a period needs a worm with a Wave gait; give Steps(..) instead \
+                         (PerPeriod(20) is the default when output.frame_interval is not written)",
+                    );
+                    1
+                }
+                _ => 1,
+            }
+        }
+    };
+    ResolvedTime {
+        dt,
+        steps,
+        frame_every,
+    }
+}
+
+/// Reject a dt that the explicit scheme cannot be stable with, and say what would do.
+fn check_stability(
+    check: &mut Checker<'_>,
+    dt: f64,
+    stable_dt_estimate: f64,
+    period: Option<f64>,
+    scheme: SchemeSpec,
+) {
+    if dt <= UNSTABLE_FACTOR * stable_dt_estimate {
+        return;
+    }
+    let advice = match period {
+        Some(period) => format!(
+            "at least {} steps per period",
+            (period / stable_dt_estimate).ceil()
+        ),
+        None => format!("dt <= {stable_dt_estimate:.3e}"),
+    };
+    check.fail(
+        "time.step",
+        format!("dt = {dt:.3e}"),
+        format!(
+            "the {scheme:?} scheme with explicit bending is unstable beyond dt ~ \
+             {stable_dt_estimate:.3e} (estimated from the stiffest bending mode under \
+             self-drag); use {advice}"
+        ),
+    );
 }
 
 /// dt beyond this multiple of the estimate is rejected as certainly unstable. Measured on
@@ -340,15 +543,25 @@ pub fn stable_dt(worms: &[ResolvedWorm], viscosity: f64, scheme: SchemeSpec) -> 
 /// Prefactor of the stiff-mode rate (see [`stable_dt`]).
 const STIFF_MODE_FACTOR: f64 = 16.0;
 
+/// Validate one worm and, when it is valid and `lay_out` allows (the scene is within
+/// its particle limit), build it with its initial shape.
 fn resolve_worm(
     check: &mut Checker<'_>,
     index: usize,
     spec: &WormSpec,
     scene: &Scene,
+    lay_out: bool,
 ) -> Option<ResolvedWorm> {
     let field = |name: &str| format!("worms[{index}].{name}");
     let before = check.problems.len();
-    check.at_least(&field("beads"), spec.beads, 2);
+    if check.at_least(&field("beads"), spec.beads, 2) {
+        check.at_most(
+            &field("beads"),
+            spec.beads,
+            MAX_BEADS_PER_WORM,
+            "the constraint solve factors a dense Jacobian of 3(N-1) rows per worm every step",
+        );
+    }
     let radius_ok = check.positive(&field("bead_radius"), spec.bead_radius);
     if check.positive(&field("link_length"), spec.link_length)
         && radius_ok
@@ -356,10 +569,10 @@ fn resolve_worm(
     {
         check.fail(
             &field("link_length"),
-            spec.link_length,
+            Number(spec.link_length),
             format!(
                 "links must be at least 2a = {} so neighbouring beads do not overlap",
-                2.0 * spec.bead_radius
+                Number(2.0 * spec.bead_radius)
             ),
         );
     }
@@ -373,8 +586,14 @@ fn resolve_worm(
             }
         }
         GaitSpec::Wave(wave) => {
-            check.finite(&field("gait.amplitude_times_length"), wave.amplitude_times_length);
-            check.finite(&field("gait.wavelengths_per_body"), wave.wavelengths_per_body);
+            check.finite(
+                &field("gait.amplitude_times_length"),
+                wave.amplitude_times_length,
+            );
+            check.finite(
+                &field("gait.wavelengths_per_body"),
+                wave.wavelengths_per_body,
+            );
             check.positive(&field("gait.frequency"), wave.frequency);
             check.finite(&field("gait.phase"), wave.phase);
             Gait::Wave {
@@ -393,7 +612,11 @@ fn resolve_worm(
     let (bending_modulus, worm_number) = match spec.bending {
         BendingSpec::Modulus(kb) => {
             check.positive(&field("bending"), kb);
-            (kb, gait.frequency().map(|f| f * viscosity * length.powi(4) / kb))
+            (
+                kb,
+                gait.frequency()
+                    .map(|f| f * viscosity * length.powi(4) / kb),
+            )
         }
         BendingSpec::WormNumber(w) => {
             if check.positive(&field("bending"), w) {
@@ -402,7 +625,7 @@ fn resolve_worm(
                     None => {
                         check.fail(
                             &field("bending"),
-                            format!("WormNumber({w})"),
+                            format!("WormNumber({})", Number(w)),
                             "W = f eta L^4 / K_b needs a Wave gait for f; give Modulus(..)",
                         );
                         (1.0, None)
@@ -417,7 +640,10 @@ fn resolve_worm(
     for (axis, c) in placement.head.iter().enumerate() {
         check.finite(&field(&format!("placement.head[{axis}]")), *c);
     }
-    check.finite(&field("placement.heading_degrees"), placement.heading_degrees);
+    check.finite(
+        &field("placement.heading_degrees"),
+        placement.heading_degrees,
+    );
     let curvature = match placement.shape {
         ShapeSpec::Straight => 0.0,
         ShapeSpec::Arc { curvature } => {
@@ -426,7 +652,7 @@ fn resolve_worm(
             {
                 check.fail(
                     &field("placement.shape.curvature"),
-                    curvature,
+                    Number(curvature),
                     format!(
                         "|curvature| dL must be below 1 (the links would fold); here {}",
                         (curvature * spec.link_length).abs()
@@ -436,7 +662,11 @@ fn resolve_worm(
             curvature
         }
     };
-    if check.problems.len() > before {
+    let barrier_force = scene.barrier.strength * bending_modulus / (length * length);
+    if check.problems.len() == before && is_positive(scene.fluid.viscosity) {
+        check_derived(check, index, bending_modulus, barrier_force);
+    }
+    if check.problems.len() > before || !lay_out {
         return None;
     }
     let (positions, tangents) = initial_shape(
@@ -446,6 +676,17 @@ fn resolve_worm(
         placement.heading_degrees.to_radians(),
         curvature,
     );
+    if let Some(n) = positions
+        .iter()
+        .position(|y| !y.iter().all(|c| c.is_finite()))
+    {
+        check.fail(
+            &field("placement.head"),
+            format!("{:?}", placement.head),
+            format!("bead {n} of the initial shape lies beyond the range of finite numbers"),
+        );
+        return None;
+    }
     Some(ResolvedWorm {
         beads: spec.beads,
         bead_radius: spec.bead_radius,
@@ -453,11 +694,28 @@ fn resolve_worm(
         length,
         bending_modulus,
         worm_number,
-        barrier_force: scene.barrier.strength * bending_modulus / (length * length),
+        barrier_force,
         gait,
         positions,
         tangents,
     })
+}
+
+/// The numbers derived from valid inputs can still overflow (a huge L^4, a tiny W).
+fn check_derived(check: &mut Checker<'_>, index: usize, bending_modulus: f64, barrier_force: f64) {
+    if !is_positive(bending_modulus) {
+        check.fail(
+            &format!("worms[{index}].bending"),
+            format!("K_b = {bending_modulus:e}"),
+            "the bending modulus this gives must be a finite number greater than zero",
+        );
+    } else if !barrier_force.is_finite() {
+        check.fail(
+            "barrier.strength",
+            format!("F_ref = {barrier_force:e} for worms[{index}]"),
+            "the barrier force scale F_ref = strength K_b / L^2 must be finite",
+        );
+    }
 }
 
 /// Bead centres and tangents of a planar arc of curvature `curvature` (straight at 0)
@@ -518,56 +776,4 @@ pub fn separation(a: Vec3, b: Vec3, periodic_box: Option<[f64; 3]>) -> Vec3 {
         }
     }
     d
-}
-
-fn check_overlaps(
-    check: &mut Checker<'_>,
-    worms: &[ResolvedWorm],
-    pillars: &[ResolvedPillar],
-    periodic_box: Option<[f64; 3]>,
-) {
-    for (i, p) in pillars.iter().enumerate() {
-        for (j, q) in pillars.iter().enumerate().skip(i + 1) {
-            let r = separation(Vec3::from(p.center), Vec3::from(q.center), periodic_box).norm();
-            if r < p.radius + q.radius {
-                check.fail(
-                    &format!("pillars[{j}]"),
-                    format!("center {:?}", q.center),
-                    format!(
-                        "overlaps pillars[{i}] (centre distance {r:.4} < R_i + R_j = {:.4})",
-                        p.radius + q.radius
-                    ),
-                );
-            }
-        }
-    }
-    for (w, worm) in worms.iter().enumerate() {
-        for (n, y) in worm.positions.iter().enumerate() {
-            for (j, p) in pillars.iter().enumerate() {
-                let r = separation(*y, Vec3::from(p.center), periodic_box).norm();
-                if r < worm.bead_radius + p.radius {
-                    check.fail(
-                        &format!("worms[{w}].placement"),
-                        format!("bead {n} at {:?}", y.as_slice()),
-                        format!(
-                            "starts inside pillars[{j}] (distance {r:.4} < a + R = {:.4})",
-                            worm.bead_radius + p.radius
-                        ),
-                    );
-                }
-            }
-            for (v, other) in worms.iter().enumerate().skip(w + 1) {
-                for (m, z) in other.positions.iter().enumerate() {
-                    let r = separation(*y, *z, periodic_box).norm();
-                    if r < worm.bead_radius + other.bead_radius {
-                        check.fail(
-                            &format!("worms[{v}].placement"),
-                            format!("bead {m} at {:?}", z.as_slice()),
-                            format!("overlaps bead {n} of worms[{w}] (distance {r:.4})"),
-                        );
-                    }
-                }
-            }
-        }
-    }
 }

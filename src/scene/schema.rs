@@ -1,6 +1,6 @@
 //! The scene file's schema: the serde types a RON scene deserialises into, each field
 //! documented with its meaning, units and default. This is the user-facing DSL; the
-//! validated, dimensional form the engine runs on is [`super::resolved`].
+//! validated, dimensional form the engine runs on is [`super::resolve::ResolvedScene`].
 //!
 //! Units are the user's: lengths, times and viscosity in any consistent system. Gait
 //! parameters are given per worm length (K0 L, wavelengths per body) as in the paper.
@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
-    /// A label carried into the output metadata. Default: the scene file's stem.
+    /// A label carried into the output metadata; without `output.directory` it names the
+    /// run directory `out/<name>`, so it must then be a plain directory name (no `/`).
+    /// Default: the scene file's stem.
     #[serde(default)]
     pub name: Option<String>,
     /// The fluid. Default: `(viscosity: 1.0)`.
@@ -21,7 +23,8 @@ pub struct Scene {
     /// `Rpy` it makes the barrier use the nearest periodic image. Default: none (free space).
     #[serde(default)]
     pub periodic_box: Option<[f64; 3]>,
-    /// The worms, in output order (worm index 0, 1, ...). At least one.
+    /// The worms, in output order (worm index 0, 1, ...). At least one; at most
+    /// [`MAX_PARTICLES`](super::resolve::MAX_PARTICLES) beads and pillars in all.
     pub worms: Vec<WormSpec>,
     /// Fixed pillars: a list of groups (single pillars; lattices to come). Default: none.
     #[serde(default)]
@@ -60,7 +63,8 @@ impl Default for FluidSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WormSpec {
-    /// Number of beads N (at least 2). The worm length is L = N dL.
+    /// Number of beads N, from 2 to [`MAX_BEADS_PER_WORM`](super::resolve::MAX_BEADS_PER_WORM).
+    /// The worm length is L = N dL.
     pub beads: usize,
     /// Bead radius a. Default: 1.0.
     #[serde(default = "one")]
@@ -203,7 +207,8 @@ pub enum HydrodynamicsSpec {
 pub struct BarrierSpec {
     /// F_ref L^2 / K_b, the barrier strength in bending units. Default: 114.0 (the paper's).
     pub strength: f64,
-    /// R_ref / (a_n + a_m), the range of the barrier. Default: 1.1 (the paper's).
+    /// R_ref / (a_n + a_m), the range of the barrier, finite and above 1. Default: 1.1
+    /// (the paper's).
     pub range: f64,
 }
 
@@ -222,7 +227,8 @@ impl Default for BarrierSpec {
 pub struct SolverSpec {
     /// Accept a step when every |g_j| < tolerance * dL. Default: 3.1e-4 (the paper's).
     pub tolerance: f64,
-    /// Broyden iterations allowed per step before the step fails. Default: 100.
+    /// Broyden iterations allowed per step before the step fails, from 1 to
+    /// [`MAX_ITERATIONS`](super::resolve::MAX_ITERATIONS). Default: 100.
     pub max_iterations: usize,
     /// The time integrator. Default: `Ab2`.
     pub scheme: SchemeSpec,
@@ -282,7 +288,8 @@ pub enum InitialJacobianSpec {
     Identity,
 }
 
-/// Time step and duration. A "period" is 1/f of the first worm with a `Wave` gait.
+/// Time step and duration. A "period" is 1/f of the first worm with a `Wave` gait. A run
+/// takes at most [`MAX_STEPS`](super::resolve::MAX_STEPS) steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSpec {
@@ -314,7 +321,8 @@ pub enum DurationSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSpec {
-    /// The run directory. Default: `out/<scene name>`; `wormsim run --out` overrides it.
+    /// The run directory (not empty). Default: `out/<scene name>`; `wormsim run --out`
+    /// overrides it.
     pub directory: Option<String>,
     /// How often a frame (bead and worm rows) is written. Default: `PerPeriod(20)`.
     pub frame_interval: FrameIntervalSpec,

@@ -1,0 +1,242 @@
+//! Start-of-run geometry checks: bodies that overlap (two pillars, a bead inside a
+//! pillar, beads of two worms, non-adjacent beads of one worm) and bodies too wide for
+//! the periodic box, which would overlap their own images. Each offending pillar or worm
+//! gets one problem naming its first overlap and how many beads or pillars overlap in
+//! all, so a badly placed scene yields a short list rather than a line per pair. The
+//! pair loops are bounded by the scene's particle limit.
+
+use super::resolve::{Checker, Number, ResolvedPillar, ResolvedWorm, separation};
+use crate::Vec3;
+
+/// Report every overlap among `worms` and `pillars` (nearest images with a box) and
+/// every body wider than the box.
+pub(super) fn check_geometry(
+    check: &mut Checker<'_>,
+    worms: &[ResolvedWorm],
+    pillars: &[ResolvedPillar],
+    periodic_box: Option<[f64; 3]>,
+) {
+    if let Some(edges) = periodic_box {
+        check_fit(check, worms, pillars, edges);
+    }
+    check_pillar_pairs(check, pillars, periodic_box);
+    for (w, worm) in worms.iter().enumerate() {
+        check_inside_pillars(check, w, worm, pillars, periodic_box);
+        check_self_overlap(check, w, worm, periodic_box);
+        check_earlier_worms(check, w, &worms[..w], worm, periodic_box);
+    }
+}
+
+/// A point as `(x, y, z)` with a few digits; round-off far below the point's own scale
+/// (a `sin` of pi) shows as zero.
+fn show_point(p: &Vec3) -> String {
+    let scale = p.amax();
+    let tidy = |c: f64| if c.abs() < 1e-12 * scale { 0.0 } else { c };
+    format!(
+        "({}, {}, {})",
+        show(tidy(p.x)),
+        show(tidy(p.y)),
+        show(tidy(p.z))
+    )
+}
+
+/// A length with four decimals, or in scientific notation when far from 1.
+fn show(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+/// "; in all, N beads ..." when more than the first overlap was found.
+fn in_all(count: usize, what: &str) -> String {
+    if count > 1 {
+        format!("; in all, {count} {what}")
+    } else {
+        String::new()
+    }
+}
+
+fn check_fit(
+    check: &mut Checker<'_>,
+    worms: &[ResolvedWorm],
+    pillars: &[ResolvedPillar],
+    edges: [f64; 3],
+) {
+    let (axis, edge) =
+        edges
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, f64::INFINITY), |best, (axis, e)| {
+                if e < best.1 { (axis, e) } else { best }
+            });
+    let reason = |diameter: f64| {
+        format!(
+            "the diameter {} exceeds the box edge periodic_box[{axis}] = {}, so the body \
+             overlaps its own periodic image",
+            show(diameter),
+            show(edge)
+        )
+    };
+    for (j, pillar) in pillars.iter().enumerate() {
+        if 2.0 * pillar.radius > edge {
+            check.fail(
+                &format!("pillars[{j}].radius"),
+                Number(pillar.radius),
+                reason(2.0 * pillar.radius),
+            );
+        }
+    }
+    for (w, worm) in worms.iter().enumerate() {
+        if 2.0 * worm.bead_radius > edge {
+            check.fail(
+                &format!("worms[{w}].bead_radius"),
+                Number(worm.bead_radius),
+                reason(2.0 * worm.bead_radius),
+            );
+        }
+    }
+}
+
+fn check_pillar_pairs(
+    check: &mut Checker<'_>,
+    pillars: &[ResolvedPillar],
+    periodic_box: Option<[f64; 3]>,
+) {
+    for (j, q) in pillars.iter().enumerate() {
+        let mut first = None;
+        let mut count = 0;
+        for (i, p) in pillars[..j].iter().enumerate() {
+            let r = separation(Vec3::from(q.center), Vec3::from(p.center), periodic_box).norm();
+            if r < p.radius + q.radius {
+                count += 1;
+                first.get_or_insert((i, r, p.radius + q.radius));
+            }
+        }
+        if let Some((i, r, contact)) = first {
+            check.fail(
+                &format!("pillars[{j}]"),
+                format!("center {}", show_point(&Vec3::from(q.center))),
+                format!(
+                    "overlaps pillars[{i}] (centre distance {} < R_i + R_j = {}){}",
+                    show(r),
+                    show(contact),
+                    in_all(count, "earlier pillars overlap it")
+                ),
+            );
+        }
+    }
+}
+
+fn check_inside_pillars(
+    check: &mut Checker<'_>,
+    w: usize,
+    worm: &ResolvedWorm,
+    pillars: &[ResolvedPillar],
+    periodic_box: Option<[f64; 3]>,
+) {
+    let mut first = None;
+    let mut count = 0;
+    for (n, y) in worm.positions.iter().enumerate() {
+        let inside = pillars.iter().enumerate().find_map(|(j, p)| {
+            let r = separation(*y, Vec3::from(p.center), periodic_box).norm();
+            (r < worm.bead_radius + p.radius).then_some((j, r, worm.bead_radius + p.radius))
+        });
+        if let Some(hit) = inside {
+            count += 1;
+            first.get_or_insert((n, hit));
+        }
+    }
+    if let Some((n, (j, r, contact))) = first {
+        check.fail(
+            &format!("worms[{w}].placement"),
+            format!("bead {n} at {}", show_point(&worm.positions[n])),
+            format!(
+                "starts inside pillars[{j}] (distance {} < a + R = {}){}",
+                show(r),
+                show(contact),
+                in_all(count, "beads start inside pillars")
+            ),
+        );
+    }
+}
+
+fn check_self_overlap(
+    check: &mut Checker<'_>,
+    w: usize,
+    worm: &ResolvedWorm,
+    periodic_box: Option<[f64; 3]>,
+) {
+    let contact = 2.0 * worm.bead_radius;
+    let mut first = None;
+    let mut count = 0;
+    for (m, z) in worm.positions.iter().enumerate() {
+        let hit = worm.positions[..m.saturating_sub(1)]
+            .iter()
+            .enumerate()
+            .find_map(|(n, y)| {
+                let r = separation(*z, *y, periodic_box).norm();
+                (r < contact).then_some((n, r))
+            });
+        if let Some(hit) = hit {
+            count += 1;
+            first.get_or_insert((m, hit));
+        }
+    }
+    if let Some((m, (n, r))) = first {
+        check.fail(
+            &format!("worms[{w}].placement"),
+            format!("bead {m} at {}", show_point(&worm.positions[m])),
+            format!(
+                "overlaps bead {n} of the same worm (distance {} < 2a = {}): the initial \
+                 shape folds onto itself{}{}",
+                show(r),
+                show(contact),
+                if periodic_box.is_some() {
+                    " or onto its periodic image"
+                } else {
+                    ""
+                },
+                in_all(count, "beads overlap earlier beads")
+            ),
+        );
+    }
+}
+
+fn check_earlier_worms(
+    check: &mut Checker<'_>,
+    v: usize,
+    earlier: &[ResolvedWorm],
+    worm: &ResolvedWorm,
+    periodic_box: Option<[f64; 3]>,
+) {
+    let mut first = None;
+    let mut count = 0;
+    for (m, z) in worm.positions.iter().enumerate() {
+        let hit = earlier.iter().enumerate().find_map(|(w, other)| {
+            let contact = worm.bead_radius + other.bead_radius;
+            other.positions.iter().enumerate().find_map(|(n, y)| {
+                let r = separation(*z, *y, periodic_box).norm();
+                (r < contact).then_some((w, n, r))
+            })
+        });
+        if let Some(hit) = hit {
+            count += 1;
+            first.get_or_insert((m, hit));
+        }
+    }
+    if let Some((m, (w, n, r))) = first {
+        check.fail(
+            &format!("worms[{v}].placement"),
+            format!("bead {m} at {}", show_point(&worm.positions[m])),
+            format!(
+                "overlaps bead {n} of worms[{w}] (distance {} < a + a' = {}){}",
+                show(r),
+                show(worm.bead_radius + earlier[w].bead_radius),
+                in_all(count, "beads overlap earlier worms")
+            ),
+        );
+    }
+}
