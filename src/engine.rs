@@ -6,6 +6,7 @@
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::*;
+use crate::health::check_converged_iterate;
 use crate::mobility::{Mobility, MobilityError};
 use crate::output::{OutputError, Recorder, record_frame};
 use crate::resources::*;
@@ -13,7 +14,7 @@ use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
 use crate::schedule::{StepSchedule, StepSet, iteration_schedule, step_schedule};
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
-use crate::systems::solve::ConstraintProgress;
+use crate::systems::solve::{ConstraintProgress, solve_constraints};
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::ScheduleSystem;
 use thiserror::Error;
@@ -44,11 +45,36 @@ pub enum StepFailure {
         /// Worm index.
         worm: usize,
     },
+    /// The converged iterate holds a non-finite bead position or tangent.
+    #[error("stage Commit: the new {what} is not finite ({value})")]
+    NonFinite {
+        /// The bead, in particle order.
+        particle: usize,
+        /// "position" or "tangent".
+        what: &'static str,
+        /// The offending vector.
+        value: String,
+    },
+    /// A bead centre came closer to a pillar centre than contact: it entered the pillar.
+    #[error(
+        "stage Commit: a bead entered pillar {pillar} (centre distance {distance:.6} < \
+         a + R = {contact:.6})"
+    )]
+    PillarContact {
+        /// The bead, in particle order.
+        particle: usize,
+        /// The pillar's index.
+        pillar: usize,
+        /// Distance between the centres.
+        distance: f64,
+        /// a + R.
+        contact: f64,
+    },
 }
 
 /// A step failed: when, and why.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("step {step} (t = {time:.6}) failed: {failure}{location}")]
+#[error("step {step} (t = {time:.6}){location} failed: {failure}")]
 pub struct StepError {
     /// The step being attempted (1-based count of steps after it).
     pub step: u64,
@@ -56,7 +82,8 @@ pub struct StepError {
     pub time: f64,
     /// What failed.
     pub failure: StepFailure,
-    /// Where, as ", worm W bead B" when a particle is known.
+    /// Where, as ", worm W bead B" when a particle is known (", worm W link J" for
+    /// the worst constraint of a solve that did not converge).
     pub location: String,
 }
 
@@ -169,7 +196,14 @@ impl Simulation {
         world.insert_resource(arrays);
         world.add_schedule(step_schedule());
         world.add_schedule(iteration_schedule());
-        Self { world }
+        let mut simulation = Self { world };
+        simulation.add_systems(
+            StepSet::Constraint,
+            check_converged_iterate
+                .after(solve_constraints)
+                .run_if(no_failure),
+        );
+        simulation
     }
 
     /// Add systems to a stage of the step schedule (the extension point).
@@ -190,9 +224,10 @@ impl Simulation {
         self.world.run_schedule(StepSchedule);
         if let Some(failure) = self.world.resource_mut::<Failure>().0.take() {
             let location = match &failure {
-                StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. }) => {
-                    self.describe_particle(*particle)
-                }
+                StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. })
+                | StepFailure::NonFinite { particle, .. }
+                | StepFailure::PillarContact { particle, .. } => self.describe_particle(*particle),
+                StepFailure::NotConverged { .. } => self.describe_worst_link(),
                 _ => String::new(),
             };
             return Err(StepError {
@@ -211,6 +246,23 @@ impl Simulation {
             .iter(&self.world)
             .find(|(index, _)| index.0 == particle)
             .map(|(_, of)| format!(", worm {} bead {}", of.worm_index, of.index))
+            .unwrap_or_default()
+    }
+
+    /// The link with the largest |g_j| / dL of the last constraint iterate.
+    fn describe_worst_link(&self) -> String {
+        let arrays = self.world.resource::<SolverArrays>();
+        let mut worst: Option<(f64, usize, usize)> = None;
+        for (w, layout) in arrays.worms.iter().enumerate() {
+            for (j, g) in arrays.residuals[layout.links.clone()].iter().enumerate() {
+                let value = g.norm() / layout.link_length;
+                if worst.is_none_or(|(v, _, _)| value > v) {
+                    worst = Some((value, w, j));
+                }
+            }
+        }
+        worst
+            .map(|(_, w, j)| format!(", worm {w} link {j}"))
             .unwrap_or_default()
     }
 

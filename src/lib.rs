@@ -7,6 +7,7 @@
 pub mod arrays;
 pub mod components;
 pub mod engine;
+pub mod health;
 pub mod mobility;
 pub mod output;
 pub mod resources;
