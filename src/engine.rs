@@ -8,7 +8,7 @@ use crate::arrays::SolverArrays;
 use crate::components::*;
 use crate::health::check_converged_iterate;
 use crate::mobility::{Mobility, MobilityError};
-use crate::output::{OutputError, Recorder, record_frame};
+use crate::output::{OutputCounters, OutputError, Recorder, record_frame};
 use crate::resources::*;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
@@ -276,6 +276,35 @@ impl Simulation {
         self.world
             .insert_resource(Recorder::create(directory, scene)?);
         record_frame(&mut self.world)
+    }
+
+    /// Continue a run's Parquet output under `directory` from `counters` (taken from the
+    /// checkpoint whose snapshot this simulation was restored from). No frame is written
+    /// now: the checkpoint's state already has its frame, if it is due one.
+    pub fn attach_resumed_output(
+        &mut self,
+        directory: &std::path::Path,
+        scene: &ResolvedScene,
+        counters: &OutputCounters,
+    ) -> Result<(), OutputError> {
+        self.world
+            .insert_resource(Recorder::resume(directory, scene, counters)?);
+        Ok(())
+    }
+
+    /// The output's counters, if output is attached (what a checkpoint records).
+    pub fn output_counters(&self) -> Option<OutputCounters> {
+        self.world
+            .get_resource::<Recorder>()
+            .map(Recorder::counters)
+    }
+
+    /// Whether the output closed its parts since the last call: everything written so
+    /// far is in closed parts, so a checkpoint taken now covers the output exactly.
+    pub fn take_part_boundary(&mut self) -> bool {
+        self.world
+            .get_resource_mut::<Recorder>()
+            .is_some_and(|mut recorder| recorder.take_part_boundary())
     }
 
     /// Flush and close every open output part (call at the end of a run or after a

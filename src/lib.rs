@@ -5,15 +5,18 @@
 //! output) and `systems/` holds the physics stages.
 
 pub mod arrays;
+pub mod checkpoint;
 pub mod components;
 pub mod engine;
 pub mod health;
+pub mod memory;
 pub mod mobility;
 pub mod output;
 pub mod resources;
 pub mod run;
 pub mod scene;
 pub mod schedule;
+pub mod signals;
 pub mod snapshot;
 #[path = "../systems/mod.rs"]
 pub mod systems;

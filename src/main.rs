@@ -1,15 +1,19 @@
 //! The `wormsim` command line: `run` a scene into Parquet with a progress bar and a
-//! closing summary, `check` a scene and print its resolved settings. Exit codes: 0 ok,
-//! 2 bad input (the scene, the options, an occupied output directory), 1 a failed run.
+//! closing summary, `resume` a stopped or killed run from its checkpoint, `check` a scene
+//! and print its resolved settings. Exit codes: 0 ok (also a resume of a finished run),
+//! 1 a failed run, 2 bad input (the scene, the options, an occupied, unwritable or
+//! too-small output location, an unusable checkpoint), 130 and 143 a run stopped by
+//! SIGINT or SIGTERM (128 + the signal's number) with its checkpoint written.
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use wormsim::Simulation;
-use wormsim::run::{RunError, RunSummary, prepare_output, run_to_end};
+use wormsim::memory;
+use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
 use wormsim::scene::{self, ResolvedScene};
+use wormsim::signals::Stop;
 
 #[derive(Parser)]
 #[command(
@@ -35,8 +39,26 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
         /// Replace a run already in the output directory.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         overwrite: bool,
+        /// Continue a run already in the output directory from its checkpoint (with the
+        /// scene stored there); start afresh if the directory holds none.
+        #[arg(long)]
+        resume: bool,
+        /// Start even if the scene's memory estimate exceeds the available memory.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Continue a stopped or killed run from the checkpoint in its output directory.
+    Resume {
+        /// The run's output directory.
+        out: PathBuf,
+        /// Worker threads for the heavy stages (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Start even if the scene's memory estimate exceeds the available memory.
+        #[arg(long)]
+        force: bool,
     },
     /// Validate a scene and print its resolved settings and derived numbers.
     Check {
@@ -59,7 +81,24 @@ fn main() -> ExitCode {
             out,
             threads,
             overwrite,
-        } => run(&scene, out, threads, overwrite),
+            resume,
+            force,
+        } => {
+            let existing = match (overwrite, resume) {
+                (true, _) => Existing::Overwrite,
+                (_, true) => Existing::Resume,
+                _ => Existing::Refuse,
+            };
+            run_scene(&scene, out, threads, existing, force)
+        }
+        Command::Resume {
+            out,
+            threads,
+            force,
+        } => match set_threads(threads) {
+            Ok(()) => execute(run::resume(&out, force, None), &out),
+            Err(code) => code,
+        },
     }
 }
 
@@ -112,6 +151,13 @@ fn describe(scene: &ResolvedScene) -> String {
             ""
         }
     ));
+    let available = memory::available_memory_bytes()
+        .map(|b| format!(" ({} available)", memory::mebibytes(b)))
+        .unwrap_or_default();
+    lines.push(format!(
+        "memory: about {} for the scene's arrays and output buffers{available}",
+        memory::mebibytes(memory::estimated_memory_bytes(scene))
+    ));
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")
 }
@@ -126,7 +172,7 @@ fn check(path: &Path) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn progress_bar(scene: &ResolvedScene) -> ProgressBar {
+fn progress_bar(scene: &ResolvedScene, position: u64) -> ProgressBar {
     let bar = ProgressBar::new(scene.steps);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
@@ -135,6 +181,9 @@ fn progress_bar(scene: &ResolvedScene) -> ProgressBar {
         ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  {per_sec}  ETA {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar());
     bar.set_style(style);
+    bar.set_position(position);
+    // A resumed run starts part-way: estimate the rate from the steps taken from here.
+    bar.reset_eta();
     bar
 }
 
@@ -158,55 +207,107 @@ fn print_summary(scene: &ResolvedScene, summary: &RunSummary, out: &Path) {
         "constraints: max |g_j|/dL = {:.3e}; {:.2} iterations and {:.2} mobility solves per step",
         summary.max_residual_over_dl, summary.mean_iterations, summary.mean_mobility_solves
     );
+    if let Some(peak) = memory::peak_resident_bytes() {
+        println!("memory: peak resident {}", memory::mebibytes(peak));
+    }
     println!("output: {}", out.display());
 }
 
-fn run(path: &Path, out: Option<PathBuf>, threads: Option<usize>, overwrite: bool) -> ExitCode {
+/// Size rayon's global pool, if asked.
+fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    let Some(n) = threads else {
+        return Ok(());
+    };
+    if n == 0 {
+        eprintln!("error: --threads = 0: must be at least 1");
+        return Err(ExitCode::from(BAD_INPUT));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
+        .map_err(|e| {
+            eprintln!("error: --threads = {n}: {e}");
+            ExitCode::from(BAD_INPUT)
+        })
+}
+
+fn run_scene(
+    path: &Path,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    existing: Existing,
+    force: bool,
+) -> ExitCode {
     let scene = match load(path) {
         Ok(s) => s,
         Err(code) => return code,
     };
-    if let Some(n) = threads {
-        if n == 0 {
-            eprintln!("error: --threads = 0: must be at least 1");
-            return ExitCode::from(BAD_INPUT);
-        }
-        if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-        {
-            eprintln!("error: --threads = {n}: {e}");
-            return ExitCode::from(BAD_INPUT);
-        }
+    if let Err(code) = set_threads(threads) {
+        return code;
     }
     let out = out.unwrap_or_else(|| scene.output_directory.clone());
-    let failed = |e: RunError| {
-        eprintln!("error: {e}");
-        ExitCode::from(if e.is_bad_input() {
-            BAD_INPUT
-        } else {
-            RUN_FAILED
-        })
+    execute(run::start(scene, &out, existing, force), &out)
+}
+
+fn report(e: &RunError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(if e.is_bad_input() {
+        BAD_INPUT
+    } else {
+        RUN_FAILED
+    })
+}
+
+fn note_resume(run: &Run) {
+    let Some(resumed) = &run.resumed else {
+        return;
     };
-    if let Err(e) = prepare_output(&out, overwrite) {
-        return failed(e);
+    eprintln!(
+        "resuming {} at step {} of {}",
+        run.directory.display(),
+        resumed.step,
+        run.scene.steps
+    );
+    if !resumed.discarded.is_empty() {
+        eprintln!(
+            "removed {} file(s) written after the checkpoint",
+            resumed.discarded.len()
+        );
     }
-    let mut simulation = match Simulation::new(&scene) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(BAD_INPUT);
+    if resumed.scene_file_differs {
+        eprintln!(
+            "note: the scene file differs from the scene this run started with; \
+             continuing with the stored scene"
+        );
+    }
+}
+
+/// Step a prepared run to its end and report how it ended.
+fn execute(started: Result<Start, RunError>, out: &Path) -> ExitCode {
+    let mut run = match started {
+        Ok(Start::Ready(run)) => run,
+        Ok(Start::Finished(saved)) => {
+            println!(
+                "{}: the run is finished (step {}, t = {:.4}); nothing to resume",
+                out.display(),
+                saved.snapshot.step,
+                saved.snapshot.time
+            );
+            return ExitCode::SUCCESS;
         }
+        Err(e) => return report(&e),
     };
-    if let Err(e) = simulation.attach_output(&out, &scene) {
-        return failed(RunError::Output(e));
-    }
-    let bar = progress_bar(&scene);
-    let period = scene.period;
-    let result = run_to_end(&scene, &mut simulation, |sim| {
+    note_resume(&run);
+    let stop = Stop::on_signals().unwrap_or_else(|e| {
+        eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not checkpoint");
+        Stop::never()
+    });
+    let bar = progress_bar(&run.scene, run.simulation.clock().step);
+    let period = run.scene.period;
+    let result = run_to_end(&mut run, stop, |sim| {
         let clock = sim.clock();
         bar.set_position(clock.step);
-        if clock.step % 50 == 0 {
+        if clock.step.is_multiple_of(50) {
             bar.set_message(match period {
                 Some(p) => format!("{:.3} periods", clock.time / p),
                 None => format!("t = {:.4}", clock.time),
@@ -215,13 +316,24 @@ fn run(path: &Path, out: Option<PathBuf>, threads: Option<usize>, overwrite: boo
     });
     bar.finish_and_clear();
     match result {
-        Ok(summary) => {
-            print_summary(&scene, &summary, &out);
+        Ok(RunOutcome::Finished(summary)) => {
+            print_summary(&run.scene, &summary, out);
             ExitCode::SUCCESS
         }
+        Ok(RunOutcome::Stopped { signal, step, time }) => {
+            eprintln!(
+                "stopped by {} after step {step} (t = {time:.6}): every part is closed and \
+                 the checkpoint written; continue with `wormsim resume {}`",
+                signal.name(),
+                out.display()
+            );
+            ExitCode::from(signal.exit_code())
+        }
         Err(e) => {
-            let code = failed(e);
-            eprintln!("output up to the failure is in {}", out.display());
+            let code = report(&e);
+            if !e.is_bad_input() {
+                eprintln!("output up to the failure is in {}", out.display());
+            }
             code
         }
     }

@@ -1,12 +1,23 @@
-//! A whole run: prepare the output directory, step the simulation to the scene's end,
-//! close the output (also when a step fails, so what was computed stays readable) and
-//! summarise: mean swimming speed over the last period as V/(f L), the worst constraint
-//! residual, iterations and mobility solves per step.
+//! A whole run in its directory. [`start`] refuses a directory that holds a run unless
+//! told to overwrite or resume it, and checks before the first step that the directory
+//! takes writes and that the scene fits in memory; [`resume`] continues a run from its
+//! checkpoint. [`run_to_end`] steps to the scene's end, writes a checkpoint whenever the
+//! output has just closed its parts, stops cleanly when a signal asks, closes the output
+//! whatever happens (so what was computed stays readable) and summarises: mean swimming
+//! speed over the last period as V/(f L), the worst constraint residual, iterations and
+//! mobility solves per step.
 
 use crate::Vec3;
-use crate::engine::{Simulation, StepError};
-use crate::output::OutputError;
-use crate::scene::ResolvedScene;
+use crate::checkpoint::{self, Checkpoint, CheckpointError};
+use crate::engine::{BuildError, Simulation, StepError};
+use crate::memory::{self, MemoryError};
+use crate::output::{self, OutputError, TABLES};
+use crate::resources::StepDiagnostics;
+use crate::scene::{ResolvedScene, SceneError};
+use crate::signals::{Signal, Stop};
+use crate::snapshot::SnapshotMismatch;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use thiserror::Error;
@@ -16,10 +27,42 @@ use thiserror::Error;
 pub enum RunError {
     /// The output directory already holds a run.
     #[error(
-        "{0}: the output directory already holds a run; pass --overwrite to replace it \
-         (or choose another with --out)"
+        "{0}: the output directory already holds a run; pass --resume to continue it or \
+         --overwrite to replace it (or choose another with --out)"
     )]
     OutputExists(PathBuf),
+    /// The output location does not take writes (permissions, read-only, full disk).
+    #[error("{path}: the output location is not writable: {source}")]
+    Unwritable {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The scene would not fit in the memory available.
+    #[error("{0}")]
+    Memory(#[from] MemoryError),
+    /// The simulation could not be built.
+    #[error("{0}")]
+    Build(#[from] BuildError),
+    /// There is no checkpoint to resume from.
+    #[error(
+        "{0}: no {file} here, so nothing to resume (a run killed before its first part \
+         closed leaves none: start it again with `wormsim run SCENE --out DIR --overwrite`)",
+        file = checkpoint::FILE_NAME
+    )]
+    NoCheckpoint(PathBuf),
+    /// The checkpoint could not be read or is not for this engine.
+    #[error("{0}")]
+    CheckpointRead(CheckpointError),
+    /// The scene stored in the checkpoint no longer resolves.
+    #[error("the scene stored in the checkpoint: {0}")]
+    CheckpointScene(SceneError),
+    /// The checkpoint's state does not fit its own scene.
+    #[error("the checkpoint does not fit its scene: {0}")]
+    Snapshot(#[from] SnapshotMismatch),
+    /// Writing a checkpoint failed.
+    #[error("checkpoint: {0}")]
+    CheckpointWrite(CheckpointError),
     /// Writing the output failed.
     #[error("output: {0}")]
     Output(#[from] OutputError),
@@ -29,16 +72,99 @@ pub enum RunError {
 }
 
 impl RunError {
-    /// Whether the error is the user's input (exit code 2) rather than a failed run (1).
+    /// Whether the error is the user's input or environment, found before the first step
+    /// (exit code 2), rather than a failed run (1).
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, RunError::OutputExists(_))
+        !matches!(
+            self,
+            RunError::CheckpointWrite(_) | RunError::Output(_) | RunError::Step(_)
+        )
     }
+}
+
+/// What to do with an output directory that already holds a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse to start ([`RunError::OutputExists`]).
+    Refuse,
+    /// Delete its tables and checkpoint and start afresh.
+    Overwrite,
+    /// Continue it from its checkpoint (as [`resume`]).
+    Resume,
+}
+
+/// The running totals of a run, carried through checkpoints so that a resumed run's
+/// summary is the uninterrupted run's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunTotals {
+    /// Broyden iterations over all accepted steps.
+    pub iterations: u64,
+    /// Mobility solves over all accepted steps.
+    pub mobility_solves: u64,
+    /// The largest max_j |g_j| / dL of any accepted step.
+    pub max_residual_over_dl: f64,
+    /// Each worm's centre of mass at the start of the speed window (the last period).
+    pub window_start: Vec<[f64; 3]>,
+    /// Wall time of the stepping (output and checkpoints included), in seconds.
+    pub wall_seconds: f64,
+}
+
+impl RunTotals {
+    fn new(simulation: &Simulation) -> Self {
+        Self {
+            iterations: 0,
+            mobility_solves: 0,
+            max_residual_over_dl: 0.0,
+            window_start: plain_centres_of_mass(simulation),
+            wall_seconds: 0.0,
+        }
+    }
+
+    fn add(&mut self, step: &StepDiagnostics) {
+        self.iterations += step.iterations as u64;
+        self.mobility_solves += step.mobility_solves as u64;
+        self.max_residual_over_dl = self.max_residual_over_dl.max(step.max_residual_over_dl);
+    }
+}
+
+/// How a resumed run picked up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resumed {
+    /// The step of the checkpoint.
+    pub step: u64,
+    /// Files written after the checkpoint and removed (unfinished or uncovered parts).
+    pub discarded: Vec<PathBuf>,
+    /// Whether the scene file given to `run --resume` differs from the stored scene
+    /// (which is the one used).
+    pub scene_file_differs: bool,
+}
+
+/// A run ready to step.
+pub struct Run {
+    /// Its scene.
+    pub scene: ResolvedScene,
+    /// Its simulation, output attached.
+    pub simulation: Simulation,
+    /// The run directory (output tables and checkpoint).
+    pub directory: PathBuf,
+    /// Totals so far.
+    pub totals: RunTotals,
+    /// Set when the run continues from a checkpoint.
+    pub resumed: Option<Resumed>,
+}
+
+/// What [`start`] or [`resume`] found.
+pub enum Start {
+    /// A run to step.
+    Ready(Box<Run>),
+    /// The directory holds a run that already reached its end.
+    Finished(Box<Checkpoint>),
 }
 
 /// What a finished run measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSummary {
-    /// Steps taken.
+    /// Steps taken (over every part of a resumed run).
     pub steps: u64,
     /// Simulated time reached.
     pub time: f64,
@@ -56,31 +182,148 @@ pub struct RunSummary {
     pub wall: Duration,
 }
 
-/// The tables a run writes; an existing run directory is recognised by them.
-const TABLES: [&str; 4] = ["beads", "worms", "steps", "pillars"];
+/// How [`run_to_end`] ended, when no step failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunOutcome {
+    /// The scene's last step was taken.
+    Finished(RunSummary),
+    /// A signal stopped the run after a whole step; its checkpoint continues it.
+    Stopped {
+        /// The signal.
+        signal: Signal,
+        /// Steps taken.
+        step: u64,
+        /// Simulated time reached.
+        time: f64,
+    },
+}
 
-/// Make `directory` ready for a new run: refuse if it holds one, unless `overwrite`.
-pub fn prepare_output(directory: &Path, overwrite: bool) -> Result<(), RunError> {
-    let existing: Vec<PathBuf> = TABLES
+/// Bytes written (and removed again) to prove the output location takes writes.
+const PROBE_BYTES: usize = 1 << 20;
+
+/// Whether `directory` holds (part of) a run: a table directory or a checkpoint.
+pub fn holds_run(directory: &Path) -> bool {
+    TABLES.iter().any(|t| directory.join(t).exists()) || checkpoint::path(directory).exists()
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |source| {
+        RunError::Output(OutputError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+}
+
+/// Delete a run's tables and checkpoint from `directory`.
+fn clear_run(directory: &Path) -> Result<(), RunError> {
+    for path in TABLES
         .iter()
         .map(|t| directory.join(t))
         .filter(|p| p.exists())
-        .collect();
-    if existing.is_empty() {
-        return Ok(());
+    {
+        std::fs::remove_dir_all(&path).map_err(io_error(&path))?;
     }
-    if !overwrite {
-        return Err(RunError::OutputExists(directory.to_path_buf()));
+    checkpoint::remove(directory).map_err(RunError::CheckpointWrite)
+}
+
+fn write_probe(probe: &Path) -> std::io::Result<()> {
+    let mut file = std::fs::File::create(probe)?;
+    file.write_all(&vec![0u8; PROBE_BYTES])?;
+    file.sync_all()
+}
+
+/// Create `directory` and write, sync and remove a probe file in it, so that an
+/// unwritable or full location is reported before the first step.
+fn probe_output(directory: &Path) -> Result<(), RunError> {
+    let unwritable = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RunError::Unwritable { path, source }
+    };
+    std::fs::create_dir_all(directory).map_err(unwritable(directory))?;
+    let probe = directory.join(".wormsim-probe");
+    let written = write_probe(&probe);
+    if written.is_err() {
+        // Best effort: a partial probe must not stay behind; the write error is reported.
+        let _ = std::fs::remove_file(&probe);
     }
-    for path in existing {
-        std::fs::remove_dir_all(&path).map_err(|source| {
-            RunError::Output(OutputError::Io {
-                path: path.display().to_string(),
-                source,
-            })
-        })?;
-    }
+    written
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(unwritable(&probe))
+}
+
+/// The checks before any work: the output location takes writes, the scene fits in
+/// memory (unless `force`).
+fn preflight(directory: &Path, scene: &ResolvedScene, force: bool) -> Result<(), RunError> {
+    probe_output(directory)?;
+    memory::check_memory(scene, force)?;
     Ok(())
+}
+
+/// Set up a run of `scene` in `directory`; `existing` says what to do if the directory
+/// already holds a run, `force` skips the memory check.
+pub fn start(
+    scene: ResolvedScene,
+    directory: &Path,
+    existing: Existing,
+    force: bool,
+) -> Result<Start, RunError> {
+    if holds_run(directory) {
+        match existing {
+            Existing::Refuse => return Err(RunError::OutputExists(directory.to_path_buf())),
+            Existing::Resume => return resume(directory, force, Some(&scene)),
+            Existing::Overwrite => clear_run(directory)?,
+        }
+    }
+    preflight(directory, &scene, force)?;
+    let mut simulation = Simulation::new(&scene)?;
+    simulation.attach_output(directory, &scene)?;
+    let totals = RunTotals::new(&simulation);
+    Ok(Start::Ready(Box::new(Run {
+        scene,
+        simulation,
+        directory: directory.to_path_buf(),
+        totals,
+        resumed: None,
+    })))
+}
+
+/// Continue the run in `directory` from its checkpoint: the scene is resolved from the
+/// text stored there, files written after the checkpoint are removed, the simulation is
+/// restored and the output continues with the next part of each table. `scene_file` is
+/// the scene a `run --resume` named, only to note whether it differs from the stored one.
+pub fn resume(
+    directory: &Path,
+    force: bool,
+    scene_file: Option<&ResolvedScene>,
+) -> Result<Start, RunError> {
+    let saved = checkpoint::read(directory)
+        .map_err(RunError::CheckpointRead)?
+        .ok_or_else(|| RunError::NoCheckpoint(directory.to_path_buf()))?;
+    if saved.finished {
+        return Ok(Start::Finished(Box::new(saved)));
+    }
+    saved
+        .check_compatible(&checkpoint::path(directory))
+        .map_err(RunError::CheckpointRead)?;
+    let scene = saved.scene().map_err(RunError::CheckpointScene)?;
+    preflight(directory, &scene, force)?;
+    let mut simulation = Simulation::new(&scene)?;
+    simulation.restore(&saved.snapshot)?;
+    let discarded = output::discard_after(directory, &saved.output)?;
+    simulation.attach_resumed_output(directory, &scene, &saved.output)?;
+    let resumed = Resumed {
+        step: saved.snapshot.step,
+        discarded,
+        scene_file_differs: scene_file.is_some_and(|s| s.source_text != saved.scene_text),
+    };
+    Ok(Start::Ready(Box::new(Run {
+        scene,
+        simulation,
+        directory: directory.to_path_buf(),
+        totals: saved.totals,
+        resumed: Some(resumed),
+    })))
 }
 
 fn centres_of_mass(simulation: &Simulation) -> Vec<Vec3> {
@@ -91,62 +334,105 @@ fn centres_of_mass(simulation: &Simulation) -> Vec<Vec3> {
         .collect()
 }
 
-/// Step `simulation` to the end of `scene`, calling `on_step` after every step, and
-/// close its output whatever happens.
-pub fn run_to_end(
-    scene: &ResolvedScene,
-    simulation: &mut Simulation,
-    mut on_step: impl FnMut(&Simulation),
-) -> Result<RunSummary, RunError> {
-    let start = Instant::now();
-    let window_steps = scene
+fn plain_centres_of_mass(simulation: &Simulation) -> Vec<[f64; 3]> {
+    centres_of_mass(simulation)
+        .iter()
+        .map(|c| [c.x, c.y, c.z])
+        .collect()
+}
+
+/// Steps of the speed window: the last period, or the whole run if shorter.
+fn window_steps(scene: &ResolvedScene) -> u64 {
+    scene
         .period
         .map(|p| ((p / scene.dt).round() as u64).clamp(1, scene.steps))
-        .unwrap_or(scene.steps);
-    let window_start_step = scene.steps - window_steps;
-    let mut window_start = centres_of_mass(simulation);
-    let (mut iterations, mut solves, mut worst) = (0usize, 0usize, 0.0f64);
-    let mut taken = 0u64;
-    let outcome = loop {
+        .unwrap_or(scene.steps)
+}
+
+/// Step `run` to the end of its scene, calling `on_step` after every step: a checkpoint
+/// whenever the output has just closed its parts, a clean stop (parts closed, checkpoint
+/// written) when `stop` asks, the output closed whatever happens and a final checkpoint
+/// at the end.
+pub fn run_to_end(
+    run: &mut Run,
+    stop: Stop,
+    mut on_step: impl FnMut(&Simulation),
+) -> Result<RunOutcome, RunError> {
+    let Run {
+        scene,
+        simulation,
+        directory,
+        totals,
+        ..
+    } = run;
+    let window_start_step = scene.steps - window_steps(scene);
+    let (started, wall_before) = (Instant::now(), totals.wall_seconds);
+    let save = |simulation: &Simulation, totals: &mut RunTotals, finished| {
+        totals.wall_seconds = wall_before + started.elapsed().as_secs_f64();
+        let saved = Checkpoint::capture(scene, simulation, totals, finished);
+        checkpoint::write(directory, &saved).map_err(RunError::CheckpointWrite)
+    };
+    // A checkpoint needs parts closed at the end of a step, when every row up to that
+    // step is written; one closed by the initial frame (frames_per_part = 1) is not.
+    simulation.take_part_boundary();
+    let stepped = loop {
         if simulation.clock().step >= scene.steps {
-            break Ok(());
+            break Ok(None);
+        }
+        if let Some(signal) = stop.requested() {
+            break Ok(Some(signal));
         }
         if let Err(e) = simulation.step() {
-            break Err(e);
+            break Err(RunError::Step(e));
         }
-        taken += 1;
-        let diagnostics = simulation.diagnostics();
-        iterations += diagnostics.iterations;
-        solves += diagnostics.mobility_solves;
-        worst = worst.max(diagnostics.max_residual_over_dl);
+        totals.add(&simulation.diagnostics());
         if simulation.clock().step == window_start_step {
-            window_start = centres_of_mass(simulation);
+            totals.window_start = plain_centres_of_mass(simulation);
+        }
+        if simulation.take_part_boundary()
+            && let Err(e) = save(simulation, totals, false)
+        {
+            break Err(e);
         }
         on_step(simulation);
     };
     let closed = simulation.close_output();
-    outcome?;
+    let signal = stepped?;
     closed?;
+    save(simulation, totals, signal.is_none())?;
+    let clock = simulation.clock();
+    Ok(match signal {
+        Some(signal) => RunOutcome::Stopped {
+            signal,
+            step: clock.step,
+            time: clock.time,
+        },
+        None => RunOutcome::Finished(summarise(scene, simulation, totals)),
+    })
+}
+
+fn summarise(scene: &ResolvedScene, simulation: &Simulation, totals: &RunTotals) -> RunSummary {
     let end = centres_of_mass(simulation);
-    let window_time = window_steps as f64 * scene.dt;
+    let window_time = window_steps(scene) as f64 * scene.dt;
     let speeds_over_fl = scene
         .worms
         .iter()
-        .zip(end.iter().zip(&window_start))
+        .zip(end.iter().zip(&totals.window_start))
         .map(|(worm, (a, b))| {
             worm.gait
                 .frequency()
-                .map(|f| (a - b).norm() / window_time / (f * worm.length))
+                .map(|f| (a - Vec3::from(*b)).norm() / window_time / (f * worm.length))
         })
         .collect();
-    let steps = taken.max(1) as f64;
-    Ok(RunSummary {
-        steps: taken,
-        time: simulation.clock().time,
+    let clock = simulation.clock();
+    let steps = clock.step.max(1) as f64;
+    RunSummary {
+        steps: clock.step,
+        time: clock.time,
         speeds_over_fl,
-        max_residual_over_dl: worst,
-        mean_iterations: iterations as f64 / steps,
-        mean_mobility_solves: solves as f64 / steps,
-        wall: start.elapsed(),
-    })
+        max_residual_over_dl: totals.max_residual_over_dl,
+        mean_iterations: totals.iterations as f64 / steps,
+        mean_mobility_solves: totals.mobility_solves as f64 / steps,
+        wall: Duration::from_secs_f64(totals.wall_seconds),
+    }
 }

@@ -2,7 +2,9 @@
 //! pillars, `pillars/`, each a directory of parts closed every `frames_per_part` frames.
 //! Every file carries the scene text, the engine version and the resolved settings in its
 //! key-value metadata. The [`Recorder`] resource owns the writers; the `Output` stage
-//! appends a steps row every step and a frame every `frame_every` steps.
+//! appends a steps row every step and a frame every `frame_every` steps. Its
+//! [`OutputCounters`] (frames written, next part of each table) go into every checkpoint,
+//! so a resumed run continues the numbering after the last closed part.
 
 pub mod part;
 pub mod tables;
@@ -16,11 +18,50 @@ use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
 use bevy_ecs::prelude::*;
 pub use part::{OutputError, PartWriter};
-use std::path::Path;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use tables::{Cell, Rows};
 
-/// One table: its writer and its row buffer.
+/// The tables a run may write, each a directory of the run directory.
+pub const TABLES: [&str; 4] = ["beads", "worms", "steps", "pillars"];
+
+/// How far a run's output has got: what a resumed recorder continues from.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct OutputCounters {
+    /// Frames written so far (the next frame's number).
+    pub frames_written: u64,
+    /// Per table, the number of the next part to open (tables absent have none yet).
+    pub next_parts: BTreeMap<String, usize>,
+}
+
+impl OutputCounters {
+    /// The next part of `table`.
+    pub fn next_part(&self, table: &str) -> usize {
+        self.next_parts.get(table).copied().unwrap_or(0)
+    }
+}
+
+/// Remove from the run directory `directory` everything `counters` does not cover:
+/// unfinished `.tmp` parts and closed parts numbered at or after each table's next part.
+/// Returns the paths removed.
+pub fn discard_after(
+    directory: &Path,
+    counters: &OutputCounters,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let mut removed = Vec::new();
+    for table in TABLES {
+        removed.extend(part::discard_from(
+            &directory.join(table),
+            counters.next_part(table),
+        )?);
+    }
+    Ok(removed)
+}
+
+/// One table: its name, its writer and its row buffer.
 struct Table {
+    name: &'static str,
     writer: PartWriter,
     rows: Rows,
 }
@@ -28,12 +69,15 @@ struct Table {
 impl Table {
     fn create(
         directory: &Path,
-        name: &str,
+        name: &'static str,
         schema: arrow_schema::SchemaRef,
         metadata: &[(String, String)],
+        counters: &OutputCounters,
     ) -> Result<Self, OutputError> {
+        let first_part = counters.next_part(name);
         Ok(Self {
-            writer: PartWriter::create(directory.join(name), schema.clone(), metadata, 0)?,
+            name,
+            writer: PartWriter::create(directory.join(name), schema.clone(), metadata, first_part)?,
             rows: Rows::new(schema),
         })
     }
@@ -57,6 +101,8 @@ pub struct Recorder {
     frames_per_part: usize,
     frames_in_part: usize,
     frames_written: u64,
+    /// Whether parts were closed since [`Recorder::take_part_boundary`] last looked.
+    part_boundary: bool,
 }
 
 /// Key-value metadata every output file carries.
@@ -73,31 +119,44 @@ pub fn file_metadata(scene: &ResolvedScene) -> Vec<(String, String)> {
 }
 
 impl Recorder {
-    /// Writers for `scene` under `directory`.
+    /// Writers for a new run of `scene` under `directory`.
     pub fn create(directory: &Path, scene: &ResolvedScene) -> Result<Self, OutputError> {
+        Self::resume(directory, scene, &OutputCounters::default())
+    }
+
+    /// Writers that continue a run of `scene` under `directory` from `counters`: the next
+    /// frame is numbered `counters.frames_written`, each table's next part is its count.
+    pub fn resume(
+        directory: &Path,
+        scene: &ResolvedScene,
+        counters: &OutputCounters,
+    ) -> Result<Self, OutputError> {
         let metadata = file_metadata(scene);
+        let table = |name, schema| Table::create(directory, name, schema, &metadata, counters);
         Ok(Self {
-            beads: Table::create(directory, "beads", tables::bead_schema(), &metadata)?,
-            worms: Table::create(directory, "worms", tables::worm_schema(), &metadata)?,
+            beads: table("beads", tables::bead_schema())?,
+            worms: table("worms", tables::worm_schema())?,
             pillars: if scene.pillars.is_empty() {
                 None
             } else {
-                Some(Table::create(
-                    directory,
-                    "pillars",
-                    tables::pillar_schema(),
-                    &metadata,
-                )?)
+                Some(table("pillars", tables::pillar_schema())?)
             },
-            steps: Table::create(directory, "steps", tables::step_schema(), &metadata)?,
+            steps: table("steps", tables::step_schema())?,
             frame_every: scene.frame_every,
             frames_per_part: scene.frames_per_part,
             frames_in_part: 0,
-            frames_written: 0,
+            frames_written: counters.frames_written,
+            part_boundary: false,
         })
     }
 
-    fn tables(&mut self) -> impl Iterator<Item = &mut Table> {
+    fn tables(&self) -> impl Iterator<Item = &Table> {
+        [&self.beads, &self.worms, &self.steps]
+            .into_iter()
+            .chain(self.pillars.as_ref())
+    }
+
+    fn tables_mut(&mut self) -> impl Iterator<Item = &mut Table> {
         [&mut self.beads, &mut self.worms, &mut self.steps]
             .into_iter()
             .chain(self.pillars.as_mut())
@@ -106,18 +165,42 @@ impl Recorder {
     /// Flush every buffer and close every open part (the run's end, or its failure).
     pub fn close(&mut self) -> Result<(), OutputError> {
         let mut first_error = None;
-        for table in self.tables() {
+        for table in self.tables_mut() {
             if let Err(e) = table.flush().and_then(|_| table.writer.close_part()) {
                 first_error.get_or_insert(e);
             }
         }
         self.frames_in_part = 0;
-        first_error.map_or(Ok(()), Err)
+        match first_error {
+            Some(e) => Err(e),
+            None => {
+                self.part_boundary = true;
+                Ok(())
+            }
+        }
     }
 
     /// Frames written so far.
     pub fn frames_written(&self) -> u64 {
         self.frames_written
+    }
+
+    /// Whether every table closed its parts since the last call (a checkpoint may be
+    /// taken now: everything written so far is in closed parts).
+    pub fn take_part_boundary(&mut self) -> bool {
+        std::mem::take(&mut self.part_boundary)
+    }
+
+    /// The counters a resumed recorder needs to continue from here.
+    pub fn counters(&self) -> OutputCounters {
+        let next_parts = self
+            .tables()
+            .map(|t| (t.name.to_string(), t.writer.next_part()))
+            .collect();
+        OutputCounters {
+            frames_written: self.frames_written,
+            next_parts,
+        }
     }
 }
 
@@ -191,7 +274,7 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
     }
     recorder.frames_written += 1;
     recorder.frames_in_part += 1;
-    for table in recorder.tables() {
+    for table in recorder.tables_mut() {
         table.flush()?;
     }
     if recorder.frames_in_part >= recorder.frames_per_part {
@@ -215,7 +298,7 @@ pub fn write_output(world: &mut World) {
         Cell::F64(diagnostics.max_residual_over_dl),
         Cell::F64(diagnostics.wall.as_secs_f64()),
     ]);
-    if clock.step % recorder.frame_every == 0
+    if clock.step.is_multiple_of(recorder.frame_every)
         && let Err(e) = record_frame(world)
     {
         world.resource_mut::<Failure>().0 = Some(StepFailure::Output(e.to_string()));

@@ -1,0 +1,179 @@
+//! Checkpoints: everything needed to continue a run exactly, written as
+//! `checkpoint.ron` in the run directory whenever every table has just closed its parts
+//! (and when a run ends or is stopped by a signal). It holds the scene text and path (a
+//! resumed run re-resolves the scene from this text, not from a file that may have been
+//! edited since), the simulation's [`Snapshot`], the output's [`OutputCounters`] and the
+//! run's totals for its summary. It is written atomically: `checkpoint.ron.tmp`, fsync,
+//! rename over `checkpoint.ron`, fsync of the directory; so a kill at any moment leaves
+//! the previous checkpoint or the new one, never a torn file.
+
+use crate::engine::Simulation;
+use crate::output::OutputCounters;
+use crate::run::RunTotals;
+use crate::scene::{self, ResolvedScene, SceneError};
+use crate::snapshot::Snapshot;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The checkpoint's file name in the run directory.
+pub const FILE_NAME: &str = "checkpoint.ron";
+
+/// The layout version of the checkpoint file; bumped when fields change incompatibly.
+pub const FORMAT: u32 = 1;
+
+/// A run's state at a part boundary (or its end).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// [`FORMAT`] of the writer.
+    pub format: u32,
+    /// The engine version that wrote it (a resume needs the same one to be exact).
+    pub engine_version: String,
+    /// Whether the run reached its last step.
+    pub finished: bool,
+    /// The scene file the run started from (for messages and metadata).
+    pub scene_path: PathBuf,
+    /// The scene text the run started from.
+    pub scene_text: String,
+    /// The output's progress: frames written, next part of each table.
+    pub output: OutputCounters,
+    /// The run's running totals (for the closing summary).
+    pub totals: RunTotals,
+    /// The simulation's complete dynamical state.
+    pub snapshot: Snapshot,
+}
+
+/// A checkpoint could not be written, read or used.
+#[derive(Debug, Error)]
+pub enum CheckpointError {
+    /// A filesystem operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The checkpoint could not be put into RON.
+    #[error("{path}: cannot write the checkpoint: {message}")]
+    Encode { path: PathBuf, message: String },
+    /// The file is not a checkpoint this version can read.
+    #[error("{path}: not a readable checkpoint: {message}")]
+    Parse { path: PathBuf, message: String },
+    /// The checkpoint was written by another engine version or format.
+    #[error(
+        "{path}: written by wormsim {found} (checkpoint format {found_format}); this is \
+         wormsim {expected} (format {expected_format}), which cannot continue it exactly"
+    )]
+    Incompatible {
+        path: PathBuf,
+        found: String,
+        found_format: u32,
+        expected: String,
+        expected_format: u32,
+    },
+}
+
+impl Checkpoint {
+    /// The checkpoint of `simulation`, a run of `scene`, now.
+    pub fn capture(
+        scene: &ResolvedScene,
+        simulation: &Simulation,
+        totals: &RunTotals,
+        finished: bool,
+    ) -> Self {
+        Self {
+            format: FORMAT,
+            engine_version: env!("CARGO_PKG_VERSION").to_string(),
+            finished,
+            scene_path: scene.source_path.clone(),
+            scene_text: scene.source_text.clone(),
+            output: simulation.output_counters().unwrap_or_default(),
+            totals: totals.clone(),
+            snapshot: simulation.snapshot(),
+        }
+    }
+
+    /// The scene the run started from, resolved again from the stored text.
+    pub fn scene(&self) -> Result<ResolvedScene, SceneError> {
+        scene::resolve::resolve(&scene::parse(&self.scene_text, &self.scene_path)?)
+    }
+
+    /// Refuse a checkpoint this engine cannot continue bit for bit.
+    pub fn check_compatible(&self, path: &Path) -> Result<(), CheckpointError> {
+        let expected = env!("CARGO_PKG_VERSION");
+        if self.format == FORMAT && self.engine_version == expected {
+            return Ok(());
+        }
+        Err(CheckpointError::Incompatible {
+            path: path.to_path_buf(),
+            found: self.engine_version.clone(),
+            found_format: self.format,
+            expected: expected.to_string(),
+            expected_format: FORMAT,
+        })
+    }
+}
+
+/// The checkpoint path of the run directory `directory`.
+pub fn path(directory: &Path) -> PathBuf {
+    directory.join(FILE_NAME)
+}
+
+fn temporary_path(directory: &Path) -> PathBuf {
+    directory.join(format!("{FILE_NAME}.tmp"))
+}
+
+/// Write `checkpoint` into `directory` atomically.
+pub fn write(directory: &Path, checkpoint: &Checkpoint) -> Result<(), CheckpointError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| CheckpointError::Io { path, source }
+    };
+    let final_path = path(directory);
+    let temporary = temporary_path(directory);
+    let pretty = ron::ser::PrettyConfig::default().compact_arrays(true);
+    let text =
+        ron::ser::to_string_pretty(checkpoint, pretty).map_err(|e| CheckpointError::Encode {
+            path: final_path.clone(),
+            message: e.to_string(),
+        })?;
+    let mut file = std::fs::File::create(&temporary).map_err(io(&temporary))?;
+    file.write_all(text.as_bytes()).map_err(io(&temporary))?;
+    file.sync_all().map_err(io(&temporary))?;
+    drop(file);
+    std::fs::rename(&temporary, &final_path).map_err(io(&final_path))?;
+    // Make the rename itself durable.
+    std::fs::File::open(directory)
+        .and_then(|d| d.sync_all())
+        .map_err(io(directory))
+}
+
+/// Read the checkpoint of `directory`; `None` if it has none.
+pub fn read(directory: &Path) -> Result<Option<Checkpoint>, CheckpointError> {
+    let path = path(directory);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(CheckpointError::Io { path, source }),
+    };
+    ron::from_str(&text)
+        .map(Some)
+        .map_err(|e| CheckpointError::Parse {
+            path,
+            message: e.to_string(),
+        })
+}
+
+/// Remove the checkpoint of `directory` (and a leftover temporary), if any.
+pub fn remove(directory: &Path) -> Result<(), CheckpointError> {
+    for path in [path(directory), temporary_path(directory)] {
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(CheckpointError::Io { path, source: e });
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
