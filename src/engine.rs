@@ -8,7 +8,7 @@ use crate::arrays::SolverArrays;
 use crate::arrays::WormLayout;
 use crate::components::*;
 use crate::mobility::{Mobility, MobilityError};
-use crate::output::{OutputError, Recorder, record_frame};
+use crate::output::{OutputCounters, OutputError, Recorder, record_frame};
 use crate::resources::*;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
@@ -49,11 +49,36 @@ pub enum StepFailure {
         /// Worm index.
         worm: usize,
     },
+    /// The converged iterate holds a non-finite bead position or tangent.
+    #[error("stage Commit: the new {what} is not finite ({value})")]
+    NonFinite {
+        /// The bead, in particle order.
+        particle: usize,
+        /// "position" or "tangent".
+        what: &'static str,
+        /// The offending vector.
+        value: String,
+    },
+    /// A bead centre came closer to a pillar centre than contact: it entered the pillar.
+    #[error(
+        "stage Commit: a bead entered pillar {pillar} (centre distance {distance:.6} < \
+         a + R = {contact:.6})"
+    )]
+    PillarContact {
+        /// The bead, in particle order.
+        particle: usize,
+        /// The pillar's index.
+        pillar: usize,
+        /// Distance between the centres.
+        distance: f64,
+        /// a + R.
+        contact: f64,
+    },
 }
 
 /// A step failed: when, and why.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("step {step} (t = {time:.6}) failed: {failure}{location}")]
+#[error("step {step} (t = {time:.6}){location} failed: {failure}")]
 pub struct StepError {
     /// The step being attempted (1-based count of steps after it).
     pub step: u64,
@@ -61,7 +86,8 @@ pub struct StepError {
     pub time: f64,
     /// What failed.
     pub failure: StepFailure,
-    /// Where, as ", worm W bead B" when a particle is known.
+    /// Where, as ", worm W bead B" when a particle is known (", worm W link J" for
+    /// the worst constraint of a solve that did not converge).
     pub location: String,
 }
 
@@ -288,9 +314,10 @@ impl Simulation {
 
     fn step_error(&mut self, clock: SimClock, failure: StepFailure) -> StepError {
         let location = match &failure {
-            StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. }) => {
-                self.describe_particle(*particle)
-            }
+            StepFailure::Hydrodynamics(MobilityError::NonFinite { particle, .. })
+            | StepFailure::NonFinite { particle, .. }
+            | StepFailure::PillarContact { particle, .. } => self.describe_particle(*particle),
+            StepFailure::NotConverged { .. } => self.describe_worst_link(),
             _ => String::new(),
         };
         StepError {
@@ -310,6 +337,23 @@ impl Simulation {
             .unwrap_or_default()
     }
 
+    /// The link with the largest |g_j| / dL of the last constraint iterate.
+    fn describe_worst_link(&self) -> String {
+        let arrays = self.world.resource::<SolverArrays>();
+        let mut worst: Option<(f64, usize, usize)> = None;
+        for (w, layout) in arrays.worms.iter().enumerate() {
+            for (j, g) in arrays.residuals[layout.links.clone()].iter().enumerate() {
+                let value = g.norm() / layout.link_length;
+                if worst.is_none_or(|(v, _, _)| value > v) {
+                    worst = Some((value, w, j));
+                }
+            }
+        }
+        worst
+            .map(|(_, w, j)| format!(", worm {w} link {j}"))
+            .unwrap_or_default()
+    }
+
     /// Write this run's Parquet output under `directory`, starting with the frame of the
     /// current state.
     pub fn attach_output(
@@ -320,6 +364,35 @@ impl Simulation {
         self.world
             .insert_resource(Recorder::create(directory, scene)?);
         record_frame(&mut self.world)
+    }
+
+    /// Continue a run's Parquet output under `directory` from `counters` (taken from the
+    /// checkpoint whose snapshot this simulation was restored from). No frame is written
+    /// now: the checkpoint's state already has its frame, if it is due one.
+    pub fn attach_resumed_output(
+        &mut self,
+        directory: &std::path::Path,
+        scene: &ResolvedScene,
+        counters: &OutputCounters,
+    ) -> Result<(), OutputError> {
+        self.world
+            .insert_resource(Recorder::resume(directory, scene, counters)?);
+        Ok(())
+    }
+
+    /// The output's counters, if output is attached (what a checkpoint records).
+    pub fn output_counters(&self) -> Option<OutputCounters> {
+        self.world
+            .get_resource::<Recorder>()
+            .map(Recorder::counters)
+    }
+
+    /// Whether the output closed its parts since the last call: everything written so
+    /// far is in closed parts, so a checkpoint taken now covers the output exactly.
+    pub fn take_part_boundary(&mut self) -> bool {
+        self.world
+            .get_resource_mut::<Recorder>()
+            .is_some_and(|mut recorder| recorder.take_part_boundary())
     }
 
     /// Flush and close every open output part (call at the end of a run or after a

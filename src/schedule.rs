@@ -10,6 +10,7 @@
 
 use crate::Vec3;
 use crate::components::{Force, Torque};
+use crate::health;
 use crate::output;
 use crate::resources::{explicit_scheme, implicit_scheme, no_failure, whole_step_completed};
 use crate::systems::{barrier, drive, elastic, hydro, implicit, solve};
@@ -115,6 +116,7 @@ pub fn step_schedule() -> Schedule {
             )
                 .chain(),
             solve::solve_constraints.run_if(no_failure),
+            health::check_converged_iterate.run_if(no_failure),
         )
             .chain()
             .in_set(StepSet::Constraint),
