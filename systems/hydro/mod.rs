@@ -2,4 +2,5 @@
 //! `local` (isotropic self-drag), `rpy` (free-space Rotne-Prager-Yamakawa) and `fcm`
 //! (the force-coupling method in a triply periodic box, MODEL.md section 3).
 
+pub mod fcm;
 pub mod local;

@@ -1,0 +1,139 @@
+//! The periodic grid of the FCM solve (MODEL.md section 3, "Grid"): how many cells each
+//! box edge gets, the spacing per axis and the wave numbers of the discrete spectrum. The
+//! rule is dx <= factor * sigma_X(a_min) on every axis, with each cell count the smallest
+//! FFT-friendly size (2^i 3^j 5^k) that satisfies it, so every box edge is a whole number
+//! of cells and the spacing may differ slightly between axes.
+
+use std::f64::consts::PI;
+
+/// Cell counts, spacings and box edges of the periodic grid. Storage is C order with the
+/// z index fastest: point (i, j, k) sits at (i dx_0, j dx_1, k dx_2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Cells per axis (x, y, z).
+    pub cells: [usize; 3],
+    /// Grid spacing per axis, box edge / cells.
+    pub spacing: [f64; 3],
+    /// Box edges.
+    pub lengths: [f64; 3],
+}
+
+impl Grid {
+    /// The grid with the given cell counts on a box with the given edges.
+    pub fn with_cells(lengths: [f64; 3], cells: [usize; 3]) -> Self {
+        let spacing = [0, 1, 2].map(|d| lengths[d] / cells[d] as f64);
+        Self {
+            cells,
+            spacing,
+            lengths,
+        }
+    }
+
+    /// The coarsest FFT-friendly grid whose spacing is at most `max_spacing` on every axis.
+    pub fn with_max_spacing(lengths: [f64; 3], max_spacing: f64) -> Self {
+        let cells = lengths.map(|l| fft_friendly_at_least(required_cells(l, max_spacing)));
+        Self::with_cells(lengths, cells)
+    }
+
+    /// Total number of grid points.
+    pub fn points(&self) -> usize {
+        self.cells.iter().product()
+    }
+
+    /// Volume of one cell, dV = dx_0 dx_1 dx_2.
+    pub fn cell_volume(&self) -> f64 {
+        self.spacing.iter().product()
+    }
+
+    /// Number of complex modes kept along the z (real-to-complex) axis, nz/2 + 1.
+    pub fn half_modes(&self) -> usize {
+        self.cells[2] / 2 + 1
+    }
+
+    /// Angular wave number of discrete mode `index` on `axis`, folded to the signed range
+    /// (-n/2, n/2], and whether it is the unpaired Nyquist mode of an even axis.
+    pub fn wave_number(&self, axis: usize, index: usize) -> (f64, bool) {
+        let n = self.cells[axis];
+        let signed = signed_mode(index, n);
+        let nyquist = n % 2 == 0 && index == n / 2;
+        (2.0 * PI * signed as f64 / self.lengths[axis], nyquist)
+    }
+}
+
+/// Mode `index` of an `n`-point DFT as a signed integer in (-n/2, n/2].
+pub fn signed_mode(index: usize, n: usize) -> i64 {
+    if index <= n / 2 {
+        index as i64
+    } else {
+        index as i64 - n as i64
+    }
+}
+
+/// Cells needed on an edge of `length` for a spacing of at most `max_spacing` (at least
+/// one cell; a relative slack of 1e-12 keeps an exact fit from rounding up).
+fn required_cells(length: f64, max_spacing: f64) -> usize {
+    ((length / max_spacing) * (1.0 - 1e-12)).ceil().max(1.0) as usize
+}
+
+/// Whether `n` has no prime factors other than 2, 3 and 5.
+pub fn is_fft_friendly(mut n: usize) -> bool {
+    if n == 0 {
+        return false;
+    }
+    for p in [2, 3, 5] {
+        while n % p == 0 {
+            n /= p;
+        }
+    }
+    n == 1
+}
+
+/// The smallest FFT-friendly size that is at least `n`.
+pub fn fft_friendly_at_least(n: usize) -> usize {
+    (n.max(1)..).find(|&m| is_fft_friendly(m)).unwrap_or(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fft_friendly_sizes() {
+        let friendly: Vec<usize> = (1..=30).filter(|&n| is_fft_friendly(n)).collect();
+        assert_eq!(
+            friendly,
+            vec![
+                1, 2, 3, 4, 5, 6, 8, 9, 10, 12, 15, 16, 18, 20, 24, 25, 27, 30
+            ]
+        );
+        assert_eq!(fft_friendly_at_least(154), 160);
+        assert_eq!(fft_friendly_at_least(41), 45);
+        assert!(!is_fft_friendly(0));
+    }
+
+    #[test]
+    fn spacing_rule_is_met_with_whole_cells() {
+        let grid = Grid::with_max_spacing([46.53, 46.53, 12.1472], 0.30311);
+        assert_eq!(grid.cells, [160, 160, 45]);
+        for d in 0..3 {
+            assert!(grid.spacing[d] <= 0.30311);
+            assert!((grid.spacing[d] * grid.cells[d] as f64 - grid.lengths[d]).abs() < 1e-12);
+        }
+        // An exact fit does not round up.
+        assert_eq!(
+            Grid::with_max_spacing([9.0, 9.0, 9.0], 0.3).cells,
+            [30, 30, 30]
+        );
+    }
+
+    #[test]
+    fn wave_numbers_fold_and_flag_nyquist() {
+        let grid = Grid::with_cells([2.0 * PI, 2.0 * PI, 2.0 * PI], [8, 8, 9]);
+        assert_eq!(grid.wave_number(0, 3), (3.0, false));
+        assert_eq!(grid.wave_number(0, 4), (4.0, true));
+        assert_eq!(grid.wave_number(0, 5), (-3.0, false));
+        assert_eq!(grid.wave_number(2, 4), (4.0, false));
+        assert_eq!(grid.wave_number(2, 5), (-4.0, false));
+        assert_eq!(grid.half_modes(), 5);
+    }
+}

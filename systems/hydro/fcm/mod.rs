@@ -1,0 +1,546 @@
+//! `Fcm`: the force-coupling method in a triply periodic box (MODEL.md section 3). Every
+//! particle is a Gaussian force monopole (sigma_D = a / sqrt(pi)) and a Gaussian dipole
+//! (sigma_X = a / (6 sqrt(pi))^(1/3)) carrying its torque and, optionally, the stresslet
+//! that makes it rigid; the Stokes equations are solved spectrally on a grid chosen from
+//! the smallest radius, and velocities and angular velocities are read back with the same
+//! envelopes, so the mobility is symmetric positive definite. The modules: `grid` (cell
+//! counts and wave numbers), `kernel` (the envelopes, sampled or as Fourier factors),
+//! `spread` (spreading and interpolation), `transform` (the FFT passes and the Stokes
+//! projection), `stresslet` (the rigidity iteration), `settings` and `report`.
+
+mod grid;
+mod kernel;
+mod report;
+mod settings;
+mod spread;
+mod stresslet;
+mod transform;
+
+pub use grid::{fft_friendly_at_least, is_fft_friendly};
+pub use kernel::{sigma_dipole, sigma_monopole};
+pub use report::{FcmReport, RadiusReport};
+pub use settings::{FcmError, FcmSettings};
+
+use crate::Vec3;
+use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
+use grid::Grid;
+use kernel::{cutoff_in_sigmas, window_len};
+use rayon::prelude::*;
+use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
+use std::f64::consts::PI;
+use stresslet::{PER_PARTICLE, Pcg};
+use transform::SpectralStokes;
+
+/// Counters of the last mobility solve.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FcmSolveStats {
+    /// Stokes solves (three forward and three inverse FFTs each) the call took.
+    pub stokes_solves: usize,
+    /// Conjugate-gradient iterations of the stresslet solve (0 without stresslets).
+    pub stresslet_iterations: usize,
+    /// Final relative preconditioned residual of the stresslet solve.
+    pub stresslet_residual: f64,
+    /// Whether the stresslet solve met its tolerance within the iteration limit.
+    pub stresslet_converged: bool,
+}
+
+/// How one particle is spread and read back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Route {
+    /// Sampled on the grid; index into the real-space stencils.
+    Grid(usize),
+    /// As Fourier factors on the spectrum; index into the Fourier stencils.
+    Fourier(usize),
+}
+
+/// Per-particle stencils for one set of radii.
+struct Particles {
+    radii: Vec<f64>,
+    routes: Vec<Route>,
+    grid_members: Vec<usize>,
+    fourier_members: Vec<usize>,
+    grid_stencils: Vec<RealStencil>,
+    fourier_stencils: Vec<FourierStencil>,
+    incidence: SlabIncidence,
+    report: Vec<RadiusReport>,
+}
+
+impl Particles {
+    fn new(grid: &Grid, settings: &FcmSettings, radii: &[f64]) -> Self {
+        let cut = cutoff_in_sigmas(settings.gaussian_tolerance);
+        let mut parts = Self {
+            radii: radii.to_vec(),
+            routes: Vec::with_capacity(radii.len()),
+            grid_members: Vec::new(),
+            fourier_members: Vec::new(),
+            grid_stencils: Vec::new(),
+            fourier_stencils: Vec::new(),
+            incidence: SlabIncidence::default(),
+            report: Vec::new(),
+        };
+        for (p, &a) in radii.iter().enumerate() {
+            let plan = StencilPlan::new(grid, settings, cut, a);
+            let sigmas = [sigma_monopole(a), sigma_dipole(a)];
+            match plan.fourier_modes {
+                Some(modes) => {
+                    parts
+                        .routes
+                        .push(Route::Fourier(parts.fourier_stencils.len()));
+                    parts.fourier_members.push(p);
+                    parts
+                        .fourier_stencils
+                        .push(FourierStencil::new(grid, modes, sigmas));
+                }
+                None => {
+                    parts.routes.push(Route::Grid(parts.grid_stencils.len()));
+                    parts.grid_members.push(p);
+                    parts
+                        .grid_stencils
+                        .push(RealStencil::new(grid, plan.half_width, sigmas));
+                }
+            }
+            match parts.report.iter_mut().find(|r| r.radius == a) {
+                Some(r) => r.count += 1,
+                None => parts.report.push(RadiusReport {
+                    radius: a,
+                    count: 1,
+                    sigma_monopole: sigmas[0],
+                    sigma_dipole: sigmas[1],
+                    half_width_cells: plan.half_width,
+                    fourier_modes: plan.fourier_modes,
+                }),
+            }
+        }
+        parts.incidence = SlabIncidence::new(&parts.grid_stencils, grid.cells[0]);
+        parts
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let grid: usize = self
+            .grid_stencils
+            .iter()
+            .map(|s| 24 * s.axes.iter().map(|a| a.len()).sum::<usize>())
+            .sum();
+        let fourier: usize = self
+            .fourier_stencils
+            .iter()
+            .map(|s| 48 * s.axes.iter().map(|a| a.modes.len()).sum::<usize>())
+            .sum();
+        let inc = &self.incidence;
+        grid + fourier
+            + 8 * (inc.slab_start.len() + 3 * inc.entries.len() + inc.particle_start.len())
+    }
+}
+
+/// The stencil sizes of one radius and which route is cheaper.
+struct StencilPlan {
+    half_width: [usize; 3],
+    fourier_modes: Option<[usize; 3]>,
+}
+
+impl StencilPlan {
+    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, radius: f64) -> Self {
+        // Real space: the wider monopole envelope sets the window; Xi shares it.
+        let half_width =
+            [0, 1, 2].map(|d| (cut * sigma_monopole(radius) / grid.spacing[d]).ceil() as usize);
+        let grid_cost: usize = (0..3)
+            .map(|d| window_len(half_width[d], grid.cells[d]))
+            .product();
+        // Fourier space: the narrower dipole envelope has the wider spectrum, |k| <= cut / sigma_X.
+        let k_cut = cut / sigma_dipole(radius);
+        let modes = [0, 1, 2].map(|d| (k_cut * grid.lengths[d] / (2.0 * PI)).ceil() as usize);
+        // Modes must stay strictly below Nyquist so the spectrum is unaliased.
+        let fits = (0..3).all(|d| 2 * modes[d] < grid.cells[d]);
+        // A Fourier mode costs about two grid points' worth of arithmetic.
+        let fourier_cost = 2 * (2 * modes[0] + 1) * (2 * modes[1] + 1) * (modes[2] + 1);
+        let fourier = settings.fourier_spreading && fits && fourier_cost < grid_cost;
+        Self {
+            half_width,
+            fourier_modes: fourier.then_some(modes),
+        }
+    }
+}
+
+/// The FCM mobility in a triply periodic box.
+pub struct Fcm {
+    settings: FcmSettings,
+    viscosity: f64,
+    grid: Grid,
+    solver: SpectralStokes,
+    particles: Particles,
+    wrapped: Vec<[f64; 3]>,
+    sources: Vec<Source>,
+    moments: Vec<Moments>,
+    grid_moments: Vec<Moments>,
+    fourier_moments: Vec<Moments>,
+    slab_partials: Vec<Vec<Moments>>,
+    plane_partials: Vec<Vec<Moments>>,
+    cg: Pcg,
+    cg_products: Vec<f64>,
+    stats: FcmSolveStats,
+}
+
+impl Fcm {
+    /// Build the grid, FFT plans, stencils and every buffer for particles of the given
+    /// radii in a box of edges `box_lengths` with fluid viscosity eta.
+    pub fn new(
+        settings: &FcmSettings,
+        viscosity: f64,
+        box_lengths: [f64; 3],
+        radii: &[f64],
+    ) -> Result<Self, FcmError> {
+        settings.validate()?;
+        if !(viscosity.is_finite() && viscosity > 0.0) {
+            return Err(FcmError::Viscosity(viscosity));
+        }
+        for (axis, &length) in box_lengths.iter().enumerate() {
+            if !(length.is_finite() && length > 0.0) {
+                return Err(FcmError::BoxLength { axis, length });
+            }
+        }
+        if radii.is_empty() {
+            return Err(FcmError::NoParticles);
+        }
+        check_radii(radii).map_err(|(index, radius)| FcmError::Radius { index, radius })?;
+        let a_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
+        let grid = match settings.cells {
+            Some(cells) => Grid::with_cells(box_lengths, cells),
+            None => Grid::with_max_spacing(
+                box_lengths,
+                settings.grid_spacing_factor * sigma_dipole(a_min),
+            ),
+        };
+        let blocks = (4 * rayon::current_num_threads()).max(8);
+        let solver = SpectralStokes::new(&grid, viscosity, blocks);
+        let particles = Particles::new(&grid, settings, radii);
+        let mut fcm = Self {
+            settings: settings.clone(),
+            viscosity,
+            solver,
+            particles,
+            wrapped: Vec::new(),
+            sources: Vec::new(),
+            moments: Vec::new(),
+            grid_moments: Vec::new(),
+            fourier_moments: Vec::new(),
+            slab_partials: Vec::new(),
+            plane_partials: Vec::new(),
+            cg: Pcg::default(),
+            cg_products: Vec::new(),
+            stats: FcmSolveStats::default(),
+            grid,
+        };
+        fcm.size_buffers();
+        Ok(fcm)
+    }
+
+    /// The resolved grid, stencils and memory, for `wormsim check`.
+    pub fn report(&self) -> FcmReport {
+        let buffers = 8
+            * (3 * self.wrapped.len()
+                + 5 * self.cg_products.len()
+                + 6 * self.cg_products.len() / PER_PARTICLE)
+            + std::mem::size_of::<Moments>()
+                * (self.moments.len()
+                    + self.grid_moments.len()
+                    + self.fourier_moments.len()
+                    + self.slab_partials.iter().map(Vec::capacity).sum::<usize>()
+                    + self.plane_partials.iter().map(Vec::len).sum::<usize>());
+        FcmReport {
+            cells: self.grid.cells,
+            spacing: self.grid.spacing,
+            box_lengths: self.grid.lengths,
+            gaussian_tolerance: self.settings.gaussian_tolerance,
+            radii: self.particles.report.clone(),
+            stresslets: self.settings.stresslets,
+            blocks: [self.solver.slab_blocks().0, self.solver.plane_blocks().0],
+            memory_bytes: self.solver.memory_bytes() + self.particles.memory_bytes() + buffers,
+        }
+    }
+
+    /// Counters of the last call to `apply`.
+    pub fn last_solve(&self) -> FcmSolveStats {
+        self.stats
+    }
+
+    /// Cell counts of the grid.
+    pub fn cells(&self) -> [usize; 3] {
+        self.grid.cells
+    }
+
+    /// Grid spacing per axis.
+    pub fn spacing(&self) -> [f64; 3] {
+        self.grid.spacing
+    }
+
+    /// The settings the backend was built with.
+    pub fn settings(&self) -> &FcmSettings {
+        &self.settings
+    }
+
+    /// Stresslet S_p of particle `p` from the last solve (zero without stresslets).
+    pub fn stresslet(&self, p: usize) -> [[f64; 3]; 3] {
+        let s = self.cg.solution();
+        if self.settings.stresslets && s.len() >= (p + 1) * PER_PARTICLE {
+            stresslet::matrix(&s[p * PER_PARTICLE..(p + 1) * PER_PARTICLE])
+        } else {
+            [[0.0; 3]; 3]
+        }
+    }
+
+    /// Size every per-particle and per-block buffer for the current particles.
+    fn size_buffers(&mut self) {
+        let n = self.particles.radii.len();
+        self.wrapped = vec![[0.0; 3]; n];
+        self.sources = vec![Source::default(); n];
+        self.moments = vec![Moments::default(); n];
+        self.grid_moments = vec![Moments::default(); self.particles.grid_members.len()];
+        self.fourier_moments = vec![Moments::default(); self.particles.fourier_members.len()];
+        let (slab_blocks, _) = self.solver.slab_blocks();
+        let (plane_blocks, planes_per_block) = self.solver.plane_blocks();
+        self.slab_partials = vec![Vec::new(); slab_blocks];
+        let nf = self.particles.fourier_members.len();
+        self.plane_partials = vec![vec![Moments::default(); planes_per_block * nf]; plane_blocks];
+        self.cg = if self.settings.stresslets {
+            Pcg::new(PER_PARTICLE * n)
+        } else {
+            Pcg::default()
+        };
+        self.cg_products = vec![
+            0.0;
+            if self.settings.stresslets {
+                PER_PARTICLE * n
+            } else {
+                0
+            }
+        ];
+    }
+
+    /// Rebuild the stencils when the radii of the loads differ from the current ones
+    /// (the grid stays as built).
+    fn match_radii(&mut self, radii: &[f64]) -> Result<(), MobilityError> {
+        if radii == self.particles.radii.as_slice() {
+            return Ok(());
+        }
+        check_radii(radii).map_err(|(particle, radius)| MobilityError::NonFinite {
+            particle,
+            what: "radius (radii must be positive and finite)",
+            value: radius.to_string(),
+        })?;
+        self.particles = Particles::new(&self.grid, &self.settings, radii);
+        self.size_buffers();
+        Ok(())
+    }
+
+    /// Wrap positions into the box and evaluate every stencil there.
+    fn place(&mut self, positions: &[Vec3]) {
+        let lengths = self.grid.lengths;
+        for (w, p) in self.wrapped.iter_mut().zip(positions) {
+            *w = [0, 1, 2].map(|d| wrap(p[d], lengths[d]));
+        }
+        let grid = &self.grid;
+        let wrapped = &self.wrapped;
+        let parts = &mut self.particles;
+        parts
+            .grid_stencils
+            .par_iter_mut()
+            .zip(parts.grid_members.par_iter())
+            .for_each(|(s, &p)| s.fill(grid, wrapped[p]));
+        parts
+            .fourier_stencils
+            .par_iter_mut()
+            .zip(parts.fourier_members.par_iter())
+            .for_each(|(s, &p)| s.fill(wrapped[p]));
+        parts.incidence.rebuild(&parts.grid_stencils, grid.cells[0]);
+    }
+
+    /// One Stokes solve from `self.sources` to `self.moments`.
+    fn solve_sources(&mut self) {
+        let [nx, ny, nz] = self.grid.cells;
+        let dv = self.grid.cell_volume();
+        let inv_points = 1.0 / self.grid.points() as f64;
+        let (_, slabs_per_block) = self.solver.slab_blocks();
+        let (_, planes_per_block) = self.solver.plane_blocks();
+        let parts = &self.particles;
+        let inc = &parts.incidence;
+        for (b, partial) in self.slab_partials.iter_mut().enumerate() {
+            let first = inc.slab_start[(b * slabs_per_block).min(nx)];
+            let last = inc.slab_start[((b + 1) * slabs_per_block).min(nx)];
+            partial.clear();
+            partial.resize(last - first, Moments::default());
+        }
+        let sources = &self.sources;
+        let nf = parts.fourier_members.len();
+        let spread = |i: usize, slab: &mut [f64]| {
+            for &(p, t) in inc.slab(i) {
+                spread::spread_slab(
+                    slab,
+                    ny,
+                    nz,
+                    t,
+                    &parts.grid_stencils[p],
+                    &sources[parts.grid_members[p]],
+                );
+            }
+        };
+        let spread_spectral = |kz: usize, planes: &mut [rustfft::num_complex::Complex64]| {
+            for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
+                spread::spread_plane(
+                    planes,
+                    nx,
+                    ny,
+                    kz,
+                    stencil,
+                    &sources[parts.fourier_members[f]],
+                    1.0 / dv,
+                );
+            }
+        };
+        let read_spectral =
+            |kz: usize, planes: &[rustfft::num_complex::Complex64], acc: &mut Vec<Moments>| {
+                // Planes 0 < kz < nz/2 stand for their conjugates -kz as well.
+                let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
+                let weight = if own_conjugate {
+                    inv_points
+                } else {
+                    2.0 * inv_points
+                };
+                let local = kz % planes_per_block;
+                for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
+                    acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
+                }
+            };
+        let read = |i: usize, slab: &[f64], acc: &mut Vec<Moments>| {
+            let first = inc.slab_start[(i / slabs_per_block) * slabs_per_block];
+            for e in inc.slab_start[i]..inc.slab_start[i + 1] {
+                let (p, t) = inc.entries[e];
+                acc[e - first] =
+                    spread::interpolate_slab(slab, ny, nz, t, &parts.grid_stencils[p], dv);
+            }
+        };
+        self.solver.solve(
+            &spread,
+            &spread_spectral,
+            &read_spectral,
+            &mut self.plane_partials,
+            &read,
+            &mut self.slab_partials,
+        );
+        // Sum each particle's partial moments in a fixed order (window order, plane order).
+        let slab_partials = &self.slab_partials;
+        self.grid_moments
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(p, m)| {
+                let stencil = &parts.grid_stencils[p];
+                *m = Moments::default();
+                for t in 0..stencil.axes[0].len() {
+                    let e = inc.entry_of[inc.particle_start[p] + t];
+                    let slab = (stencil.axes[0].start + t) % nx;
+                    let block = slab / slabs_per_block;
+                    *m += slab_partials[block][e - inc.slab_start[block * slabs_per_block]];
+                }
+            });
+        let plane_partials = &self.plane_partials;
+        let nzc = self.grid.half_modes();
+        self.fourier_moments
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(f, m)| {
+                *m = Moments::default();
+                for kz in 0..parts.fourier_stencils[f].axes[2].modes.len().min(nzc) {
+                    *m += plane_partials[kz / planes_per_block][(kz % planes_per_block) * nf + f];
+                }
+            });
+        for (p, route) in parts.routes.iter().enumerate() {
+            self.moments[p] = match *route {
+                Route::Grid(g) => self.grid_moments[g],
+                Route::Fourier(f) => self.fourier_moments[f],
+            };
+        }
+        self.stats.stokes_solves += 1;
+    }
+
+    /// Stresslets by conjugate gradients, folding each step's motion into `motion`.
+    fn solve_stresslets(&mut self, motion: &mut Motion) {
+        let n = self.particles.radii.len();
+        for p in 0..n {
+            let a = self.particles.radii[p];
+            self.cg.preconditioner_mut()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE]
+                .fill(stresslet::self_resistance(self.viscosity, a));
+            // rhs b = <B, int E(u_FT) Xi> = -<B, W_FT>.
+            let c = stresslet::coordinates(&self.moments[p].gradient);
+            for m in 0..PER_PARTICLE {
+                self.cg.rhs_mut()[p * PER_PARTICLE + m] = -c[m];
+            }
+        }
+        self.cg.begin(self.settings.stresslet_tolerance);
+        while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
+        {
+            for p in 0..n {
+                let d = &self.cg.direction()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE];
+                self.sources[p] = Source::stresslet(stresslet::matrix(d));
+            }
+            self.solve_sources();
+            for p in 0..n {
+                let c = stresslet::coordinates(&self.moments[p].gradient);
+                self.cg_products[p * PER_PARTICLE..(p + 1) * PER_PARTICLE].copy_from_slice(&c);
+            }
+            let alpha = self.cg.advance(&self.cg_products);
+            for p in 0..n {
+                let m = &self.moments[p];
+                let omega = m.angular_velocity();
+                for c in 0..3 {
+                    motion.velocities[p][c] += alpha * m.velocity[c];
+                    motion.angular_velocities[p][c] += alpha * omega[c];
+                }
+            }
+        }
+        self.stats.stresslet_iterations = self.cg.iterations();
+        self.stats.stresslet_residual = self.cg.relative_residual();
+        self.stats.stresslet_converged = self.cg.converged();
+    }
+}
+
+impl Mobility for Fcm {
+    fn name(&self) -> &'static str {
+        "Fcm"
+    }
+
+    fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
+        check_loads(loads)?;
+        self.match_radii(loads.radii)?;
+        self.stats = FcmSolveStats {
+            stresslet_converged: true,
+            ..FcmSolveStats::default()
+        };
+        self.place(loads.positions);
+        for (p, s) in self.sources.iter_mut().enumerate() {
+            *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into());
+        }
+        self.solve_sources();
+        motion.reset(loads.len());
+        for (p, m) in self.moments.iter().enumerate() {
+            motion.velocities[p] = Vec3::from(m.velocity);
+            motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
+        }
+        if self.settings.stresslets {
+            self.solve_stresslets(motion);
+        }
+        Ok(())
+    }
+}
+
+/// The first radius that is not positive and finite, with its index.
+fn check_radii(radii: &[f64]) -> Result<(), (usize, f64)> {
+    match radii.iter().position(|&a| !(a.is_finite() && a > 0.0)) {
+        Some(i) => Err((i, radii[i])),
+        None => Ok(()),
+    }
+}
+
+/// Coordinate `y` wrapped into [0, length).
+fn wrap(y: f64, length: f64) -> f64 {
+    let w = y.rem_euclid(length);
+    if w >= length { 0.0 } else { w }
+}

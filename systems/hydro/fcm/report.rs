@@ -1,0 +1,88 @@
+//! What an FCM backend resolved its settings to, for `wormsim check` and for output
+//! metadata: grid, spacings, the stencil of every distinct radius and the memory held.
+
+use std::fmt;
+
+/// How one distinct particle radius is spread and read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RadiusReport {
+    pub radius: f64,
+    /// Particles with this radius.
+    pub count: usize,
+    /// sigma_D = a / sqrt(pi) and sigma_X = a / (6 sqrt(pi))^(1/3).
+    pub sigma_monopole: f64,
+    pub sigma_dipole: f64,
+    /// Real-space window half-width in cells per axis (the window is clipped to the box).
+    pub half_width_cells: [usize; 3],
+    /// Fourier-space half-width in modes per axis, when this radius is spread on the
+    /// spectrum; None when it is spread on the grid.
+    pub fourier_modes: Option<[usize; 3]>,
+}
+
+/// The resolved numerical setup of an FCM backend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FcmReport {
+    pub cells: [usize; 3],
+    pub spacing: [f64; 3],
+    pub box_lengths: [f64; 3],
+    pub gaussian_tolerance: f64,
+    pub radii: Vec<RadiusReport>,
+    pub stresslets: bool,
+    /// Work blocks of the slab and plane passes (fixed; results do not depend on threads).
+    pub blocks: [usize; 2],
+    pub memory_bytes: usize,
+}
+
+impl fmt::Display for FcmReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let [nx, ny, nz] = self.cells;
+        let [lx, ly, lz] = self.box_lengths;
+        writeln!(f, "FCM (triply periodic, spectral Stokes solve)")?;
+        writeln!(f, "  box          {lx} x {ly} x {lz}")?;
+        writeln!(
+            f,
+            "  grid         {nx} x {ny} x {nz} cells ({} points)",
+            nx * ny * nz
+        )?;
+        writeln!(
+            f,
+            "  spacing      dx = {:.6}, dy = {:.6}, dz = {:.6}",
+            self.spacing[0], self.spacing[1], self.spacing[2]
+        )?;
+        writeln!(
+            f,
+            "  truncation   Gaussians cut below {:e} of peak",
+            self.gaussian_tolerance
+        )?;
+        for r in &self.radii {
+            let [hx, hy, hz] = r.half_width_cells;
+            write!(
+                f,
+                "  radius {:<8} x{:<5} sigma_D {:.5}, sigma_X {:.5}, ",
+                r.radius, r.count, r.sigma_monopole, r.sigma_dipole
+            )?;
+            match r.fourier_modes {
+                Some([mx, my, mz]) => writeln!(
+                    f,
+                    "spread in Fourier space, |k| half-width ({mx}, {my}, {mz}) modes"
+                )?,
+                None => writeln!(f, "spread on the grid, half-width ({hx}, {hy}, {hz}) cells")?,
+            }
+        }
+        writeln!(
+            f,
+            "  stresslets   {}",
+            if self.stresslets { "on" } else { "off" }
+        )?;
+        writeln!(
+            f,
+            "  blocks       {} slab, {} plane",
+            self.blocks[0], self.blocks[1]
+        )?;
+        write!(
+            f,
+            "  memory       {:.1} MiB",
+            self.memory_bytes as f64 / (1024.0 * 1024.0)
+        )
+    }
+}

@@ -1,0 +1,445 @@
+//! The spectral Stokes solve of FCM (MODEL.md section 3): three real force-density
+//! components go to Fourier space with real-to-complex FFTs, are projected with
+//! u_hat = (I - k k^T / |k|^2) f_hat / (eta |k|^2) (the k = 0 mode and the unpaired Nyquist
+//! modes set to zero), and come back with complex-to-real FFTs. The 3-D transforms are
+//! built from 1-D FFTs on contiguous lines: a *slab pass* over x-planes (r2c along z, then
+//! y after a slab-local transpose) and a *plane pass* over kz-planes (x after a
+//! plane-local transpose, the projection, and the way back), so each pass works on data
+//! that fits in cache. Callers hook into both passes: spreading fills each real slab just
+//! before its transform, interpolation reads each velocity slab just after it, and
+//! Fourier-space particles touch each plane around the projection. Plans and every buffer
+//! are built once; the work is split into a fixed number of blocks with their own
+//! scratch, so the arithmetic of every line, and thus the result, is the same bit for bit
+//! whatever the thread count.
+
+use super::grid::Grid;
+use rayon::prelude::*;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+const ZERO: Complex64 = Complex64::new(0.0, 0.0);
+/// Rows moved together in the cache-blocked transposes (four complex numbers fill a
+/// 64-byte cache line).
+const TRANSPOSE_BLOCK: usize = 8;
+
+/// Scratch of one block of the slab passes.
+struct SlabWork {
+    /// Three real components of one x-slab, [c][j][k].
+    real: Vec<f64>,
+    /// One component's half spectrum along z, [j][kz].
+    lines: Vec<Complex64>,
+    /// One component's rows gathered from the plane store, [kz][j].
+    rows: Vec<Complex64>,
+    real_scratch: Vec<Complex64>,
+    fft_scratch: Vec<Complex64>,
+}
+
+/// Scratch of one block of the plane pass: three components of one kz-plane, [c][ky][kx].
+struct PlaneWork {
+    planes: Vec<Complex64>,
+    fft_scratch: Vec<Complex64>,
+}
+
+/// Wave numbers and scale of the Stokes projection.
+#[derive(Debug, Clone)]
+pub struct StokesProjection {
+    /// Angular wave number of every DFT index per axis (z: the half spectrum only).
+    wave_numbers: [Vec<f64>; 3],
+    /// Per axis, whether the index is an unpaired Nyquist mode (zeroed).
+    nyquist: [Vec<bool>; 3],
+    /// 1 / (eta N): the viscosity and the normalisation of the unscaled inverse FFTs.
+    scale: f64,
+}
+
+impl StokesProjection {
+    fn new(grid: &Grid, viscosity: f64) -> Self {
+        let lens = [grid.cells[0], grid.cells[1], grid.half_modes()];
+        let modes = |axis: usize| (0..lens[axis]).map(move |i| grid.wave_number(axis, i));
+        Self {
+            wave_numbers: [0, 1, 2].map(|d| modes(d).map(|(k, _)| k).collect()),
+            nyquist: [0, 1, 2].map(|d| modes(d).map(|(_, q)| q).collect()),
+            scale: 1.0 / (viscosity * grid.points() as f64),
+        }
+    }
+
+    /// Project one kz-plane of the three force components, [c][ky][kx], into velocity:
+    /// u_hat = (f_hat - k (k . f_hat) / |k|^2) / (eta |k|^2 N).
+    fn apply(&self, kz_index: usize, planes: &mut [Complex64]) {
+        let [kxs, kys, kzs] = &self.wave_numbers;
+        let (nx, ny) = (kxs.len(), kys.len());
+        let kz = kzs[kz_index];
+        let plane_is_nyquist = self.nyquist[2][kz_index];
+        let (p0, rest) = planes.split_at_mut(nx * ny);
+        let (p1, p2) = rest.split_at_mut(nx * ny);
+        for (ky_index, &ky) in kys.iter().enumerate() {
+            let row = ky_index * nx..(ky_index + 1) * nx;
+            let (r0, r1, r2) = (&mut p0[row.clone()], &mut p1[row.clone()], &mut p2[row]);
+            let row_is_zero = plane_is_nyquist || self.nyquist[1][ky_index];
+            for kx_index in 0..nx {
+                let kx = kxs[kx_index];
+                let k2 = kx * kx + ky * ky + kz * kz;
+                if row_is_zero || self.nyquist[0][kx_index] || k2 == 0.0 {
+                    r0[kx_index] = ZERO;
+                    r1[kx_index] = ZERO;
+                    r2[kx_index] = ZERO;
+                    continue;
+                }
+                let inv_k2 = 1.0 / k2;
+                let (f0, f1, f2) = (r0[kx_index], r1[kx_index], r2[kx_index]);
+                let k_dot_f = (f0 * kx + f1 * ky + f2 * kz) * inv_k2;
+                let s = self.scale * inv_k2;
+                r0[kx_index] = (f0 - k_dot_f * kx) * s;
+                r1[kx_index] = (f1 - k_dot_f * ky) * s;
+                r2[kx_index] = (f2 - k_dot_f * kz) * s;
+            }
+        }
+    }
+}
+
+/// FFT plans, spectra and scratch of the spectral Stokes solve on one grid.
+pub struct SpectralStokes {
+    grid: Grid,
+    projection: StokesProjection,
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    fft_y: Arc<dyn Fft<f64>>,
+    ifft_y: Arc<dyn Fft<f64>>,
+    fft_x: Arc<dyn Fft<f64>>,
+    ifft_x: Arc<dyn Fft<f64>>,
+    /// Spectra after the slab pass, [i][c][kz][ky] (x not yet transformed).
+    slab_store: Vec<Complex64>,
+    /// Spectra after the plane pass, [kz][c][i][ky] (x transformed back).
+    plane_store: Vec<Complex64>,
+    slab_work: Vec<SlabWork>,
+    plane_work: Vec<PlaneWork>,
+    slabs_per_block: usize,
+    planes_per_block: usize,
+}
+
+impl SpectralStokes {
+    /// Plan the transforms and allocate every buffer for `grid`, split into about
+    /// `blocks` blocks per pass.
+    pub fn new(grid: &Grid, viscosity: f64, blocks: usize) -> Self {
+        let [nx, ny, nz] = grid.cells;
+        let nzc = grid.half_modes();
+        let mut real_planner = RealFftPlanner::<f64>::new();
+        let r2c = real_planner.plan_fft_forward(nz);
+        let c2r = real_planner.plan_fft_inverse(nz);
+        let mut planner = FftPlanner::<f64>::new();
+        let fft_y = planner.plan_fft_forward(ny);
+        let ifft_y = planner.plan_fft_inverse(ny);
+        let fft_x = planner.plan_fft_forward(nx);
+        let ifft_x = planner.plan_fft_inverse(nx);
+        let slabs_per_block = nx.div_ceil(blocks.clamp(1, nx));
+        let planes_per_block = nzc.div_ceil(blocks.clamp(1, nzc));
+        let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
+        let slab_fft_scratch = fft_y
+            .get_inplace_scratch_len()
+            .max(ifft_y.get_inplace_scratch_len());
+        let plane_fft_scratch = fft_x
+            .get_inplace_scratch_len()
+            .max(ifft_x.get_inplace_scratch_len());
+        let slab_work = (0..nx.div_ceil(slabs_per_block))
+            .map(|_| SlabWork {
+                real: vec![0.0; 3 * ny * nz],
+                lines: vec![ZERO; ny * nzc],
+                rows: vec![ZERO; ny * nzc],
+                real_scratch: vec![ZERO; real_scratch_len],
+                fft_scratch: vec![ZERO; slab_fft_scratch],
+            })
+            .collect();
+        let plane_work = (0..nzc.div_ceil(planes_per_block))
+            .map(|_| PlaneWork {
+                planes: vec![ZERO; 3 * nx * ny],
+                fft_scratch: vec![ZERO; plane_fft_scratch],
+            })
+            .collect();
+        Self {
+            grid: grid.clone(),
+            projection: StokesProjection::new(grid, viscosity),
+            r2c,
+            c2r,
+            fft_y,
+            ifft_y,
+            fft_x,
+            ifft_x,
+            slab_store: vec![ZERO; 3 * nx * nzc * ny],
+            plane_store: vec![ZERO; 3 * nx * nzc * ny],
+            slab_work,
+            plane_work,
+            slabs_per_block,
+            planes_per_block,
+        }
+    }
+
+    /// Number of blocks of the slab passes and the x-slabs in each (the last may be short).
+    pub fn slab_blocks(&self) -> (usize, usize) {
+        (self.slab_work.len(), self.slabs_per_block)
+    }
+
+    /// Number of blocks of the plane pass and the kz-planes in each.
+    pub fn plane_blocks(&self) -> (usize, usize) {
+        (self.plane_work.len(), self.planes_per_block)
+    }
+
+    /// Bytes held in spectra and scratch.
+    pub fn memory_bytes(&self) -> usize {
+        let c = std::mem::size_of::<Complex64>();
+        let slab: usize = self
+            .slab_work
+            .iter()
+            .map(|w| {
+                8 * w.real.len()
+                    + c * (w.lines.len()
+                        + w.rows.len()
+                        + w.real_scratch.len()
+                        + w.fft_scratch.len())
+            })
+            .sum();
+        let plane: usize = self
+            .plane_work
+            .iter()
+            .map(|w| c * (w.planes.len() + w.fft_scratch.len()))
+            .sum();
+        c * (self.slab_store.len() + self.plane_store.len()) + slab + plane
+    }
+
+    /// One Stokes solve. `spread(i, slab)` adds the force density of x-slab `i` into the
+    /// zeroed real slab `[c][j][k]`; `spread_spectral(kz, planes)` adds Fourier-space
+    /// sources to the plane `[c][ky][kx]` (DFT scaling: sum over grid points);
+    /// `read_spectral(kz, planes, out)` reads the velocity spectrum of the plane (scaled so
+    /// that the inverse is the plain sum over modes divided by nothing further);
+    /// `read(i, slab, out)` reads the real velocity slab `[c][j][k]`. The `out` of each
+    /// reader is the caller's accumulator for the block that holds the slab or plane:
+    /// `plane_out.len()` and `slab_out.len()` must equal the block counts.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve<SP, PS, PR, SR, OP, OS>(
+        &mut self,
+        spread: &SP,
+        spread_spectral: &PS,
+        read_spectral: &PR,
+        plane_out: &mut [OP],
+        read: &SR,
+        slab_out: &mut [OS],
+    ) where
+        SP: Fn(usize, &mut [f64]) + Sync,
+        PS: Fn(usize, &mut [Complex64]) + Sync,
+        PR: Fn(usize, &[Complex64], &mut OP) + Sync,
+        SR: Fn(usize, &[f64], &mut OS) + Sync,
+        OP: Send,
+        OS: Send,
+    {
+        self.forward_slabs(spread);
+        self.plane_pass(spread_spectral, read_spectral, plane_out);
+        self.inverse_slabs(read, slab_out);
+    }
+
+    /// Slab pass forward: spread, r2c along z, transpose, FFT along y.
+    fn forward_slabs<SP: Fn(usize, &mut [f64]) + Sync>(&mut self, spread: &SP) {
+        let [_, ny, nz] = self.grid.cells;
+        let nzc = self.grid.half_modes();
+        let slab_len = 3 * nzc * ny;
+        let (r2c, fft_y) = (&self.r2c, &self.fft_y);
+        self.slab_store
+            .par_chunks_mut(self.slabs_per_block * slab_len)
+            .zip(self.slab_work.par_iter_mut())
+            .enumerate()
+            .for_each(|(block, (chunk, work))| {
+                for (local, slab) in chunk.chunks_mut(slab_len).enumerate() {
+                    let i = block * self.slabs_per_block + local;
+                    work.real.fill(0.0);
+                    spread(i, &mut work.real);
+                    for (c, spectrum) in slab.chunks_mut(nzc * ny).enumerate() {
+                        let real = &mut work.real[c * ny * nz..(c + 1) * ny * nz];
+                        for (line_in, line_out) in
+                            real.chunks_mut(nz).zip(work.lines.chunks_mut(nzc))
+                        {
+                            r2c.process_with_scratch(line_in, line_out, &mut work.real_scratch)
+                                .expect("r2c buffers are sized from the plan");
+                        }
+                        transpose(&work.lines, spectrum, ny, nzc);
+                        fft_y.process_with_scratch(spectrum, &mut work.fft_scratch);
+                    }
+                }
+            });
+    }
+
+    /// Plane pass: gather a kz-plane, FFT along x, Fourier-space sources, projection,
+    /// Fourier-space reads, inverse FFT along x, store.
+    fn plane_pass<PS, PR, OP>(&mut self, spread_spectral: &PS, read_spectral: &PR, out: &mut [OP])
+    where
+        PS: Fn(usize, &mut [Complex64]) + Sync,
+        PR: Fn(usize, &[Complex64], &mut OP) + Sync,
+        OP: Send,
+    {
+        assert_eq!(
+            out.len(),
+            self.plane_work.len(),
+            "one accumulator per plane block"
+        );
+        let [nx, ny, _] = self.grid.cells;
+        let nzc = self.grid.half_modes();
+        let plane_len = 3 * nx * ny;
+        let slab_store = &self.slab_store;
+        let (fft_x, ifft_x, projection) = (&self.fft_x, &self.ifft_x, &self.projection);
+        self.plane_store
+            .par_chunks_mut(self.planes_per_block * plane_len)
+            .zip(self.plane_work.par_iter_mut())
+            .zip(out.par_iter_mut())
+            .enumerate()
+            .for_each(|(block, ((chunk, work), acc))| {
+                for (local, stored) in chunk.chunks_mut(plane_len).enumerate() {
+                    let kz = block * self.planes_per_block + local;
+                    for c in 0..3 {
+                        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
+                        // plane[ky][i] = slab_store[i][c][kz][ky]
+                        for i0 in (0..nx).step_by(TRANSPOSE_BLOCK) {
+                            let i1 = (i0 + TRANSPOSE_BLOCK).min(nx);
+                            for ky in 0..ny {
+                                for i in i0..i1 {
+                                    plane[ky * nx + i] =
+                                        slab_store[((i * 3 + c) * nzc + kz) * ny + ky];
+                                }
+                            }
+                        }
+                        fft_x.process_with_scratch(plane, &mut work.fft_scratch);
+                    }
+                    spread_spectral(kz, &mut work.planes);
+                    projection.apply(kz, &mut work.planes);
+                    read_spectral(kz, &work.planes, acc);
+                    for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
+                        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
+                        ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
+                        transpose(plane, dst, ny, nx);
+                    }
+                }
+            });
+    }
+
+    /// Slab pass back: gather rows, inverse FFT along y, transpose, c2r along z, read.
+    fn inverse_slabs<SR, OS>(&mut self, read: &SR, out: &mut [OS])
+    where
+        SR: Fn(usize, &[f64], &mut OS) + Sync,
+        OS: Send,
+    {
+        assert_eq!(
+            out.len(),
+            self.slab_work.len(),
+            "one accumulator per slab block"
+        );
+        let [nx, ny, nz] = self.grid.cells;
+        let nzc = self.grid.half_modes();
+        let plane_store = &self.plane_store;
+        let (c2r, ifft_y) = (&self.c2r, &self.ifft_y);
+        let spb = self.slabs_per_block;
+        let nz_even = nz % 2 == 0;
+        self.slab_work
+            .par_iter_mut()
+            .zip(out.par_iter_mut())
+            .enumerate()
+            .for_each(|(block, (work, acc))| {
+                for i in block * spb..((block + 1) * spb).min(nx) {
+                    for c in 0..3 {
+                        for kz in 0..nzc {
+                            let src = ((kz * 3 + c) * nx + i) * ny;
+                            work.rows[kz * ny..(kz + 1) * ny]
+                                .copy_from_slice(&plane_store[src..src + ny]);
+                        }
+                        ifft_y.process_with_scratch(&mut work.rows, &mut work.fft_scratch);
+                        transpose(&work.rows, &mut work.lines, nzc, ny);
+                        let real = &mut work.real[c * ny * nz..(c + 1) * ny * nz];
+                        for (line_in, line_out) in
+                            work.lines.chunks_mut(nzc).zip(real.chunks_mut(nz))
+                        {
+                            // The DC (and even-length Nyquist) entries of a real line's
+                            // spectrum are real; clear the round-off in their imaginary part.
+                            line_in[0].im = 0.0;
+                            if nz_even {
+                                line_in[nzc - 1].im = 0.0;
+                            }
+                            c2r.process_with_scratch(line_in, line_out, &mut work.real_scratch)
+                                .expect("c2r buffers are sized from the plan");
+                        }
+                    }
+                    read(i, &work.real, acc);
+                }
+            });
+    }
+}
+
+/// Cache-blocked transpose of a row-major `rows x cols` matrix into `cols x rows`.
+fn transpose(src: &[Complex64], dst: &mut [Complex64], rows: usize, cols: usize) {
+    debug_assert_eq!(src.len(), rows * cols);
+    debug_assert_eq!(dst.len(), rows * cols);
+    for r0 in (0..rows).step_by(TRANSPOSE_BLOCK) {
+        let r1 = (r0 + TRANSPOSE_BLOCK).min(rows);
+        for c in 0..cols {
+            for r in r0..r1 {
+                dst[c * rows + r] = src[r * cols + c];
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// A single Fourier mode of force, f = e_x cos(2 pi y / L), is divergence-free and gets
+    /// u = f / (eta k^2) back exactly.
+    #[test]
+    fn shear_wave_is_returned_with_the_stokes_factor() {
+        let grid = Grid::with_cells([4.0, 5.0, 6.0], [8, 10, 9]);
+        let eta = 0.7;
+        let mut solver = SpectralStokes::new(&grid, eta, 3);
+        let k = 2.0 * PI / 5.0;
+        let [_, ny, nz] = grid.cells;
+        let spread = |_: usize, slab: &mut [f64]| {
+            for j in 0..ny {
+                let value = (k * j as f64 * grid.spacing[1]).cos();
+                slab[j * nz..(j + 1) * nz].fill(value);
+            }
+        };
+        let (blocks, spb) = solver.slab_blocks();
+        let mut max_err = vec![0.0f64; blocks];
+        let read = |i: usize, slab: &[f64], err: &mut f64| {
+            let _ = i;
+            for j in 0..ny {
+                let expected = (k * j as f64 * grid.spacing[1]).cos() / (eta * k * k);
+                for z in 0..nz {
+                    *err = err.max((slab[j * nz + z] - expected).abs());
+                    *err = err.max(slab[ny * nz + j * nz + z].abs());
+                    *err = err.max(slab[2 * ny * nz + j * nz + z].abs());
+                }
+            }
+        };
+        let mut plane_out = vec![(); solver.plane_blocks().0];
+        solver.solve(
+            &spread,
+            &|_, _| {},
+            &|_, _, _: &mut ()| {},
+            &mut plane_out,
+            &read,
+            &mut max_err,
+        );
+        assert!(spb >= 1);
+        let worst = max_err.iter().cloned().fold(0.0, f64::max);
+        assert!(worst < 1e-13, "max error {worst}");
+    }
+
+    #[test]
+    fn transpose_round_trips() {
+        let src: Vec<Complex64> = (0..35)
+            .map(|v| Complex64::new(v as f64, -(v as f64)))
+            .collect();
+        let mut t = vec![ZERO; 35];
+        let mut back = vec![ZERO; 35];
+        transpose(&src, &mut t, 5, 7);
+        assert_eq!(t[7 * 0 + 1 * 5 + 2], src[2 * 7 + 1]);
+        transpose(&t, &mut back, 7, 5);
+        assert_eq!(src, back);
+    }
+}
