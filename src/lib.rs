@@ -7,6 +7,7 @@
 pub mod mobility;
 #[path = "../systems/mod.rs"]
 pub mod systems;
+pub mod validate;
 
 /// Every vector in the engine: 3-D, f64.
 pub type Vec3 = nalgebra::Vector3<f64>;

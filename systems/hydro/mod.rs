@@ -3,4 +3,5 @@
 //! (the force-coupling method in a triply periodic box, MODEL.md section 3).
 
 pub mod fcm;
+pub mod fcm_unbounded;
 pub mod local;

@@ -191,7 +191,7 @@ mod tests {
     #[test]
     fn envelope_widths_match_the_model() {
         assert!((sigma_monopole(1.0) - 0.5641895835477563).abs() < 1e-15);
-        assert!((sigma_dipole(1.0) - 0.4547284088339867).abs() < 1e-15);
+        assert!((sigma_dipole(1.0) - 0.454734534609443).abs() < 1e-15);
         assert!((cutoff_in_sigmas(1e-7) - 5.677).abs() < 1e-3);
     }
 

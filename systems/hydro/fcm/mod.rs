@@ -6,12 +6,13 @@
 //! envelopes, so the mobility is symmetric positive definite. The modules: `grid` (cell
 //! counts and wave numbers), `kernel` (the envelopes, sampled or as Fourier factors),
 //! `spread` (spreading and interpolation), `transform` (the FFT passes and the Stokes
-//! projection), `stresslet` (the rigidity iteration), `settings` and `report`.
+//! projection), `stresslet` (the rigidity iteration), `settings`, `report` and `special` (erf).
 
 mod grid;
 mod kernel;
 mod report;
 mod settings;
+pub mod special;
 mod spread;
 mod stresslet;
 mod transform;
@@ -358,7 +359,6 @@ impl Fcm {
     fn solve_sources(&mut self) {
         let [nx, ny, nz] = self.grid.cells;
         let dv = self.grid.cell_volume();
-        let inv_points = 1.0 / self.grid.points() as f64;
         let (_, slabs_per_block) = self.solver.slab_blocks();
         let (_, planes_per_block) = self.solver.plane_blocks();
         let parts = &self.particles;
@@ -398,13 +398,10 @@ impl Fcm {
         };
         let read_spectral =
             |kz: usize, planes: &[rustfft::num_complex::Complex64], acc: &mut Vec<Moments>| {
-                // Planes 0 < kz < nz/2 stand for their conjugates -kz as well.
+                // The projection already divided by N, so the plane holds the coefficients
+                // of u(x) = sum_k u_k exp(i k x); planes 0 < kz < nz/2 stand for -kz too.
                 let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
-                let weight = if own_conjugate {
-                    inv_points
-                } else {
-                    2.0 * inv_points
-                };
+                let weight = if own_conjugate { 1.0 } else { 2.0 };
                 let local = kz % planes_per_block;
                 for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
                     acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);

@@ -358,7 +358,8 @@ pub fn spread_plane(
 }
 
 /// The moments of one Fourier-space particle from the velocity spectrum of kz-plane `kz`,
-/// times `weight` (1/N, doubled for planes that stand for their conjugate too):
+/// times `weight` (2 for planes that stand for their conjugate too, else 1), where the
+/// plane holds the coefficients u_k of u(x) = sum_k u_k exp(i k x):
 /// V_c = Re sum u_hat_c conj(Delta_hat), W_cj = Re sum u_hat_c conj(Xi_hat) (-i k_j).
 pub fn read_plane(
     planes: &[Complex64],

@@ -1,0 +1,575 @@
+//! Validation of the FCM backends against analytic results (MODEL.md section 6), as a
+//! table that `wormsim validate` prints: Hasimoto's self-mobility in a cubic periodic
+//! box, the rotational self-mobility, the FCM pair mobility against the closed form of
+//! `FcmUnbounded` plus the exact periodic correction (an Ewald sum of the point
+//! Stokeslet, see docs/fcm.md), Rotne-Prager-Yamakawa beyond 6a, symmetry and
+//! positivity of the assembled grand mobility, and translation invariance. The reference
+//! formulas and the dense assembly are public so that the tests use the same ones.
+
+use crate::Vec3;
+use crate::mobility::{Loads, Mobility, MobilityError, Motion};
+use crate::systems::hydro::fcm::special::{erf, erfc};
+use crate::systems::hydro::fcm::{Fcm, FcmSettings, sigma_monopole};
+use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
+use nalgebra::{DMatrix, Matrix3};
+use std::f64::consts::PI;
+use std::fmt;
+
+/// Hasimoto's constant of the cubic lattice (MODEL.md quotes 2.837297).
+pub const HASIMOTO_CONSTANT: f64 = 2.837_297_479_480_62;
+
+/// One line of the validation table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidationRow {
+    pub case: String,
+    pub reference: f64,
+    pub measured: f64,
+    pub tolerance: f64,
+}
+
+impl ValidationRow {
+    /// |measured - reference| / |reference|, or |measured| when the reference is zero.
+    pub fn relative_error(&self) -> f64 {
+        let diff = (self.measured - self.reference).abs();
+        if self.reference == 0.0 {
+            diff
+        } else {
+            diff / self.reference.abs()
+        }
+    }
+
+    /// Whether the relative error is within tolerance (false for a non-finite value).
+    pub fn passed(&self) -> bool {
+        self.relative_error() <= self.tolerance
+    }
+}
+
+impl fmt::Display for ValidationRow {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:<58} {:>14.8e} {:>14.8e} {:>10.2e} {:>9.1e}  {}",
+            self.case,
+            self.reference,
+            self.measured,
+            self.relative_error(),
+            self.tolerance,
+            if self.passed() { "pass" } else { "FAIL" }
+        )
+    }
+}
+
+/// The rows as a table with a header and a closing count.
+pub struct ValidationTable<'a>(pub &'a [ValidationRow]);
+
+impl fmt::Display for ValidationTable<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "{:<58} {:>14} {:>14} {:>10} {:>9}  result",
+            "case", "reference", "measured", "rel.error", "tolerance"
+        )?;
+        for row in self.0 {
+            writeln!(f, "{row}")?;
+        }
+        let passed = self.0.iter().filter(|r| r.passed()).count();
+        write!(f, "{} passed, {} failed", passed, self.0.len() - passed)
+    }
+}
+
+/// Hasimoto's translational self-mobility in a cubic periodic box relative to
+/// 1/(6 pi eta a): 1 - 2.837297 x + (4 pi/3) x^3 - 27.4 x^6, x = a / L (MODEL.md section 6).
+pub fn hasimoto_translation(x: f64) -> f64 {
+    1.0 - 2.837297 * x + 4.0 * PI / 3.0 * x.powi(3) - 27.4 * x.powi(6)
+}
+
+/// The exact FCM translational self-mobility in a cubic periodic box relative to
+/// 1/(6 pi eta a): 1 - 2.8372975 x + 4 x^3 (docs/fcm.md: the Gaussian-smoothed regular
+/// part of the periodic Stokeslet; exact up to exponentially small terms).
+pub fn fcm_periodic_translation(x: f64) -> f64 {
+    1.0 - HASIMOTO_CONSTANT * x + 4.0 * x.powi(3)
+}
+
+/// Rotational self-mobility in a cubic periodic box relative to 1/(8 pi eta a^3):
+/// 1 - (4 pi / 3) x^3 (leading order for a sphere; exact for FCM, docs/fcm.md).
+pub fn periodic_rotation(x: f64) -> f64 {
+    1.0 - 4.0 * PI / 3.0 * x.powi(3)
+}
+
+/// Rotne-Prager-Yamakawa pair mobility of equal spheres beyond contact:
+/// 1/(8 pi eta r) [(1 + 2a^2/(3r^2)) I + (1 - 2a^2/r^2) r_hat r_hat^T].
+pub fn rpy_pair(r: Vec3, a: f64, viscosity: f64) -> Matrix3<f64> {
+    let d = r.norm();
+    let rr = r * r.transpose() / (d * d);
+    let s = a * a / (d * d);
+    (Matrix3::identity() * (1.0 + 2.0 * s / 3.0) + rr * (1.0 - 2.0 * s))
+        / (8.0 * PI * viscosity * d)
+}
+
+/// Deterministic pseudo-random numbers (splitmix64) for reproducible configurations.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// Next raw 64-bit value.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform point in the box [0, L0) x [0, L1) x [0, L2).
+    pub fn point_in(&mut self, lengths: [f64; 3]) -> Vec3 {
+        Vec3::new(
+            self.uniform() * lengths[0],
+            self.uniform() * lengths[1],
+            self.uniform() * lengths[2],
+        )
+    }
+}
+
+/// The grand mobility as a dense 6N x 6N matrix, column by column (one solve each).
+/// Unknowns are ordered (F_0 .. F_{N-1}, tau_0 .. tau_{N-1}) and rows
+/// (V_0 .. V_{N-1}, Omega_0 .. Omega_{N-1}).
+pub fn assemble_mobility(
+    mobility: &mut dyn Mobility,
+    positions: &[Vec3],
+    radii: &[f64],
+) -> Result<DMatrix<f64>, MobilityError> {
+    let n = positions.len();
+    let mut m = DMatrix::zeros(6 * n, 6 * n);
+    let mut forces = vec![Vec3::zeros(); n];
+    let mut torques = vec![Vec3::zeros(); n];
+    let mut motion = Motion::default();
+    for col in 0..6 * n {
+        forces
+            .iter_mut()
+            .chain(torques.iter_mut())
+            .for_each(|v| *v = Vec3::zeros());
+        let (p, d) = ((col % (3 * n)) / 3, col % 3);
+        if col < 3 * n {
+            forces[p][d] = 1.0;
+        } else {
+            torques[p][d] = 1.0;
+        }
+        let loads = Loads {
+            positions,
+            radii,
+            forces: &forces,
+            torques: &torques,
+        };
+        mobility.apply(&loads, &mut motion)?;
+        for q in 0..n {
+            for e in 0..3 {
+                m[(3 * q + e, col)] = motion.velocities[q][e];
+                m[(3 * n + 3 * q + e, col)] = motion.angular_velocities[q][e];
+            }
+        }
+    }
+    Ok(m)
+}
+
+/// The four pair blocks coupling source j's loads to receiver i's motion in one
+/// periodic (or any) mobility, from six solves: (V_i per F_j, V_i per tau_j, Omega_i per
+/// F_j, Omega_i per tau_j).
+pub fn pair_blocks(
+    mobility: &mut dyn Mobility,
+    positions: &[Vec3],
+    radii: &[f64],
+    i: usize,
+    j: usize,
+) -> Result<[Matrix3<f64>; 4], MobilityError> {
+    let n = positions.len();
+    let mut blocks = [Matrix3::zeros(); 4];
+    let mut motion = Motion::default();
+    for col in 0..6 {
+        let mut forces = vec![Vec3::zeros(); n];
+        let mut torques = vec![Vec3::zeros(); n];
+        if col < 3 {
+            forces[j][col] = 1.0;
+        } else {
+            torques[j][col - 3] = 1.0;
+        }
+        mobility.apply(
+            &Loads {
+                positions,
+                radii,
+                forces: &forces,
+                torques: &torques,
+            },
+            &mut motion,
+        )?;
+        let (v, w) = (motion.velocities[i], motion.angular_velocities[i]);
+        let (tb, rb) = if col < 3 { (0, 2) } else { (1, 3) };
+        for e in 0..3 {
+            blocks[tb][(e, col % 3)] = v[e];
+            blocks[rb][(e, col % 3)] = w[e];
+        }
+    }
+    Ok(blocks)
+}
+
+/// The periodic Stokeslet of a cubic box of edge L (zero-mean flow, Hasimoto 1959) by
+/// Ewald summation with the Hasimoto splitting, and the corrections it implies for FCM
+/// pair mobilities: M_periodic = M_unbounded + correction (docs/fcm.md).
+#[derive(Debug, Clone)]
+pub struct PeriodicStokeslet {
+    box_edge: f64,
+    viscosity: f64,
+    xi: f64,
+    /// Reciprocal vectors k != 0 with (1 + k^2/(4 xi^2)) exp(-k^2/(4 xi^2)) / (eta V k^2).
+    modes: Vec<(Vec3, f64)>,
+}
+
+impl PeriodicStokeslet {
+    /// The Ewald sum for a cubic box with splitting parameter xi (the result does not
+    /// depend on it; sqrt(pi)/L balances the two sums).
+    pub fn with_splitting(box_edge: f64, viscosity: f64, xi: f64) -> Self {
+        let kmax = 2.0 * xi * 38f64.sqrt(); // exp(-k^2 / (4 xi^2)) < 1e-16
+        let m = (kmax * box_edge / (2.0 * PI)).ceil() as i64;
+        let volume = box_edge.powi(3);
+        let mut modes = Vec::new();
+        for (a, b, c) in cube(m) {
+            if (a, b, c) == (0, 0, 0) {
+                continue;
+            }
+            let k = Vec3::new(a as f64, b as f64, c as f64) * (2.0 * PI / box_edge);
+            let k2 = k.norm_squared();
+            let q = k2 / (4.0 * xi * xi);
+            if k2 <= kmax * kmax {
+                modes.push((k, (1.0 + q) * (-q).exp() / (viscosity * volume * k2)));
+            }
+        }
+        Self {
+            box_edge,
+            viscosity,
+            xi,
+            modes,
+        }
+    }
+
+    /// The Ewald sum with xi = sqrt(pi) / L.
+    pub fn new(box_edge: f64, viscosity: f64) -> Self {
+        Self::with_splitting(box_edge, viscosity, PI.sqrt() / box_edge)
+    }
+
+    /// The regular part H(r) = G_periodic(r) - G_free(r) at separation r (|r| < L).
+    pub fn regular_part(&self, r: Vec3) -> Matrix3<f64> {
+        let (l, xi, eta) = (self.box_edge, self.xi, self.viscosity);
+        let images = (6.0 / (xi * l)).ceil() as i64; // erfc(xi |r + nL|) < 1e-16 beyond
+        let mut h = Matrix3::zeros();
+        for (a, b, c) in cube(images) {
+            let x = r + Vec3::new(a as f64, b as f64, c as f64) * l;
+            let d = x.norm();
+            if (a, b, c) == (0, 0, 0) {
+                h += regular_real_space(x, xi, eta);
+            } else if xi * d < 6.0 {
+                let g = 2.0 * xi * d / PI.sqrt() * (-xi * xi * d * d).exp();
+                let rr = x * x.transpose() / (d * d);
+                let e = erfc(xi * d);
+                h += (Matrix3::identity() * (e - g) + rr * (e + g)) / (8.0 * PI * eta * d);
+            }
+        }
+        for (k, coefficient) in &self.modes {
+            let kk = k * k.transpose() / k.norm_squared();
+            h += (Matrix3::identity() - kk) * (coefficient * k.dot(&r).cos());
+        }
+        h
+    }
+
+    /// The corrections to add to the unbounded FCM pair blocks to get the periodic ones,
+    /// for receiver-minus-source separation r and the combined monopole variance
+    /// s^2 = sigma_D,i^2 + sigma_D,j^2 of the translational block. Order as `pair_blocks`:
+    /// H + (s^2/2) lap H, (1/2) eps_ecd d_c H_be, (1/2) eps_abc d_b H_cd,
+    /// (1/4) eps_abc eps_gef d_b d_e H_cg. The other smoothing terms vanish identically.
+    pub fn pair_correction(&self, r: Vec3, monopole_variance: f64) -> [Matrix3<f64>; 4] {
+        let h = self.box_edge / 40.0;
+        let d = |f: &dyn Fn(Vec3) -> Matrix3<f64>, at: Vec3, axis: usize| -> Matrix3<f64> {
+            let e = Vec3::ith(axis, h);
+            (f(at - 2.0 * e) - f(at + 2.0 * e) + (f(at + e) - f(at - e)) * 8.0) / (12.0 * h)
+        };
+        let hf = |x: Vec3| self.regular_part(x);
+        let grad: [Matrix3<f64>; 3] = std::array::from_fn(|b| d(&hf, r, b));
+        let mut hess = [[Matrix3::zeros(); 3]; 3];
+        for b in 0..3 {
+            for e in b..3 {
+                let db = |x: Vec3| d(&hf, x, b);
+                hess[b][e] = d(&db, r, e);
+                hess[e][b] = hess[b][e];
+            }
+        }
+        let laplacian = hess[0][0] + hess[1][1] + hess[2][2];
+        let translation = hf(r) + laplacian * (0.5 * monopole_variance);
+        let mut tr = Matrix3::zeros();
+        let mut rt = Matrix3::zeros();
+        let mut rr = Matrix3::zeros();
+        for a in 0..3 {
+            for b in 0..3 {
+                for c in 0..3 {
+                    let eps_abc = levi_civita(a, b, c);
+                    for dd in 0..3 {
+                        // V_a per tau_dd: (1/2) eps_{b c dd} d_c H_{a b}
+                        tr[(a, dd)] += 0.5 * levi_civita(b, c, dd) * grad[c][(a, b)];
+                        if eps_abc == 0.0 {
+                            continue;
+                        }
+                        // Omega_a per F_dd: (1/2) eps_abc d_b H_{c dd}
+                        rt[(a, dd)] += 0.5 * eps_abc * grad[b][(c, dd)];
+                        // Omega_a per tau_f: (1/4) eps_abc eps_{g e f} d_b d_e H_{c g}
+                        for g in 0..3 {
+                            for e in 0..3 {
+                                rr[(a, dd)] +=
+                                    0.25 * eps_abc * levi_civita(g, e, dd) * hess[b][e][(c, g)];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        [translation, tr, rt, rr]
+    }
+}
+
+/// The n = 0 real-space Ewald term minus the free Stokeslet, smooth at r = 0:
+/// -(1/(8 pi eta r)) [(erf + g) I + (erf - g) r_hat r_hat], g = (2 xi r / sqrt(pi)) exp(-xi^2 r^2).
+fn regular_real_space(x: Vec3, xi: f64, eta: f64) -> Matrix3<f64> {
+    let d = x.norm();
+    if xi * d < 1e-8 {
+        return Matrix3::identity() * (-4.0 * xi / PI.sqrt() / (8.0 * PI * eta));
+    }
+    let g = 2.0 * xi * d / PI.sqrt() * (-xi * xi * d * d).exp();
+    let e = erf(xi * d);
+    let rr = x * x.transpose() / (d * d);
+    -(Matrix3::identity() * (e + g) + rr * (e - g)) / (8.0 * PI * eta * d)
+}
+
+fn levi_civita(i: usize, j: usize, k: usize) -> f64 {
+    match (i, j, k) {
+        (0, 1, 2) | (1, 2, 0) | (2, 0, 1) => 1.0,
+        (0, 2, 1) | (2, 1, 0) | (1, 0, 2) => -1.0,
+        _ => 0.0,
+    }
+}
+
+fn cube(m: i64) -> impl Iterator<Item = (i64, i64, i64)> {
+    (-m..=m).flat_map(move |a| (-m..=m).flat_map(move |b| (-m..=m).map(move |c| (a, b, c))))
+}
+
+/// Relative asymmetry max|M - M^T| / max|M| of a square matrix.
+pub fn asymmetry(m: &DMatrix<f64>) -> f64 {
+    (m - m.transpose()).amax() / m.amax()
+}
+
+/// Eigenvalues of the symmetric part of M, ascending.
+pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Vec<f64> {
+    let sym = (m + m.transpose()) * 0.5;
+    let mut ev: Vec<f64> = sym.symmetric_eigenvalues().iter().cloned().collect();
+    ev.sort_by(f64::total_cmp);
+    ev
+}
+
+/// Run the validation cases; `quick` keeps fewer random positions and drops the largest
+/// box. Each row says what was compared; a row whose backend failed carries NaN.
+pub fn run_validation(quick: bool) -> Vec<ValidationRow> {
+    let mut rows = Vec::new();
+    let eta = 1.0;
+    let settings = FcmSettings::default();
+    let mut rng = SplitMix64(0x5EED_F00D);
+    let samples = if quick { 2 } else { 6 };
+    for (x, tol) in [(0.1, 3e-4), (0.05, 5e-5)] {
+        let l = 1.0 / x;
+        let (worst, worst_rot) = self_mobility_extremes(&settings, eta, l, samples, &mut rng);
+        rows.push(row(
+            format!("self-mobility vs Hasimoto, a/L = {x}"),
+            hasimoto_translation(x),
+            worst,
+            tol,
+        ));
+        rows.push(row(
+            format!("self-mobility vs exact FCM 1 - c x + 4 x^3, a/L = {x}"),
+            fcm_periodic_translation(x),
+            worst,
+            1e-6,
+        ));
+        if x == 0.1 {
+            rows.push(row(
+                format!("rotational self-mobility 1 - (4 pi/3) x^3, a/L = {x}"),
+                periodic_rotation(x),
+                worst_rot,
+                2e-4,
+            ));
+        }
+    }
+    pair_rows(&mut rows, &settings, eta, quick);
+    symmetry_rows(&mut rows, &settings, eta, quick, &mut rng);
+    rows
+}
+
+fn row(case: String, reference: f64, measured: f64, tolerance: f64) -> ValidationRow {
+    ValidationRow {
+        case,
+        reference,
+        measured,
+        tolerance,
+    }
+}
+
+/// The self-mobilities (translational / (6 pi eta a), rotational / (8 pi eta a^3)) that
+/// deviate most from their mean over random positions and the three directions.
+fn self_mobility_extremes(
+    settings: &FcmSettings,
+    eta: f64,
+    l: f64,
+    samples: usize,
+    rng: &mut SplitMix64,
+) -> (f64, f64) {
+    let Ok(mut fcm) = Fcm::new(settings, eta, [l; 3], &[1.0]) else {
+        return (f64::NAN, f64::NAN);
+    };
+    let mut trans = Vec::new();
+    let mut rot = Vec::new();
+    for _ in 0..samples {
+        let p = [rng.point_in([l; 3])];
+        let Ok(m) = assemble_mobility(&mut fcm, &p, &[1.0]) else {
+            return (f64::NAN, f64::NAN);
+        };
+        for d in 0..3 {
+            trans.push(m[(d, d)] * 6.0 * PI * eta);
+            rot.push(m[(3 + d, 3 + d)] * 8.0 * PI * eta);
+        }
+    }
+    let extreme = |v: &[f64]| {
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        v.iter()
+            .cloned()
+            .max_by(|a, b| (a - mean).abs().total_cmp(&(b - mean).abs()))
+            .unwrap_or(f64::NAN)
+    };
+    (extreme(&trans), extreme(&rot))
+}
+
+/// Pair mobility in a periodic box against FcmUnbounded plus the periodic correction,
+/// and FcmUnbounded against RPY beyond 6a.
+fn pair_rows(rows: &mut Vec<ValidationRow>, settings: &FcmSettings, eta: f64, quick: bool) {
+    let l = 16.0;
+    let radii = [1.0, 1.0];
+    let unbounded = FcmUnbounded::new(eta);
+    let ewald = PeriodicStokeslet::new(l, eta);
+    let s2 = 2.0 * sigma_monopole(1.0).powi(2);
+    let mut fcm = Fcm::new(settings, eta, [l; 3], &radii).ok();
+    let separations: &[f64] = if quick {
+        &[2.2, 4.0]
+    } else {
+        &[2.2, 3.0, 4.0, 6.0]
+    };
+    for &r in separations {
+        let dir = Vec3::new(1.0, 2.0, 2.0) / 3.0;
+        let positions = [Vec3::new(3.1, 4.2, 5.3), Vec3::new(3.1, 4.2, 5.3) + dir * r];
+        let sep = positions[0] - positions[1];
+        let expected =
+            unbounded.pair(sep, 1.0, 1.0).translation + ewald.pair_correction(sep, s2)[0];
+        let measured = fcm
+            .as_mut()
+            .and_then(|f| pair_blocks(f, &positions, &radii, 0, 1).ok())
+            .map_or(Matrix3::from_element(f64::NAN), |b| b[0]);
+        let perp = Vec3::new(2.0, -2.0, 1.0) / 3.0;
+        for (name, e) in [("parallel", dir), ("perpendicular", perp)] {
+            let reference = e.dot(&(expected * e));
+            let value = e.dot(&(measured * e));
+            rows.push(row(
+                format!("pair mobility r/a = {r} {name} vs closed form + periodic"),
+                reference,
+                value,
+                1e-3,
+            ));
+        }
+    }
+    for r in [6.0, 8.0] {
+        let sep = Vec3::new(0.0, 0.0, r);
+        let m = unbounded.pair(sep, 1.0, 1.0).translation;
+        let rpy = rpy_pair(sep, 1.0, eta);
+        rows.push(row(
+            format!("unbounded FCM pair r/a = {r} parallel vs RPY"),
+            rpy[(2, 2)],
+            m[(2, 2)],
+            1e-3,
+        ));
+        rows.push(row(
+            format!("unbounded FCM pair r/a = {r} perpendicular vs RPY"),
+            rpy[(0, 0)],
+            m[(0, 0)],
+            1e-3,
+        ));
+    }
+}
+
+/// Symmetry, positivity and translation invariance of the assembled grand mobility of
+/// particles of mixed radii in a non-cubic box.
+fn symmetry_rows(
+    rows: &mut Vec<ValidationRow>,
+    settings: &FcmSettings,
+    eta: f64,
+    quick: bool,
+    rng: &mut SplitMix64,
+) {
+    let lengths = [12.0, 13.5, 15.0];
+    let n = if quick { 8 } else { 20 };
+    let radii: Vec<f64> = (0..n).map(|i| [1.0, 1.4, 2.0][i % 3]).collect();
+    let positions: Vec<Vec3> = (0..n).map(|_| rng.point_in(lengths)).collect();
+    let Ok(mut fcm) = Fcm::new(settings, eta, lengths, &radii) else {
+        rows.push(row(
+            "grand mobility M = M^T (max |M - M^T| / max |M|)".into(),
+            0.0,
+            f64::NAN,
+            1e-10,
+        ));
+        return;
+    };
+    let spacing = fcm.spacing();
+    let assembled = |fcm: &mut Fcm, shift: Vec3| {
+        let moved: Vec<Vec3> = positions.iter().map(|p| p + shift).collect();
+        assemble_mobility(fcm, &moved, &radii)
+            .unwrap_or_else(|_| DMatrix::from_element(6 * n, 6 * n, f64::NAN))
+    };
+    let m = assembled(&mut fcm, Vec3::zeros());
+    rows.push(row(
+        format!("grand mobility M = M^T, {n} particles (max |M - M^T| / max |M|)"),
+        0.0,
+        asymmetry(&m),
+        1e-10,
+    ));
+    let ev = symmetric_eigenvalues(&m);
+    let non_positive = ev.iter().filter(|&&e| !(e > 0.0)).count();
+    rows.push(row(
+        format!(
+            "grand mobility eigenvalues <= 0 (count; smallest/largest {:.2e})",
+            ev.first().unwrap_or(&f64::NAN) / ev.last().unwrap_or(&f64::NAN)
+        ),
+        0.0,
+        non_positive as f64,
+        0.0,
+    ));
+    let cells = Vec3::new(3.0 * spacing[0], -5.0 * spacing[1], 7.0 * spacing[2]);
+    let shifted = assembled(&mut fcm, cells);
+    rows.push(row(
+        "translation by whole cells (max |dM| / max |M|)".into(),
+        0.0,
+        (&shifted - &m).amax() / m.amax(),
+        1e-12,
+    ));
+    let random = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 7.3;
+    let moved = assembled(&mut fcm, random);
+    rows.push(row(
+        "translation by a random vector (max |dM| / max |M|)".into(),
+        0.0,
+        (&moved - &m).amax() / m.amax(),
+        1e-5,
+    ));
+}
