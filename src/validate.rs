@@ -48,7 +48,7 @@ impl fmt::Display for ValidationRow {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{:<58} {:>14.8e} {:>14.8e} {:>10.2e} {:>9.1e}  {}",
+            "{:<66} {:>14.8e} {:>14.8e} {:>10.2e} {:>9.1e}  {}",
             self.case,
             self.reference,
             self.measured,
@@ -66,7 +66,7 @@ impl fmt::Display for ValidationTable<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "{:<58} {:>14} {:>14} {:>10} {:>9}  result",
+            "{:<66} {:>14} {:>14} {:>10} {:>9}  result",
             "case", "reference", "measured", "rel.error", "tolerance"
         )?;
         for row in self.0 {
@@ -289,6 +289,7 @@ impl PeriodicStokeslet {
     /// s^2 = sigma_D,i^2 + sigma_D,j^2 of the translational block. Order as `pair_blocks`:
     /// H + (s^2/2) lap H, (1/2) eps_ecd d_c H_be, (1/2) eps_abc d_b H_cd,
     /// (1/4) eps_abc eps_gef d_b d_e H_cg. The other smoothing terms vanish identically.
+    #[allow(clippy::needless_range_loop)] // tensor indices read best as indices
     pub fn pair_correction(&self, r: Vec3, monopole_variance: f64) -> [Matrix3<f64>; 4] {
         let h = self.box_edge / 40.0;
         let d = |f: &dyn Fn(Vec3) -> Matrix3<f64>, at: Vec3, axis: usize| -> Matrix3<f64> {
@@ -546,7 +547,7 @@ fn symmetry_rows(
         1e-10,
     ));
     let ev = symmetric_eigenvalues(&m);
-    let non_positive = ev.iter().filter(|&&e| !(e > 0.0)).count();
+    let non_positive = ev.iter().filter(|&&e| e <= 0.0 || e.is_nan()).count();
     rows.push(row(
         format!(
             "grand mobility eigenvalues <= 0 (count; smallest/largest {:.2e})",

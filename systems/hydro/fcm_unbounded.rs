@@ -55,10 +55,9 @@ impl FcmUnbounded {
         let rhat = if dist > 0.0 { r / dist } else { Vec3::zeros() };
         let rr = rhat * rhat.transpose();
         let cross = cross_matrix(rhat);
-        let tt = translation_kernel(dist, (di * di + dj * dj).sqrt());
         let rr_k = rotation_kernel(dist, (xi * xi + xj * xj).sqrt());
         PairMobility {
-            translation: (Matrix3::identity() * tt[0] + rr * tt[1]) / eta,
+            translation: regularised_stokeslet(r, (di * di + dj * dj).sqrt(), eta),
             translation_from_torque: cross
                 * (potential_slope(dist, (di * di + xj * xj).sqrt()) / (2.0 * eta)),
             rotation_from_force: cross
@@ -106,6 +105,16 @@ impl Mobility for FcmUnbounded {
             });
         Ok(())
     }
+}
+
+/// The Stokeslet regularised by a Gaussian of variance s^2 per axis, G_s(r), including
+/// 1/eta: the velocity at separation r from a unit force spread and read back with
+/// envelopes whose variances add up to s^2.
+pub fn regularised_stokeslet(r: Vec3, s: f64, viscosity: f64) -> Matrix3<f64> {
+    let dist = r.norm();
+    let rhat = if dist > 0.0 { r / dist } else { Vec3::zeros() };
+    let [c_i, c_rr] = translation_kernel(dist, s);
+    (Matrix3::identity() * c_i + rhat * rhat.transpose() * c_rr) / viscosity
 }
 
 /// [c]_x with [c]_x v = c x v.

@@ -55,7 +55,7 @@ impl Grid {
     pub fn wave_number(&self, axis: usize, index: usize) -> (f64, bool) {
         let n = self.cells[axis];
         let signed = signed_mode(index, n);
-        let nyquist = n % 2 == 0 && index == n / 2;
+        let nyquist = n.is_multiple_of(2) && index == n / 2;
         (2.0 * PI * signed as f64 / self.lengths[axis], nyquist)
     }
 }
@@ -81,7 +81,7 @@ pub fn is_fft_friendly(mut n: usize) -> bool {
         return false;
     }
     for p in [2, 3, 5] {
-        while n % p == 0 {
+        while n.is_multiple_of(p) {
             n /= p;
         }
     }

@@ -39,7 +39,8 @@ pub struct FcmSolveStats {
     pub stokes_solves: usize,
     /// Conjugate-gradient iterations of the stresslet solve (0 without stresslets).
     pub stresslet_iterations: usize,
-    /// Final relative preconditioned residual of the stresslet solve.
+    /// Final preconditioned residual of the stresslet solve, relative to the larger of
+    /// its first value and the strain-rate scale of the motion (see `FcmSettings`).
     pub stresslet_residual: f64,
     /// Whether the stresslet solve met its tolerance within the iteration limit.
     pub stresslet_converged: bool,
@@ -254,6 +255,18 @@ impl Fcm {
             gaussian_tolerance: self.settings.gaussian_tolerance,
             radii: self.particles.report.clone(),
             stresslets: self.settings.stresslets,
+            spread_points: self
+                .particles
+                .grid_stencils
+                .iter()
+                .map(RealStencil::points)
+                .sum(),
+            spread_modes: self
+                .particles
+                .fourier_stencils
+                .iter()
+                .map(FourierStencil::modes)
+                .sum(),
             blocks: [self.solver.slab_blocks().0, self.solver.plane_blocks().0],
             memory_bytes: self.solver.memory_bytes() + self.particles.memory_bytes() + buffers,
         }
@@ -461,17 +474,28 @@ impl Fcm {
     /// Stresslets by conjugate gradients, folding each step's motion into `motion`.
     fn solve_stresslets(&mut self, motion: &mut Motion) {
         let n = self.particles.radii.len();
+        // Residual scale: the strain rates |V|/a and |Omega| of the motion itself, in the
+        // preconditioned norm (sum of self-resistance times squared strain).
+        let mut scale2 = 0.0;
         for p in 0..n {
             let a = self.particles.radii[p];
-            self.cg.preconditioner_mut()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE]
-                .fill(stresslet::self_resistance(self.viscosity, a));
+            let resistance = stresslet::self_resistance(self.viscosity, a);
+            let m = &self.moments[p];
+            let v2: f64 = m.velocity.iter().map(|v| v * v).sum();
+            let w2: f64 = m.angular_velocity().iter().map(|w| w * w).sum();
+            scale2 += resistance * (v2 / (a * a) + w2);
+            self.cg.preconditioner_mut()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE].fill(resistance);
             // rhs b = <B, int E(u_FT) Xi> = -<B, W_FT>.
             let c = stresslet::coordinates(&self.moments[p].gradient);
-            for m in 0..PER_PARTICLE {
-                self.cg.rhs_mut()[p * PER_PARTICLE + m] = -c[m];
+            for (rhs, v) in self.cg.rhs_mut()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE]
+                .iter_mut()
+                .zip(c)
+            {
+                *rhs = -v;
             }
         }
-        self.cg.begin(self.settings.stresslet_tolerance);
+        self.cg
+            .begin(self.settings.stresslet_tolerance, scale2.sqrt());
         while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
         {
             for p in 0..n {
@@ -486,11 +510,8 @@ impl Fcm {
             let alpha = self.cg.advance(&self.cg_products);
             for p in 0..n {
                 let m = &self.moments[p];
-                let omega = m.angular_velocity();
-                for c in 0..3 {
-                    motion.velocities[p][c] += alpha * m.velocity[c];
-                    motion.angular_velocities[p][c] += alpha * omega[c];
-                }
+                motion.velocities[p] += Vec3::from(m.velocity) * alpha;
+                motion.angular_velocities[p] += Vec3::from(m.angular_velocity()) * alpha;
             }
         }
         self.stats.stresslet_iterations = self.cg.iterations();

@@ -28,6 +28,10 @@ pub struct FcmReport {
     pub gaussian_tolerance: f64,
     pub radii: Vec<RadiusReport>,
     pub stresslets: bool,
+    /// Grid points and Fourier modes touched when every particle is spread once (the
+    /// same count again is read back).
+    pub spread_points: usize,
+    pub spread_modes: usize,
     /// Work blocks of the slab and plane passes (fixed; results do not depend on threads).
     pub blocks: [usize; 2],
     pub memory_bytes: usize,
@@ -69,6 +73,11 @@ impl fmt::Display for FcmReport {
                 None => writeln!(f, "spread on the grid, half-width ({hx}, {hy}, {hz}) cells")?,
             }
         }
+        writeln!(
+            f,
+            "  spreading    {} grid points and {} Fourier modes per spread",
+            self.spread_points, self.spread_modes
+        )?;
         writeln!(
             f,
             "  stresslets   {}",

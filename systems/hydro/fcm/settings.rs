@@ -28,8 +28,10 @@ pub struct FcmSettings {
     /// Add the stresslet of every particle so that its Xi-weighted strain rate vanishes
     /// (rigid particles, MODEL.md section 3). Default: false.
     pub stresslets: bool,
-    /// Relative residual at which the stresslet conjugate-gradient iteration stops
-    /// (preconditioned residual norm over that of the first iterate). Default: 1e-6.
+    /// Relative residual at which the stresslet conjugate-gradient iteration stops: the
+    /// preconditioned norm of the remaining Xi-weighted strain rate over the larger of its
+    /// first value and the strain-rate scale of the motion (|V_p|/a_p and |Omega_p| of
+    /// the solve without stresslets). Default: 1e-6.
     pub stresslet_tolerance: f64,
     /// Most conjugate-gradient iterations (each one Stokes solve) per mobility solve.
     /// Default: 100.

@@ -99,8 +99,8 @@ impl RealStencil {
 
     /// Sample the weights at `position` (wrapped into the box).
     pub fn fill(&mut self, grid: &Grid, position: [f64; 3]) {
-        for d in 0..3 {
-            self.axes[d].fill(grid, d, position[d], self.half_width[d], self.sigmas);
+        for (d, axis) in self.axes.iter_mut().enumerate() {
+            axis.fill(grid, d, position[d], self.half_width[d], self.sigmas);
         }
     }
 
@@ -128,8 +128,8 @@ impl FourierStencil {
 
     /// Evaluate the factors at `position` (wrapped into the box).
     pub fn fill(&mut self, position: [f64; 3]) {
-        for d in 0..3 {
-            self.axes[d].fill(position[d], self.sigmas);
+        for (axis, &y) in self.axes.iter_mut().zip(&position) {
+            axis.fill(y, self.sigmas);
         }
     }
 
@@ -310,11 +310,11 @@ pub fn interpolate_slab(
                 }
             }
             let dxy = delta_x * delta_y;
-            for c in 0..3 {
-                m.velocity[c] += dxy * sums[c][0];
-                m.gradient[c][0] += slope_x * xi_y * sums[c][1];
-                m.gradient[c][1] += xi_x * slope_y * sums[c][1];
-                m.gradient[c][2] += xi_x * xi_y * sums[c][2];
+            for (c, [sd, sx, ss]) in sums.into_iter().enumerate() {
+                m.velocity[c] += dxy * sd;
+                m.gradient[c][0] += slope_x * xi_y * sx;
+                m.gradient[c][1] += xi_x * slope_y * sx;
+                m.gradient[c][2] += xi_x * xi_y * ss;
             }
         }
     }

@@ -53,7 +53,7 @@ pub struct Pcg {
     p: Vec<f64>,
     preconditioner: Vec<f64>,
     rz: f64,
-    rz_first: f64,
+    rz_reference: f64,
     tolerance: f64,
     iterations: usize,
 }
@@ -81,28 +81,31 @@ impl Pcg {
         &mut self.r
     }
 
-    /// Start from x = 0 with the right-hand side written through `rhs_mut`.
-    pub fn begin(&mut self, tolerance: f64) {
+    /// Start from x = 0 with the right-hand side written through `rhs_mut`. The iteration
+    /// stops when the preconditioned residual norm sqrt(r . M r) falls below `tolerance`
+    /// times the larger of its first value and `scale` (a natural size of the residual,
+    /// so that a right-hand side that is only round-off is not iterated on).
+    pub fn begin(&mut self, tolerance: f64, scale: f64) {
         self.x.fill(0.0);
         for i in 0..self.r.len() {
             self.z[i] = self.preconditioner[i] * self.r[i];
         }
         self.p.copy_from_slice(&self.z);
         self.rz = dot(&self.r, &self.z);
-        self.rz_first = self.rz;
+        self.rz_reference = self.rz.max(scale * scale);
         self.tolerance = tolerance;
         self.iterations = 0;
     }
 
-    /// Whether the preconditioned residual is below tolerance (or the rhs was zero).
+    /// Whether the preconditioned residual is below tolerance (or exactly zero).
     pub fn converged(&self) -> bool {
         self.rz <= 0.0 || self.relative_residual() <= self.tolerance
     }
 
-    /// Preconditioned residual norm relative to the first one.
+    /// Preconditioned residual norm relative to the reference set by `begin`.
     pub fn relative_residual(&self) -> f64 {
-        if self.rz_first > 0.0 {
-            (self.rz.max(0.0) / self.rz_first).sqrt()
+        if self.rz_reference > 0.0 {
+            (self.rz.max(0.0) / self.rz_reference).sqrt()
         } else {
             0.0
         }
@@ -128,10 +131,16 @@ impl Pcg {
     pub fn advance(&mut self, ap: &[f64]) -> f64 {
         let p_ap = dot(&self.p, ap);
         let alpha = if p_ap > 0.0 { self.rz / p_ap } else { 0.0 };
-        for i in 0..self.x.len() {
-            self.x[i] += alpha * self.p[i];
-            self.r[i] -= alpha * ap[i];
-            self.z[i] = self.preconditioner[i] * self.r[i];
+        for (((x, r), z), (&p, (&q, &m))) in self
+            .x
+            .iter_mut()
+            .zip(self.r.iter_mut())
+            .zip(self.z.iter_mut())
+            .zip(self.p.iter().zip(ap.iter().zip(&self.preconditioner)))
+        {
+            *x += alpha * p;
+            *r -= alpha * q;
+            *z = m * *r;
         }
         let rz_new = dot(&self.r, &self.z);
         let beta = if self.rz > 0.0 { rz_new / self.rz } else { 0.0 };
@@ -181,7 +190,7 @@ mod tests {
         cg.preconditioner_mut()
             .copy_from_slice(&[0.25, 1.0 / 3.0, 0.5]);
         cg.rhs_mut().copy_from_slice(&[1.0, 2.0, 3.0]);
-        cg.begin(1e-12);
+        cg.begin(1e-12, 0.0);
         while !cg.converged() && cg.iterations() < 10 {
             let p = cg.direction().to_vec();
             let ap: Vec<f64> = (0..3)

@@ -438,7 +438,8 @@ mod tests {
         let mut t = vec![ZERO; 35];
         let mut back = vec![ZERO; 35];
         transpose(&src, &mut t, 5, 7);
-        assert_eq!(t[7 * 0 + 1 * 5 + 2], src[2 * 7 + 1]);
+        // Element (row 2, column 1) of the 5 x 7 source is (row 1, column 2) of the result.
+        assert_eq!(t[5 + 2], src[2 * 7 + 1]);
         transpose(&t, &mut back, 7, 5);
         assert_eq!(src, back);
     }
