@@ -152,3 +152,31 @@ fn results_are_bit_identical_across_thread_counts() {
         }
     }
 }
+
+/// A box whose z count is odd is stored with an even axis last (the cheap real-to-complex
+/// transform). The same physical problem rotated cyclically, so that its z count is even,
+/// must give the rotated mobility.
+#[test]
+fn storage_axis_order_does_not_change_the_physics() {
+    let a_box = [12.0, 14.0, 13.5];
+    let b_box = [13.5, 12.0, 14.0];
+    let (positions, radii) = configuration(5, 10);
+    let cyclic = |v: &Vec3| Vec3::new(v.z, v.x, v.y);
+    let b_positions: Vec<Vec3> = positions.iter().map(cyclic).collect();
+    let mut a = Fcm::new(&FcmSettings::default(), ETA, a_box, &radii).expect("setup");
+    let mut b = Fcm::new(&FcmSettings::default(), ETA, b_box, &radii).expect("setup");
+    assert_eq!(a.cells(), [40, 48, 45]);
+    assert_eq!(b.cells(), [45, 40, 48]);
+    let ma = assemble(&mut a, &positions, &radii);
+    let mb = assemble(&mut b, &b_positions, &radii);
+    // Q maps every 3-vector block of A's unknowns to B's frame.
+    let q = DMatrix::from_fn(ma.nrows(), ma.ncols(), |r, c| {
+        let same_block = r / 3 == c / 3;
+        let p = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        if same_block { p[r % 3][c % 3] } else { 0.0 }
+    });
+    let rotated = &q * &ma * q.transpose();
+    let diff = (&rotated - &mb).amax() / mb.amax();
+    println!("axis order: rotated A vs B {diff:.2e}");
+    assert!(diff < 1e-12, "{diff}");
+}

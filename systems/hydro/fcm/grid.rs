@@ -60,6 +60,64 @@ impl Grid {
     }
 }
 
+/// Which physical axis each storage axis of the grid holds. The last storage axis is
+/// contiguous and carries the real-to-complex transform, which is much cheaper on an
+/// even length (an odd one becomes a full complex FFT); so when the z count is odd and
+/// another axis has an even count, that axis is stored last instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AxisOrder(pub [usize; 3]);
+
+impl AxisOrder {
+    /// The order for a grid of `cells` (physical x, y, z).
+    pub fn for_cells(cells: [usize; 3]) -> Self {
+        if cells[2] % 2 == 0 {
+            return Self([0, 1, 2]);
+        }
+        // The largest even axis (the later one on a tie), others kept in order.
+        match (0..2)
+            .filter(|&d| cells[d] % 2 == 0)
+            .max_by_key(|&d| (cells[d], d))
+        {
+            Some(last) => {
+                let mut order = [0, 1, 2];
+                order[last..].rotate_left(1);
+                Self(order)
+            }
+            None => Self([0, 1, 2]),
+        }
+    }
+
+    /// A physical triple in storage order.
+    pub fn to_storage<T: Copy>(&self, v: [T; 3]) -> [T; 3] {
+        self.0.map(|axis| v[axis])
+    }
+
+    /// A storage triple in physical order.
+    pub fn to_physical<T: Copy>(&self, v: [T; 3]) -> [T; 3] {
+        let mut out = v;
+        for (s, &axis) in self.0.iter().enumerate() {
+            out[axis] = v[s];
+        }
+        out
+    }
+
+    /// A physical second-rank tensor in storage axes.
+    pub fn tensor_to_storage(&self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+        self.0.map(|a| self.0.map(|b| m[a][b]))
+    }
+
+    /// A storage second-rank tensor in physical axes.
+    pub fn tensor_to_physical(&self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+        let mut out = m;
+        for (a, &pa) in self.0.iter().enumerate() {
+            for (b, &pb) in self.0.iter().enumerate() {
+                out[pa][pb] = m[a][b];
+            }
+        }
+        out
+    }
+}
+
 /// Mode `index` of an `n`-point DFT as a signed integer in (-n/2, n/2].
 pub fn signed_mode(index: usize, n: usize) -> i64 {
     if index <= n / 2 {
@@ -124,6 +182,22 @@ mod tests {
             Grid::with_max_spacing([9.0, 9.0, 9.0], 0.3).cells,
             [30, 30, 30]
         );
+    }
+
+    #[test]
+    fn axis_order_puts_an_even_axis_last() {
+        assert_eq!(AxisOrder::for_cells([160, 160, 48]).0, [0, 1, 2]);
+        assert_eq!(AxisOrder::for_cells([160, 160, 45]).0, [0, 2, 1]);
+        assert_eq!(AxisOrder::for_cells([160, 45, 45]).0, [1, 2, 0]);
+        assert_eq!(AxisOrder::for_cells([45, 45, 45]).0, [0, 1, 2]);
+        let order = AxisOrder::for_cells([9, 10, 27]);
+        let v = [1.0, 2.0, 3.0];
+        assert_eq!(order.to_storage(v), [1.0, 3.0, 2.0]);
+        assert_eq!(order.to_physical(order.to_storage(v)), v);
+        let m = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]];
+        let s = order.tensor_to_storage(m);
+        assert_eq!(s[1][2], m[2][1]);
+        assert_eq!(order.tensor_to_physical(s), m);
     }
 
     #[test]

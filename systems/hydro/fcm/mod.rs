@@ -21,10 +21,11 @@ pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
 pub use report::{FcmReport, RadiusReport};
 pub use settings::{FcmError, FcmSettings};
+pub use transform::RealFft3d;
 
 use crate::Vec3;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
-use grid::Grid;
+use grid::{AxisOrder, Grid};
 use kernel::{cutoff_in_sigmas, window_len};
 use rayon::prelude::*;
 use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
@@ -167,7 +168,9 @@ impl StencilPlan {
 pub struct Fcm {
     settings: FcmSettings,
     viscosity: f64,
+    /// The grid in storage axis order (see `AxisOrder`).
     grid: Grid,
+    order: AxisOrder,
     solver: SpectralStokes,
     particles: Particles,
     wrapped: Vec<[f64; 3]>,
@@ -205,13 +208,18 @@ impl Fcm {
         }
         check_radii(radii).map_err(|(index, radius)| FcmError::Radius { index, radius })?;
         let a_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
-        let grid = match settings.cells {
+        let physical = match settings.cells {
             Some(cells) => Grid::with_cells(box_lengths, cells),
             None => Grid::with_max_spacing(
                 box_lengths,
                 settings.grid_spacing_factor * sigma_dipole(a_min),
             ),
         };
+        let order = AxisOrder::for_cells(physical.cells);
+        let grid = Grid::with_cells(
+            order.to_storage(box_lengths),
+            order.to_storage(physical.cells),
+        );
         let blocks = (4 * rayon::current_num_threads()).max(8);
         let solver = SpectralStokes::new(&grid, viscosity, blocks);
         let particles = Particles::new(&grid, settings, radii);
@@ -231,6 +239,7 @@ impl Fcm {
             cg_products: Vec::new(),
             stats: FcmSolveStats::default(),
             grid,
+            order,
         };
         fcm.size_buffers();
         Ok(fcm)
@@ -249,11 +258,20 @@ impl Fcm {
                     + self.slab_partials.iter().map(Vec::capacity).sum::<usize>()
                     + self.plane_partials.iter().map(Vec::len).sum::<usize>());
         FcmReport {
-            cells: self.grid.cells,
-            spacing: self.grid.spacing,
-            box_lengths: self.grid.lengths,
+            cells: self.cells(),
+            spacing: self.spacing(),
+            box_lengths: self.order.to_physical(self.grid.lengths),
             gaussian_tolerance: self.settings.gaussian_tolerance,
-            radii: self.particles.report.clone(),
+            radii: self
+                .particles
+                .report
+                .iter()
+                .map(|r| RadiusReport {
+                    half_width_cells: self.order.to_physical(r.half_width_cells),
+                    fourier_modes: r.fourier_modes.map(|m| self.order.to_physical(m)),
+                    ..r.clone()
+                })
+                .collect(),
             stresslets: self.settings.stresslets,
             spread_points: self
                 .particles
@@ -279,12 +297,12 @@ impl Fcm {
 
     /// Cell counts of the grid.
     pub fn cells(&self) -> [usize; 3] {
-        self.grid.cells
+        self.order.to_physical(self.grid.cells)
     }
 
     /// Grid spacing per axis.
     pub fn spacing(&self) -> [f64; 3] {
-        self.grid.spacing
+        self.order.to_physical(self.grid.spacing)
     }
 
     /// The settings the backend was built with.
@@ -350,7 +368,8 @@ impl Fcm {
     fn place(&mut self, positions: &[Vec3]) {
         let lengths = self.grid.lengths;
         for (w, p) in self.wrapped.iter_mut().zip(positions) {
-            *w = [0, 1, 2].map(|d| wrap(p[d], lengths[d]));
+            let storage = self.order.to_storage([p.x, p.y, p.z]);
+            *w = [0, 1, 2].map(|s| wrap(storage[s], lengths[s]));
         }
         let grid = &self.grid;
         let wrapped = &self.wrapped;
@@ -466,7 +485,8 @@ impl Fcm {
             self.moments[p] = match *route {
                 Route::Grid(g) => self.grid_moments[g],
                 Route::Fourier(f) => self.fourier_moments[f],
-            };
+            }
+            .to_physical(self.order);
         }
         self.stats.stokes_solves += 1;
     }
@@ -500,7 +520,7 @@ impl Fcm {
         {
             for p in 0..n {
                 let d = &self.cg.direction()[p * PER_PARTICLE..(p + 1) * PER_PARTICLE];
-                self.sources[p] = Source::stresslet(stresslet::matrix(d));
+                self.sources[p] = Source::stresslet(stresslet::matrix(d)).to_storage(self.order);
             }
             self.solve_sources();
             for p in 0..n {
@@ -534,7 +554,8 @@ impl Mobility for Fcm {
         };
         self.place(loads.positions);
         for (p, s) in self.sources.iter_mut().enumerate() {
-            *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into());
+            *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into())
+                .to_storage(self.order);
         }
         self.solve_sources();
         motion.reset(loads.len());

@@ -7,7 +7,7 @@
 //! kz-plane by kz-plane (large particles). Every slab or plane is written by exactly one
 //! task and each particle's moments are summed over slabs and planes in a fixed order.
 
-use super::grid::Grid;
+use super::grid::{AxisOrder, Grid};
 use super::kernel::{AxisFactors, AxisWeights, window_len};
 use rustfft::num_complex::Complex64;
 use std::ops::AddAssign;
@@ -37,6 +37,14 @@ impl Source {
         }
     }
 
+    /// The same source with vector and tensor in storage axes.
+    pub fn to_storage(&self, order: AxisOrder) -> Self {
+        Self {
+            force: order.to_storage(self.force),
+            dipole: order.tensor_to_storage(self.dipole),
+        }
+    }
+
     fn has_dipole(&self) -> bool {
         self.dipole.iter().flatten().any(|&g| g != 0.0)
     }
@@ -58,6 +66,14 @@ impl Moments {
             0.5 * (w[2][0] - w[0][2]),
             0.5 * (w[0][1] - w[1][0]),
         ]
+    }
+
+    /// The same moments with vector and tensor back in physical axes.
+    pub fn to_physical(&self, order: AxisOrder) -> Self {
+        Self {
+            velocity: order.to_physical(self.velocity),
+            gradient: order.tensor_to_physical(self.gradient),
+        }
     }
 
     fn scale(&mut self, s: f64) {

@@ -98,10 +98,12 @@ impl StokesProjection {
     }
 }
 
-/// FFT plans, spectra and scratch of the spectral Stokes solve on one grid.
+/// FFT plans, spectra and scratch of the spectral Stokes solve on one grid: three field
+/// components with the Stokes projection, or one component and none (`RealFft3d`).
 pub struct SpectralStokes {
     grid: Grid,
-    projection: StokesProjection,
+    components: usize,
+    projection: Option<StokesProjection>,
     r2c: Arc<dyn RealToComplex<f64>>,
     c2r: Arc<dyn ComplexToReal<f64>>,
     fft_y: Arc<dyn Fft<f64>>,
@@ -122,6 +124,20 @@ impl SpectralStokes {
     /// Plan the transforms and allocate every buffer for `grid`, split into about
     /// `blocks` blocks per pass.
     pub fn new(grid: &Grid, viscosity: f64, blocks: usize) -> Self {
+        Self::with_components(
+            grid,
+            3,
+            Some(StokesProjection::new(grid, viscosity)),
+            blocks,
+        )
+    }
+
+    fn with_components(
+        grid: &Grid,
+        components: usize,
+        projection: Option<StokesProjection>,
+        blocks: usize,
+    ) -> Self {
         let [nx, ny, nz] = grid.cells;
         let nzc = grid.half_modes();
         let mut real_planner = RealFftPlanner::<f64>::new();
@@ -143,7 +159,7 @@ impl SpectralStokes {
             .max(ifft_x.get_inplace_scratch_len());
         let slab_work = (0..nx.div_ceil(slabs_per_block))
             .map(|_| SlabWork {
-                real: vec![0.0; 3 * ny * nz],
+                real: vec![0.0; components * ny * nz],
                 lines: vec![ZERO; ny * nzc],
                 rows: vec![ZERO; ny * nzc],
                 real_scratch: vec![ZERO; real_scratch_len],
@@ -152,21 +168,22 @@ impl SpectralStokes {
             .collect();
         let plane_work = (0..nzc.div_ceil(planes_per_block))
             .map(|_| PlaneWork {
-                planes: vec![ZERO; 3 * nx * ny],
+                planes: vec![ZERO; components * nx * ny],
                 fft_scratch: vec![ZERO; plane_fft_scratch],
             })
             .collect();
         Self {
             grid: grid.clone(),
-            projection: StokesProjection::new(grid, viscosity),
+            components,
+            projection,
             r2c,
             c2r,
             fft_y,
             ifft_y,
             fft_x,
             ifft_x,
-            slab_store: vec![ZERO; 3 * nx * nzc * ny],
-            plane_store: vec![ZERO; 3 * nx * nzc * ny],
+            slab_store: vec![ZERO; components * nx * nzc * ny],
+            plane_store: vec![ZERO; components * nx * nzc * ny],
             slab_work,
             plane_work,
             slabs_per_block,
@@ -240,7 +257,7 @@ impl SpectralStokes {
     fn forward_slabs<SP: Fn(usize, &mut [f64]) + Sync>(&mut self, spread: &SP) {
         let [_, ny, nz] = self.grid.cells;
         let nzc = self.grid.half_modes();
-        let slab_len = 3 * nzc * ny;
+        let slab_len = self.components * nzc * ny;
         let (r2c, fft_y) = (&self.r2c, &self.fft_y);
         self.slab_store
             .par_chunks_mut(self.slabs_per_block * slab_len)
@@ -281,7 +298,8 @@ impl SpectralStokes {
         );
         let [nx, ny, _] = self.grid.cells;
         let nzc = self.grid.half_modes();
-        let plane_len = 3 * nx * ny;
+        let components = self.components;
+        let plane_len = components * nx * ny;
         let slab_store = &self.slab_store;
         let (fft_x, ifft_x, projection) = (&self.fft_x, &self.ifft_x, &self.projection);
         self.plane_store
@@ -292,7 +310,7 @@ impl SpectralStokes {
             .for_each(|(block, ((chunk, work), acc))| {
                 for (local, stored) in chunk.chunks_mut(plane_len).enumerate() {
                     let kz = block * self.planes_per_block + local;
-                    for c in 0..3 {
+                    for c in 0..components {
                         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
                         // plane[ky][i] = slab_store[i][c][kz][ky]
                         for i0 in (0..nx).step_by(TRANSPOSE_BLOCK) {
@@ -300,14 +318,16 @@ impl SpectralStokes {
                             for ky in 0..ny {
                                 for i in i0..i1 {
                                     plane[ky * nx + i] =
-                                        slab_store[((i * 3 + c) * nzc + kz) * ny + ky];
+                                        slab_store[((i * components + c) * nzc + kz) * ny + ky];
                                 }
                             }
                         }
                         fft_x.process_with_scratch(plane, &mut work.fft_scratch);
                     }
                     spread_spectral(kz, &mut work.planes);
-                    projection.apply(kz, &mut work.planes);
+                    if let Some(projection) = projection {
+                        projection.apply(kz, &mut work.planes);
+                    }
                     read_spectral(kz, &work.planes, acc);
                     for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
                         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
@@ -341,9 +361,9 @@ impl SpectralStokes {
             .enumerate()
             .for_each(|(block, (work, acc))| {
                 for i in block * spb..((block + 1) * spb).min(nx) {
-                    for c in 0..3 {
+                    for c in 0..self.components {
                         for kz in 0..nzc {
-                            let src = ((kz * 3 + c) * nx + i) * ny;
+                            let src = ((kz * self.components + c) * nx + i) * ny;
                             work.rows[kz * ny..(kz + 1) * ny]
                                 .copy_from_slice(&plane_store[src..src + ny]);
                         }
@@ -366,6 +386,50 @@ impl SpectralStokes {
                     read(i, &work.real, acc);
                 }
             });
+    }
+}
+
+/// A 3-D real-to-complex FFT and its inverse on one field, through the same slab and
+/// plane passes as the Stokes solve (without the projection): the FFT pair the solver is
+/// made of, for benchmarks against FFTW and for diagnostics.
+pub struct RealFft3d {
+    inner: SpectralStokes,
+}
+
+impl RealFft3d {
+    /// Plans and buffers for a grid of `cells` (C order, z fastest), in about `blocks`
+    /// blocks per pass.
+    pub fn new(cells: [usize; 3], blocks: usize) -> Self {
+        let grid = Grid::with_cells([1.0; 3], cells);
+        Self {
+            inner: SpectralStokes::with_components(&grid, 1, None, blocks),
+        }
+    }
+
+    /// Number of x-slab blocks, the length `round_trip` expects of `out`.
+    pub fn blocks(&self) -> usize {
+        self.inner.slab_blocks().0
+    }
+
+    /// Forward r2c then inverse c2r of `input` (nx * ny * nz values), unnormalised:
+    /// `read(i, slab, out)` receives x-slab i of N * input, [j][k], with the accumulator
+    /// of its block.
+    pub fn round_trip<O, R>(&mut self, input: &[f64], read: &R, out: &mut [O])
+    where
+        O: Send,
+        R: Fn(usize, &[f64], &mut O) + Sync,
+    {
+        let [_, ny, nz] = self.inner.grid.cells;
+        let slab = ny * nz;
+        let mut none = vec![(); self.inner.plane_blocks().0];
+        self.inner.solve(
+            &|i, real: &mut [f64]| real.copy_from_slice(&input[i * slab..(i + 1) * slab]),
+            &|_, _| {},
+            &|_, _, _: &mut ()| {},
+            &mut none,
+            read,
+            out,
+        );
     }
 }
 
@@ -428,6 +492,23 @@ mod tests {
         assert!(spb >= 1);
         let worst = max_err.iter().cloned().fold(0.0, f64::max);
         assert!(worst < 1e-13, "max error {worst}");
+    }
+
+    #[test]
+    fn real_fft_round_trip_scales_by_the_point_count() {
+        let cells = [6, 10, 9];
+        let n: usize = cells.iter().product();
+        let input: Vec<f64> = (0..n).map(|v| ((v * 7919) % 113) as f64 - 56.0).collect();
+        let mut fft = RealFft3d::new(cells, 4);
+        let mut worst = vec![0.0f64; fft.blocks()];
+        let slab = cells[1] * cells[2];
+        let read = |i: usize, out: &[f64], err: &mut f64| {
+            for (o, x) in out.iter().zip(&input[i * slab..(i + 1) * slab]) {
+                *err = err.max((o / n as f64 - x).abs());
+            }
+        };
+        fft.round_trip(&input, &read, &mut worst);
+        assert!(worst.iter().cloned().fold(0.0, f64::max) < 1e-12);
     }
 
     #[test]

@@ -1,0 +1,197 @@
+//! Criterion benches of the FCM backend (numbers and commands in BENCHMARKS.md): one
+//! mobility solve of the paper's lattice case (15 beads, 9 pillars, 160 x 160 x 45 grid)
+//! with 1 and 2 threads, with and without stresslets; the FFT pair alone on the same grid
+//! (to compare with FFTW); solve time against grid size and against particle count.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+use wormsim::Vec3;
+use wormsim::mobility::{Loads, Mobility, Motion};
+use wormsim::systems::hydro::fcm::{Fcm, FcmSettings, RealFft3d};
+use wormsim::validate::SplitMix64;
+
+/// Particles and loads of one benchmark case.
+struct Case {
+    box_lengths: [f64; 3],
+    positions: Vec<Vec3>,
+    radii: Vec<f64>,
+    forces: Vec<Vec3>,
+    torques: Vec<Vec3>,
+}
+
+impl Case {
+    fn loads(&self) -> Loads<'_> {
+        Loads {
+            positions: &self.positions,
+            radii: &self.radii,
+            forces: &self.forces,
+            torques: &self.torques,
+        }
+    }
+
+    fn with_random_loads(box_lengths: [f64; 3], positions: Vec<Vec3>, radii: Vec<f64>) -> Self {
+        let mut rng = SplitMix64(17);
+        let mut v = || {
+            Vec3::new(
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+            )
+        };
+        let forces = positions.iter().map(|_| v()).collect();
+        let torques = positions.iter().map(|_| v()).collect();
+        Self {
+            box_lengths,
+            positions,
+            radii,
+            forces,
+            torques,
+        }
+    }
+}
+
+/// The paper's lattice run: 9 pillars R = 5.84 on a 3 x 3 square lattice of spacing
+/// q = 0.47 L (L = 33), box 3q x 3q x 2.08 R, and a 15-bead chain (a = 1, spacing 2.2)
+/// between two pillar rows.
+fn lattice() -> Case {
+    let q = 0.47 * 33.0;
+    let lz = 2.08 * 5.84;
+    let mut positions = Vec::new();
+    let mut radii = Vec::new();
+    for n in 0..15 {
+        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q, lz / 2.0));
+        radii.push(1.0);
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            positions.push(Vec3::new(
+                (i as f64 + 0.5) * q,
+                (j as f64 + 0.5) * q,
+                lz / 2.0,
+            ));
+            radii.push(5.84);
+        }
+    }
+    Case::with_random_loads([3.0 * q, 3.0 * q, lz], positions, radii)
+}
+
+/// `count` unit beads at random in a cube of edge `edge`.
+fn beads(count: usize, edge: f64) -> Case {
+    let mut rng = SplitMix64(23);
+    let positions = (0..count).map(|_| rng.point_in([edge; 3])).collect();
+    Case::with_random_loads([edge; 3], positions, vec![1.0; count])
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+}
+
+fn build(case: &Case, settings: &FcmSettings) -> Fcm {
+    Fcm::new(settings, 1.0, case.box_lengths, &case.radii).expect("valid case")
+}
+
+fn lattice_solve(c: &mut Criterion) {
+    let case = lattice();
+    let mut group = c.benchmark_group("lattice");
+    group.sample_size(20);
+    for stresslets in [false, true] {
+        let settings = FcmSettings {
+            stresslets,
+            ..FcmSettings::default()
+        };
+        for threads in [1, 2] {
+            let pool = pool(threads);
+            let mut fcm = pool.install(|| build(&case, &settings));
+            let mut motion = Motion::default();
+            if threads == 1 && !stresslets {
+                eprintln!("{}", fcm.report());
+            }
+            let name = if stresslets {
+                "solve_stresslets"
+            } else {
+                "solve"
+            };
+            group.bench_function(BenchmarkId::new(name, format!("threads={threads}")), |b| {
+                pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+            });
+            if stresslets {
+                eprintln!("stresslets, {threads} threads: {:?}", fcm.last_solve());
+            }
+        }
+    }
+    group.finish();
+}
+
+fn fft_pair(c: &mut Criterion) {
+    let cells = [160, 160, 45];
+    let n: usize = cells.iter().product();
+    let mut rng = SplitMix64(5);
+    let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+    let mut group = c.benchmark_group("fft_pair");
+    group.sample_size(30);
+    for threads in [1, 2] {
+        let pool = pool(threads);
+        let mut fft = pool.install(|| RealFft3d::new(cells, (4 * threads).max(8)));
+        let mut sink = vec![0.0; fft.blocks()];
+        let read = |_: usize, slab: &[f64], acc: &mut f64| *acc += slab[0];
+        group.bench_function(
+            BenchmarkId::new("160x160x45", format!("threads={threads}")),
+            |b| pool.install(|| b.iter(|| fft.round_trip(black_box(&input), &read, &mut sink))),
+        );
+    }
+    group.finish();
+}
+
+fn grid_scaling(c: &mut Criterion) {
+    let mut group = c.benchmark_group("grid_scaling");
+    group.sample_size(10);
+    let pool = pool(2);
+    for cells in [64usize, 96, 128, 192] {
+        // dx = 0.3 a: the default rule for unit beads gives exactly `cells`.
+        let case = beads(10, 0.3 * cells as f64);
+        let mut fcm = pool.install(|| build(&case, &FcmSettings::default()));
+        assert_eq!(fcm.cells(), [cells; 3]);
+        let mut motion = Motion::default();
+        group.throughput(Throughput::Elements((cells * cells * cells) as u64));
+        group.bench_function(BenchmarkId::new("10_beads", format!("{cells}^3")), |b| {
+            pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+        });
+    }
+    group.finish();
+}
+
+fn particle_scaling(c: &mut Criterion) {
+    let mut group = c.benchmark_group("particle_scaling");
+    group.sample_size(10);
+    let pool = pool(2);
+    for count in [10usize, 100, 1000, 10_000] {
+        let case = beads(count, 0.3 * 96.0);
+        let mut fcm = pool.install(|| build(&case, &FcmSettings::default()));
+        let report = fcm.report();
+        // Kernel-point writes per solve: every point of every stencil is spread once and
+        // read back once.
+        let points = 2 * report.spread_points as u64;
+        eprintln!(
+            "{count} beads on {:?}: {points} kernel points per solve",
+            report.cells
+        );
+        let mut motion = Motion::default();
+        group.throughput(Throughput::Elements(points));
+        group.bench_function(BenchmarkId::new("96^3", count), |b| {
+            pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    lattice_solve,
+    fft_pair,
+    grid_scaling,
+    particle_scaling
+);
+criterion_main!(benches);
