@@ -3,9 +3,9 @@
 //! u_hat = (I - k k^T / |k|^2) f_hat / (eta |k|^2) (the k = 0 mode and the unpaired Nyquist
 //! modes set to zero), and come back with complex-to-real FFTs. The 3-D transforms are
 //! built from 1-D FFTs on contiguous lines: a *slab pass* over x-planes (r2c along z, then
-//! y after a slab-local transpose) and a *plane pass* over kz-planes (x after a
-//! plane-local transpose, the projection, and the way back), so each pass works on data
-//! that fits in cache. Callers hook into both passes: spreading fills each real slab just
+//! y after a slab-local transpose), a *plane pass* over kz-planes (x after a plane-local
+//! transpose, the projection, the inverse along x and then y), and a slab pass back
+//! (gather, c2r along z), so each pass works on data that fits in cache. Callers hook into both passes: spreading fills each real slab just
 //! before its transform, interpolation reads each velocity slab just after it, and
 //! Fourier-space particles touch each plane around the projection. Plans and every buffer
 //! are built once; the work is split into a fixed number of blocks with their own
@@ -30,8 +30,6 @@ struct SlabWork {
     real: Vec<f64>,
     /// One component's half spectrum along z, [j][kz].
     lines: Vec<Complex64>,
-    /// One component's rows gathered from the plane store, [kz][j].
-    rows: Vec<Complex64>,
     real_scratch: Vec<Complex64>,
     fft_scratch: Vec<Complex64>,
 }
@@ -65,34 +63,45 @@ impl StokesProjection {
     }
 
     /// Project one kz-plane of the three force components, [c][ky][kx], into velocity:
-    /// u_hat = (f_hat - k (k . f_hat) / |k|^2) / (eta |k|^2 N).
+    /// u_hat = (f_hat - k (k . f_hat) / |k|^2) / (eta |k|^2 N), with the k = 0 mode and
+    /// the unpaired Nyquist modes set to zero.
     fn apply(&self, kz_index: usize, planes: &mut [Complex64]) {
         let [kxs, kys, kzs] = &self.wave_numbers;
         let (nx, ny) = (kxs.len(), kys.len());
+        if self.nyquist[2][kz_index] {
+            planes.fill(ZERO);
+            return;
+        }
         let kz = kzs[kz_index];
-        let plane_is_nyquist = self.nyquist[2][kz_index];
+        let nyquist_x = self.nyquist[0].iter().position(|&q| q);
         let (p0, rest) = planes.split_at_mut(nx * ny);
         let (p1, p2) = rest.split_at_mut(nx * ny);
         for (ky_index, &ky) in kys.iter().enumerate() {
             let row = ky_index * nx..(ky_index + 1) * nx;
             let (r0, r1, r2) = (&mut p0[row.clone()], &mut p1[row.clone()], &mut p2[row]);
-            let row_is_zero = plane_is_nyquist || self.nyquist[1][ky_index];
-            for kx_index in 0..nx {
-                let kx = kxs[kx_index];
-                let k2 = kx * kx + ky * ky + kz * kz;
-                if row_is_zero || self.nyquist[0][kx_index] || k2 == 0.0 {
-                    r0[kx_index] = ZERO;
-                    r1[kx_index] = ZERO;
-                    r2[kx_index] = ZERO;
-                    continue;
-                }
-                let inv_k2 = 1.0 / k2;
-                let (f0, f1, f2) = (r0[kx_index], r1[kx_index], r2[kx_index]);
-                let k_dot_f = (f0 * kx + f1 * ky + f2 * kz) * inv_k2;
+            if self.nyquist[1][ky_index] {
+                r0.fill(ZERO);
+                r1.fill(ZERO);
+                r2.fill(ZERO);
+                continue;
+            }
+            let k2_yz = ky * ky + kz * kz;
+            // Branch-free over kx so the loop vectorises; |k| = 0 only at the origin.
+            for (((f0, f1), f2), &kx) in
+                r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()).zip(kxs)
+            {
+                let k2 = kx * kx + k2_yz;
+                let inv_k2 = if k2 > 0.0 { 1.0 / k2 } else { 0.0 };
+                let k_dot_f = (*f0 * kx + *f1 * ky + *f2 * kz) * inv_k2;
                 let s = self.scale * inv_k2;
-                r0[kx_index] = (f0 - k_dot_f * kx) * s;
-                r1[kx_index] = (f1 - k_dot_f * ky) * s;
-                r2[kx_index] = (f2 - k_dot_f * kz) * s;
+                *f0 = (*f0 - k_dot_f * kx) * s;
+                *f1 = (*f1 - k_dot_f * ky) * s;
+                *f2 = (*f2 - k_dot_f * kz) * s;
+            }
+            if let Some(i) = nyquist_x {
+                r0[i] = ZERO;
+                r1[i] = ZERO;
+                r2[i] = ZERO;
             }
         }
     }
@@ -151,17 +160,15 @@ impl SpectralStokes {
         let slabs_per_block = nx.div_ceil(blocks.clamp(1, nx));
         let planes_per_block = nzc.div_ceil(blocks.clamp(1, nzc));
         let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
-        let slab_fft_scratch = fft_y
-            .get_inplace_scratch_len()
-            .max(ifft_y.get_inplace_scratch_len());
+        let slab_fft_scratch = fft_y.get_inplace_scratch_len();
         let plane_fft_scratch = fft_x
             .get_inplace_scratch_len()
-            .max(ifft_x.get_inplace_scratch_len());
+            .max(ifft_x.get_inplace_scratch_len())
+            .max(ifft_y.get_inplace_scratch_len());
         let slab_work = (0..nx.div_ceil(slabs_per_block))
             .map(|_| SlabWork {
                 real: vec![0.0; components * ny * nz],
                 lines: vec![ZERO; ny * nzc],
-                rows: vec![ZERO; ny * nzc],
                 real_scratch: vec![ZERO; real_scratch_len],
                 fft_scratch: vec![ZERO; slab_fft_scratch],
             })
@@ -208,11 +215,7 @@ impl SpectralStokes {
             .slab_work
             .iter()
             .map(|w| {
-                8 * w.real.len()
-                    + c * (w.lines.len()
-                        + w.rows.len()
-                        + w.real_scratch.len()
-                        + w.fft_scratch.len())
+                8 * w.real.len() + c * (w.lines.len() + w.real_scratch.len() + w.fft_scratch.len())
             })
             .sum();
         let plane: usize = self
@@ -301,7 +304,8 @@ impl SpectralStokes {
         let components = self.components;
         let plane_len = components * nx * ny;
         let slab_store = &self.slab_store;
-        let (fft_x, ifft_x, projection) = (&self.fft_x, &self.ifft_x, &self.projection);
+        let (fft_x, ifft_x, ifft_y) = (&self.fft_x, &self.ifft_x, &self.ifft_y);
+        let projection = &self.projection;
         self.plane_store
             .par_chunks_mut(self.planes_per_block * plane_len)
             .zip(self.plane_work.par_iter_mut())
@@ -333,6 +337,9 @@ impl SpectralStokes {
                         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
                         ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
                         transpose(plane, dst, ny, nx);
+                        // The inverse y transform of the plane's rows, while they are in
+                        // cache: the slab pass back then only gathers them.
+                        ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
                     }
                 }
             });
@@ -352,7 +359,7 @@ impl SpectralStokes {
         let [nx, ny, nz] = self.grid.cells;
         let nzc = self.grid.half_modes();
         let plane_store = &self.plane_store;
-        let (c2r, ifft_y) = (&self.c2r, &self.ifft_y);
+        let c2r = &self.c2r;
         let spb = self.slabs_per_block;
         let nz_even = nz % 2 == 0;
         self.slab_work
@@ -362,13 +369,13 @@ impl SpectralStokes {
             .for_each(|(block, (work, acc))| {
                 for i in block * spb..((block + 1) * spb).min(nx) {
                     for c in 0..self.components {
+                        // lines[j][kz] = plane_store[kz][c][i][j]
                         for kz in 0..nzc {
                             let src = ((kz * self.components + c) * nx + i) * ny;
-                            work.rows[kz * ny..(kz + 1) * ny]
-                                .copy_from_slice(&plane_store[src..src + ny]);
+                            for (j, value) in plane_store[src..src + ny].iter().enumerate() {
+                                work.lines[j * nzc + kz] = *value;
+                            }
                         }
-                        ifft_y.process_with_scratch(&mut work.rows, &mut work.fft_scratch);
-                        transpose(&work.rows, &mut work.lines, nzc, ny);
                         let real = &mut work.real[c * ny * nz..(c + 1) * ny * nz];
                         for (line_in, line_out) in
                             work.lines.chunks_mut(nzc).zip(real.chunks_mut(nz))
