@@ -70,12 +70,12 @@ pub struct AxisOrder(pub [usize; 3]);
 impl AxisOrder {
     /// The order for a grid of `cells` (physical x, y, z).
     pub fn for_cells(cells: [usize; 3]) -> Self {
-        if cells[2] % 2 == 0 {
+        if cells[2].is_multiple_of(2) {
             return Self([0, 1, 2]);
         }
         // The largest even axis (the later one on a tie), others kept in order.
         match (0..2)
-            .filter(|&d| cells[d] % 2 == 0)
+            .filter(|&d| cells[d].is_multiple_of(2))
             .max_by_key(|&d| (cells[d], d))
         {
             Some(last) => {
@@ -88,12 +88,12 @@ impl AxisOrder {
     }
 
     /// A physical triple in storage order.
-    pub fn to_storage<T: Copy>(&self, v: [T; 3]) -> [T; 3] {
+    pub fn to_storage<T: Copy>(self, v: [T; 3]) -> [T; 3] {
         self.0.map(|axis| v[axis])
     }
 
     /// A storage triple in physical order.
-    pub fn to_physical<T: Copy>(&self, v: [T; 3]) -> [T; 3] {
+    pub fn to_physical<T: Copy>(self, v: [T; 3]) -> [T; 3] {
         let mut out = v;
         for (s, &axis) in self.0.iter().enumerate() {
             out[axis] = v[s];
@@ -102,12 +102,12 @@ impl AxisOrder {
     }
 
     /// A physical second-rank tensor in storage axes.
-    pub fn tensor_to_storage(&self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    pub fn tensor_to_storage(self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
         self.0.map(|a| self.0.map(|b| m[a][b]))
     }
 
     /// A storage second-rank tensor in physical axes.
-    pub fn tensor_to_physical(&self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    pub fn tensor_to_physical(self, m: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
         let mut out = m;
         for (a, &pa) in self.0.iter().enumerate() {
             for (b, &pb) in self.0.iter().enumerate() {

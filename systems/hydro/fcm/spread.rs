@@ -38,7 +38,7 @@ impl Source {
     }
 
     /// The same source with vector and tensor in storage axes.
-    pub fn to_storage(&self, order: AxisOrder) -> Self {
+    pub fn to_storage(self, order: AxisOrder) -> Self {
         Self {
             force: order.to_storage(self.force),
             dipole: order.tensor_to_storage(self.dipole),
@@ -69,7 +69,7 @@ impl Moments {
     }
 
     /// The same moments with vector and tensor back in physical axes.
-    pub fn to_physical(&self, order: AxisOrder) -> Self {
+    pub fn to_physical(self, order: AxisOrder) -> Self {
         Self {
             velocity: order.to_physical(self.velocity),
             gradient: order.tensor_to_physical(self.gradient),
