@@ -126,21 +126,24 @@ fn lattice_solve(c: &mut Criterion) {
 }
 
 fn fft_pair(c: &mut Criterion) {
-    let cells = [160, 160, 45];
-    let n: usize = cells.iter().product();
-    let mut rng = SplitMix64(5);
-    let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
     let mut group = c.benchmark_group("fft_pair");
     group.sample_size(30);
-    for threads in [1, 2] {
-        let pool = pool(threads);
-        let mut fft = pool.install(|| RealFft3d::new(cells, (4 * threads).max(8)));
-        let mut sink = vec![0.0; fft.blocks()];
-        let read = |_: usize, slab: &[f64], acc: &mut f64| *acc += slab[0];
-        group.bench_function(
-            BenchmarkId::new("160x160x45", format!("threads={threads}")),
-            |b| pool.install(|| b.iter(|| fft.round_trip(black_box(&input), &read, &mut sink))),
-        );
+    // The lattice grid as given (r2c along the odd 45-point axis) and as the solver
+    // stores it (an even axis last, see AxisOrder).
+    for cells in [[160, 160, 45], [160, 45, 160]] {
+        let n: usize = cells.iter().product();
+        let mut rng = SplitMix64(5);
+        let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+        for threads in [1, 2] {
+            let pool = pool(threads);
+            let mut fft = pool.install(|| RealFft3d::new(cells, (4 * threads).max(8)));
+            let mut sink = vec![0.0; fft.blocks()];
+            let read = |_: usize, slab: &[f64], acc: &mut f64| *acc += slab[0];
+            let name = format!("{}x{}x{}", cells[0], cells[1], cells[2]);
+            group.bench_function(BenchmarkId::new(name, format!("threads={threads}")), |b| {
+                pool.install(|| b.iter(|| fft.round_trip(black_box(&input), &read, &mut sink)))
+            });
+        }
     }
     group.finish();
 }

@@ -47,6 +47,13 @@ pub struct FcmSolveStats {
     pub stresslet_converged: bool,
 }
 
+/// What one block of the slab pass back reads into: the moments of each (particle,
+/// slab) incidence of its slabs, and the column scratch of `interpolate_slab`.
+struct SlabPartials {
+    moments: Vec<Moments>,
+    columns: Vec<f64>,
+}
+
 /// How one particle is spread and read back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Route {
@@ -178,7 +185,7 @@ pub struct Fcm {
     moments: Vec<Moments>,
     grid_moments: Vec<Moments>,
     fourier_moments: Vec<Moments>,
-    slab_partials: Vec<Vec<Moments>>,
+    slab_partials: Vec<SlabPartials>,
     plane_partials: Vec<Vec<Moments>>,
     cg: Pcg,
     cg_products: Vec<f64>,
@@ -255,7 +262,11 @@ impl Fcm {
                 * (self.moments.len()
                     + self.grid_moments.len()
                     + self.fourier_moments.len()
-                    + self.slab_partials.iter().map(Vec::capacity).sum::<usize>()
+                    + self
+                        .slab_partials
+                        .iter()
+                        .map(|s| s.moments.capacity())
+                        .sum::<usize>()
                     + self.plane_partials.iter().map(Vec::len).sum::<usize>());
         FcmReport {
             cells: self.cells(),
@@ -330,7 +341,19 @@ impl Fcm {
         self.fourier_moments = vec![Moments::default(); self.particles.fourier_members.len()];
         let (slab_blocks, _) = self.solver.slab_blocks();
         let (plane_blocks, planes_per_block) = self.solver.plane_blocks();
-        self.slab_partials = vec![Vec::new(); slab_blocks];
+        let widest_z = self
+            .particles
+            .grid_stencils
+            .iter()
+            .map(|s| s.axes[2].len())
+            .max()
+            .unwrap_or(0);
+        self.slab_partials = (0..slab_blocks)
+            .map(|_| SlabPartials {
+                moments: Vec::new(),
+                columns: vec![0.0; spread::interpolation_scratch_len(widest_z)],
+            })
+            .collect();
         let nf = self.particles.fourier_members.len();
         self.plane_partials = vec![vec![Moments::default(); planes_per_block * nf]; plane_blocks];
         self.cg = if self.settings.stresslets {
@@ -398,8 +421,8 @@ impl Fcm {
         for (b, partial) in self.slab_partials.iter_mut().enumerate() {
             let first = inc.slab_start[(b * slabs_per_block).min(nx)];
             let last = inc.slab_start[((b + 1) * slabs_per_block).min(nx)];
-            partial.clear();
-            partial.resize(last - first, Moments::default());
+            partial.moments.clear();
+            partial.moments.resize(last - first, Moments::default());
         }
         let sources = &self.sources;
         let nf = parts.fourier_members.len();
@@ -439,12 +462,13 @@ impl Fcm {
                     acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
                 }
             };
-        let read = |i: usize, slab: &[f64], acc: &mut Vec<Moments>| {
+        let read = |i: usize, slab: &[f64], acc: &mut SlabPartials| {
             let first = inc.slab_start[(i / slabs_per_block) * slabs_per_block];
             for e in inc.slab_start[i]..inc.slab_start[i + 1] {
                 let (p, t) = inc.entries[e];
-                acc[e - first] =
-                    spread::interpolate_slab(slab, ny, nz, t, &parts.grid_stencils[p], dv);
+                let stencil = &parts.grid_stencils[p];
+                acc.moments[e - first] =
+                    spread::interpolate_slab(slab, ny, nz, t, stencil, dv, &mut acc.columns);
             }
         };
         self.solver.solve(
@@ -467,7 +491,7 @@ impl Fcm {
                     let e = inc.entry_of[inc.particle_start[p] + t];
                     let slab = (stencil.axes[0].start + t) % nx;
                     let block = slab / slabs_per_block;
-                    *m += slab_partials[block][e - inc.slab_start[block * slabs_per_block]];
+                    *m += slab_partials[block].moments[e - inc.slab_start[block * slabs_per_block]];
                 }
             });
         let plane_partials = &self.plane_partials;

@@ -252,27 +252,25 @@ pub fn spread_slab(
             for zseg in z_segments.iter().flatten() {
                 let row = j * nz + zseg.grid..j * nz + zseg.grid + zseg.len;
                 let w = zseg.weight..zseg.weight + zseg.len;
-                let (dz, xz, sz) = (
-                    &wz.monopole[w.clone()],
-                    &wz.dipole[w.clone()],
-                    &wz.dipole_slope[w],
-                );
-                for (c, out) in [
-                    &mut s0[row.clone()],
-                    &mut s1[row.clone()],
-                    &mut s2[row.clone()],
-                ]
-                .into_iter()
-                .enumerate()
-                {
-                    if with_dipole {
-                        for (((o, &d), &x), &s) in out.iter_mut().zip(dz).zip(xz).zip(sz) {
-                            *o += a[c] * d + b[c] * x + e[c] * s;
-                        }
-                    } else {
-                        for (o, &d) in out.iter_mut().zip(dz) {
-                            *o += a[c] * d;
-                        }
+                let weights = wz.monopole[w.clone()]
+                    .iter()
+                    .zip(&wz.dipole[w.clone()])
+                    .zip(&wz.dipole_slope[w]);
+                let outs = s0[row.clone()]
+                    .iter_mut()
+                    .zip(s1[row.clone()].iter_mut())
+                    .zip(s2[row].iter_mut());
+                if with_dipole {
+                    for (((o0, o1), o2), ((&d, &x), &s)) in outs.zip(weights) {
+                        *o0 += a[0] * d + b[0] * x + e[0] * s;
+                        *o1 += a[1] * d + b[1] * x + e[1] * s;
+                        *o2 += a[2] * d + b[2] * x + e[2] * s;
+                    }
+                } else {
+                    for (((o0, o1), o2), ((&d, _), _)) in outs.zip(weights) {
+                        *o0 += a[0] * d;
+                        *o1 += a[1] * d;
+                        *o2 += a[2] * d;
                     }
                 }
             }
@@ -280,8 +278,17 @@ pub fn spread_slab(
     }
 }
 
+/// Scratch length `interpolate_slab` needs for a z window of `window` points.
+pub fn interpolation_scratch_len(window: usize) -> usize {
+    9 * window
+}
+
 /// The moments of one particle from velocity x-slab `[c][j][k]`, x weight `t` of its
-/// stencil, scaled by the cell volume `dv`.
+/// stencil, scaled by the cell volume `dv`. The y sums are taken first, as z-columns
+/// T_c(z) = sum_y u_c(y, z) w(y) for the three y weights (a vectorisable update with no
+/// loop-carried sum), then the short z sums: V_c = Dx sum_z Dz T^D_c,
+/// W_cx = Xx' sum_z Xz T^X_c, W_cy = Xx sum_z Xz T^S_c, W_cz = Xx sum_z Xz' T^X_c.
+/// `columns` holds at least `interpolation_scratch_len(window)` values.
 pub fn interpolate_slab(
     slab: &[f64],
     ny: usize,
@@ -289,50 +296,46 @@ pub fn interpolate_slab(
     t: usize,
     stencil: &RealStencil,
     dv: f64,
+    columns: &mut [f64],
 ) -> Moments {
     let [wx, wy, wz] = &stencil.axes;
     let (delta_x, xi_x, slope_x) = (wx.monopole[t], wx.dipole[t], wx.dipole_slope[t]);
-    let (u0, rest) = slab.split_at(ny * nz);
-    let (u1, u2) = rest.split_at(ny * nz);
+    let lz = wz.len();
+    let columns = &mut columns[..interpolation_scratch_len(lz)];
+    columns.fill(0.0);
+    let (t_delta, rest) = columns.split_at_mut(3 * lz);
+    let (t_xi, t_slope) = rest.split_at_mut(3 * lz);
     let z_segments = wz.segments(nz);
-    let mut m = Moments::default();
     for yseg in wy.segments(ny).iter().flatten() {
         for q in 0..yseg.len {
             let (j, ty) = (yseg.grid + q, yseg.weight + q);
             let (delta_y, xi_y, slope_y) = (wy.monopole[ty], wy.dipole[ty], wy.dipole_slope[ty]);
-            // Line sums over z of u_c times Dz, Xz and Xz'.
-            let mut sums = [[0.0; 3]; 3];
             for zseg in z_segments.iter().flatten() {
-                let row = j * nz + zseg.grid..j * nz + zseg.grid + zseg.len;
-                let w = zseg.weight..zseg.weight + zseg.len;
-                let (dz, xz, sz) = (
-                    &wz.monopole[w.clone()],
-                    &wz.dipole[w.clone()],
-                    &wz.dipole_slope[w],
-                );
-                for (c, u) in [&u0[row.clone()], &u1[row.clone()], &u2[row.clone()]]
-                    .into_iter()
-                    .enumerate()
-                {
-                    let (mut sd, mut sx, mut ss) = (0.0, 0.0, 0.0);
-                    for (((&v, &d), &x), &s) in u.iter().zip(dz).zip(xz).zip(sz) {
-                        sd += v * d;
-                        sx += v * x;
-                        ss += v * s;
+                for c in 0..3 {
+                    let start = c * ny * nz + j * nz + zseg.grid;
+                    let u = &slab[start..start + zseg.len];
+                    let w = c * lz + zseg.weight..c * lz + zseg.weight + zseg.len;
+                    let cols = t_delta[w.clone()]
+                        .iter_mut()
+                        .zip(t_xi[w.clone()].iter_mut())
+                        .zip(t_slope[w].iter_mut());
+                    for (((td, tx), ts), &v) in cols.zip(u) {
+                        *td += v * delta_y;
+                        *tx += v * xi_y;
+                        *ts += v * slope_y;
                     }
-                    sums[c][0] += sd;
-                    sums[c][1] += sx;
-                    sums[c][2] += ss;
                 }
             }
-            let dxy = delta_x * delta_y;
-            for (c, [sd, sx, ss]) in sums.into_iter().enumerate() {
-                m.velocity[c] += dxy * sd;
-                m.gradient[c][0] += slope_x * xi_y * sx;
-                m.gradient[c][1] += xi_x * slope_y * sx;
-                m.gradient[c][2] += xi_x * xi_y * ss;
-            }
         }
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut m = Moments::default();
+    for c in 0..3 {
+        let w = c * lz..(c + 1) * lz;
+        m.velocity[c] = delta_x * dot(&t_delta[w.clone()], &wz.monopole);
+        m.gradient[c][0] = slope_x * dot(&t_xi[w.clone()], &wz.dipole);
+        m.gradient[c][1] = xi_x * dot(&t_slope[w.clone()], &wz.dipole);
+        m.gradient[c][2] = xi_x * dot(&t_xi[w], &wz.dipole_slope);
     }
     m.scale(dv);
     m
