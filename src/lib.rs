@@ -20,6 +20,7 @@ pub mod signals;
 pub mod snapshot;
 #[path = "../systems/mod.rs"]
 pub mod systems;
+pub mod validate;
 
 /// Every vector in the engine: 3-D, f64.
 pub type Vec3 = nalgebra::Vector3<f64>;

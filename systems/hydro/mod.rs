@@ -3,6 +3,8 @@
 //! (the force-coupling method in a triply periodic box, MODEL.md section 3), and the
 //! `Hydrodynamics` stage that calls whichever the scene chose.
 
+pub mod fcm;
+pub mod fcm_unbounded;
 pub mod local;
 pub mod rpy;
 pub mod stage;
