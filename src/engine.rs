@@ -15,6 +15,8 @@ use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
 use crate::schedule::{
     ConstraintIteration, StepSchedule, StepSet, iteration_schedule, step_schedule,
 };
+use crate::systems::hydro::fcm::Fcm;
+use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
 use crate::systems::solve::ConstraintProgress;
@@ -111,9 +113,24 @@ pub struct Simulation {
 impl Simulation {
     /// Build the world for `scene` with its hydrodynamics backend.
     pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
-        let backend: Box<dyn Mobility> = match scene.scene.hydrodynamics {
+        let backend: Box<dyn Mobility> = match &scene.scene.hydrodynamics {
             HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
             HydrodynamicsSpec::Rpy => Box::new(Rpy::new(scene.viscosity)),
+            HydrodynamicsSpec::FcmUnbounded => Box::new(FcmUnbounded::new(scene.viscosity)),
+            HydrodynamicsSpec::Fcm(settings) => {
+                let edges = scene
+                    .periodic_box
+                    .ok_or_else(|| BuildError::Hydrodynamics("Fcm needs a periodic_box".into()))?;
+                let radii: Vec<f64> = scene
+                    .worms
+                    .iter()
+                    .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
+                    .collect();
+                Box::new(
+                    Fcm::new(settings, scene.viscosity, edges, &radii)
+                        .map_err(|e| BuildError::Hydrodynamics(e.to_string()))?,
+                )
+            }
         };
         Self::with_backend(scene, backend)
     }
@@ -145,7 +162,12 @@ impl Simulation {
                 (chosen, _) => chosen,
             },
             extrapolate: solver.broyden.extrapolate,
-            jacobian_reuse_steps: solver.broyden.jacobian_reuse_steps,
+            jacobian_reuse_steps: solver.broyden.jacobian_reuse_steps.unwrap_or(
+                match scene.scene.hydrodynamics {
+                    HydrodynamicsSpec::Fcm(_) => 1,
+                    _ => 20,
+                },
+            ),
         });
         world.insert_resource(Hydrodynamics(backend));
         world.insert_resource(StepDiagnostics::default());

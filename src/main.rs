@@ -12,8 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use wormsim::memory;
 use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
+use wormsim::scene::schema::HydrodynamicsSpec;
 use wormsim::scene::{self, ResolvedScene};
 use wormsim::signals::Stop;
+use wormsim::systems::hydro::fcm::Fcm;
 
 #[derive(Parser)]
 #[command(
@@ -161,6 +163,15 @@ fn describe(scene: &ResolvedScene) -> String {
         "memory: about {} for the scene's arrays and output buffers{available}",
         memory::mebibytes(memory::estimated_memory_bytes(scene))
     ));
+    if let (HydrodynamicsSpec::Fcm(settings), Some(edges)) =
+        (&scene.scene.hydrodynamics, scene.periodic_box)
+    {
+        let radii: Vec<f64> = scene.worms.iter().map(|w| w.bead_radius).collect();
+        match Fcm::new(settings, scene.viscosity, edges, &radii) {
+            Ok(fcm) => lines.push(fcm.report().to_string().trim_end().to_string()),
+            Err(e) => lines.push(format!("FCM: {e}")),
+        }
+    }
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")
 }

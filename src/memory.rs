@@ -6,6 +6,8 @@
 
 use crate::output::tables;
 use crate::scene::ResolvedScene;
+use crate::scene::schema::HydrodynamicsSpec;
+use crate::systems::hydro::fcm::planned_cells;
 use thiserror::Error;
 
 /// The estimate exceeds the memory available.
@@ -33,6 +35,10 @@ const BYTES_PER_BEAD: u64 = 12 * 24 + 16 + 184 + 96 + 300;
 /// Per link: multiplier, residual, three steps of history, the checkpoint's copy.
 const BYTES_PER_LINK: u64 = 5 * 24 + 4 * 24 + 100;
 /// Rows the Parquet writer holds before it writes a row group (its default maximum).
+/// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
+/// (57.8 MiB for 160 x 160 x 45 points).
+const BYTES_PER_FCM_CELL: u64 = 56;
+
 const ROW_GROUP_ROWS: u64 = 1024 * 1024;
 /// The Parquet writer's buffers (pages, dictionaries) over the raw values it holds:
 /// measured about 2.2 with the run's tables written as one part.
@@ -47,14 +53,33 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     let beads = scene.bead_count() as u64;
     let links: u64 = scene.worms.iter().map(|w| w.beads as u64 - 1).sum();
     let arrays = beads * BYTES_PER_BEAD + links * BYTES_PER_LINK;
+    let implicit = scene.scene.solver.scheme.is_implicit();
     let jacobians: u64 = scene
         .worms
         .iter()
         .map(|w| {
-            let unknowns = 3 * (w.beads as u64 - 1);
+            // Explicit: the multipliers; implicit: positions, rotations and multipliers.
+            let beads = w.beads as u64;
+            let unknowns = if implicit {
+                9 * beads - 3
+            } else {
+                3 * (beads - 1)
+            };
             2 * unknowns * unknowns * 8
         })
         .sum();
+    let hydrodynamics = match (&scene.scene.hydrodynamics, scene.periodic_box) {
+        (HydrodynamicsSpec::Fcm(settings), Some(edges)) => {
+            let a_min = scene
+                .worms
+                .iter()
+                .map(|w| w.bead_radius)
+                .fold(f64::INFINITY, f64::min);
+            let cells = planned_cells(settings, edges, a_min);
+            cells.iter().map(|&c| c as u64).product::<u64>() * BYTES_PER_FCM_CELL
+        }
+        _ => 0,
+    };
     let broyden = 2 * 3 * links * 8 * scene.scene.solver.max_iterations as u64;
     // A part holds frames_per_part frames, or the whole run if that is shorter.
     let frames = (scene.frames_per_part as u64).min(scene.steps / scene.frame_every + 1);
@@ -73,7 +98,7 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             (frames * scene.frame_every).min(scene.steps),
             tables::step_schema().fields().len(),
         );
-    arrays + jacobians + broyden + output
+    arrays + jacobians + broyden + output + hydrodynamics
 }
 
 /// The value in bytes of a `Key:   123 kB` line of a /proc file.

@@ -329,11 +329,22 @@ fn check_barrier_solver_output(check: &mut Checker<'_>, scene: &Scene) {
         "solver.kinematic_tolerance",
         scene.solver.kinematic_tolerance,
     );
-    check.at_least(
-        "solver.broyden.jacobian_reuse_steps",
-        scene.solver.broyden.jacobian_reuse_steps,
-        1,
-    );
+    if let Some(steps) = scene.solver.broyden.jacobian_reuse_steps {
+        check.at_least("solver.broyden.jacobian_reuse_steps", steps, 1);
+    }
+    if let HydrodynamicsSpec::Fcm(settings) = &scene.hydrodynamics {
+        if scene.periodic_box.is_none() {
+            check.fail(
+                "hydrodynamics",
+                "Fcm",
+                "FCM solves in a triply periodic box: give periodic_box: (Lx, Ly, Lz), or use \
+                 FcmUnbounded or Rpy for unbounded fluid",
+            );
+        }
+        if let Err(e) = settings.validate() {
+            check.fail("hydrodynamics", "Fcm(..)", e.to_string());
+        }
+    }
     if check.at_least("solver.max_iterations", scene.solver.max_iterations, 1) {
         check.at_most(
             "solver.max_iterations",

@@ -5,6 +5,7 @@
 //! Units are the user's: lengths, times and viscosity in any consistent system. Gait
 //! parameters are given per worm length (K0 L, wavelengths per body) as in the paper.
 
+pub use crate::systems::hydro::fcm::FcmSettings;
 use serde::{Deserialize, Serialize};
 
 /// A whole scene: fluid, box, bodies, hydrodynamics, solver, time and output.
@@ -199,6 +200,12 @@ pub enum HydrodynamicsSpec {
     /// Free-space Rotne-Prager-Yamakawa with translation-rotation couplings.
     #[default]
     Rpy,
+    /// The force-coupling method in the triply periodic `periodic_box` (MODEL.md
+    /// section 3), the paper's hydrodynamics; `Fcm(())` takes the default settings.
+    Fcm(FcmSettings),
+    /// The closed-form FCM mobility of Gaussian particles in unbounded fluid (pairwise):
+    /// the limit `Fcm` approaches as the box grows.
+    FcmUnbounded,
 }
 
 /// The steric barrier between beads and pillars and between non-adjacent beads.
@@ -292,8 +299,9 @@ pub struct BroydenSpec {
     pub extrapolate: bool,
     /// `Bdf2` only: reuse the inverted initial Jacobian for up to this many steps (it is
     /// rebuilt sooner when a step needed more than two Broyden iterations, and whenever
-    /// dt or the scheme's weights change); 1 rebuilds it every step. Default: 20.
-    pub jacobian_reuse_steps: usize,
+    /// dt or the scheme's weights change); 1 rebuilds it every step, which pays when a
+    /// mobility solve costs far more than building it. Default: 1 with `Fcm`, else 20.
+    pub jacobian_reuse_steps: Option<usize>,
 }
 
 impl Default for BroydenSpec {
@@ -301,7 +309,7 @@ impl Default for BroydenSpec {
         Self {
             initial_jacobian: InitialJacobianSpec::Auto,
             extrapolate: true,
-            jacobian_reuse_steps: 20,
+            jacobian_reuse_steps: None,
         }
     }
 }

@@ -192,6 +192,21 @@ pub struct Fcm {
     stats: FcmSolveStats,
 }
 
+/// The grid cells (x, y, z) `Fcm::new` would choose, without building anything: for
+/// memory estimates before a run.
+pub fn planned_cells(settings: &FcmSettings, box_lengths: [f64; 3], a_min: f64) -> [usize; 3] {
+    match settings.cells {
+        Some(cells) => cells,
+        None => {
+            Grid::with_max_spacing(
+                box_lengths,
+                settings.grid_spacing_factor * sigma_dipole(a_min),
+            )
+            .cells
+        }
+    }
+}
+
 impl Fcm {
     /// Build the grid, FFT plans, stencils and every buffer for particles of the given
     /// radii in a box of edges `box_lengths` with fluid viscosity eta.
