@@ -62,6 +62,13 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Run the FCM solver's validation cases (Hasimoto, rotation, pair mobility,
+    /// symmetry) and print reference, measured and relative error for each.
+    Validate {
+        /// All cases at full size (more random positions, the largest box).
+        #[arg(long)]
+        full: bool,
+    },
     /// Validate a scene and print its resolved settings and derived numbers.
     Check {
         /// The scene file (RON).
@@ -78,6 +85,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { scene } => check(&scene),
+        Command::Validate { full } => validate(full),
         Command::Run {
             scene,
             out,
@@ -174,6 +182,16 @@ fn describe(scene: &ResolvedScene) -> String {
     }
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")
+}
+
+fn validate(full: bool) -> ExitCode {
+    let rows = wormsim::validate::run_validation(!full);
+    println!("{}", wormsim::validate::ValidationTable(&rows));
+    if rows.iter().all(|r| r.passed()) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(RUN_FAILED)
+    }
 }
 
 fn check(path: &Path) -> ExitCode {
