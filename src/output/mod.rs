@@ -300,9 +300,18 @@ pub fn write_output(world: &mut World) {
         Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
     ]);
-    if clock.step.is_multiple_of(recorder.frame_every)
-        && let Err(e) = record_frame(world)
-    {
+    // Steps rows between far-apart frames are written in batches, not held to the frame.
+    let result = if clock.step.is_multiple_of(recorder.frame_every) {
+        record_frame(world)
+    } else if recorder.steps.rows.len() >= STEP_ROWS_PER_BATCH {
+        recorder.steps.flush()
+    } else {
+        Ok(())
+    };
+    if let Err(e) = result {
         world.resource_mut::<Failure>().0 = Some(StepFailure::Output(e.to_string()));
     }
 }
+
+/// Steps rows buffered before they are written out between frames.
+const STEP_ROWS_PER_BATCH: usize = 4096;
