@@ -184,9 +184,20 @@ fn describe(scene: &ResolvedScene) -> String {
     lines.join("\n")
 }
 
+/// Print a block of text to stdout; a reader that went away (`wormsim check .. | head`)
+/// is not an error.
+fn emit(text: &str) {
+    use std::io::Write;
+    if let Err(e) = writeln!(std::io::stdout().lock(), "{text}")
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: cannot write to standard output: {e}");
+    }
+}
+
 fn validate(full: bool) -> ExitCode {
     let rows = wormsim::validate::run_validation(!full);
-    println!("{}", wormsim::validate::ValidationTable(&rows));
+    emit(&wormsim::validate::ValidationTable(&rows).to_string());
     if rows.iter().all(|r| r.passed()) {
         ExitCode::SUCCESS
     } else {
@@ -199,8 +210,8 @@ fn check(path: &Path) -> ExitCode {
         Ok(s) => s,
         Err(code) => return code,
     };
-    println!("{}", describe(&scene));
-    println!("resolved settings:\n{}", scene.settings_ron());
+    emit(&describe(&scene));
+    emit(&format!("resolved settings:\n{}", scene.settings_ron()));
     ExitCode::SUCCESS
 }
 
