@@ -26,10 +26,12 @@ pub use transform::RealFft3d;
 use crate::Vec3;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
 use grid::{AxisOrder, Grid};
+use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
 use rayon::prelude::*;
 use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
 use std::f64::consts::PI;
+use std::mem::size_of;
 use stresslet::{PER_PARTICLE, Pcg};
 use transform::SpectralStokes;
 
@@ -126,19 +128,22 @@ impl Particles {
     }
 
     fn memory_bytes(&self) -> usize {
+        // Three f64 weights per window point; one AxisMode per retained mode.
         let grid: usize = self
             .grid_stencils
             .iter()
-            .map(|s| 24 * s.axes.iter().map(|a| a.len()).sum::<usize>())
+            .map(|s| 3 * size_of::<f64>() * s.axes.iter().map(|a| a.len()).sum::<usize>())
             .sum();
         let fourier: usize = self
             .fourier_stencils
             .iter()
-            .map(|s| 48 * s.axes.iter().map(|a| a.modes.len()).sum::<usize>())
+            .map(|s| size_of::<AxisMode>() * s.axes.iter().map(|a| a.modes.len()).sum::<usize>())
             .sum();
         let inc = &self.incidence;
         grid + fourier
-            + 8 * (inc.slab_start.len() + 3 * inc.entries.len() + inc.particle_start.len())
+            + size_of::<usize>()
+                * (inc.slab_start.len() + inc.particle_start.len() + inc.entry_of.len())
+            + size_of::<(usize, usize)>() * inc.entries.len()
     }
 }
 
@@ -171,7 +176,10 @@ impl StencilPlan {
     }
 }
 
-/// The FCM mobility in a triply periodic box.
+/// The FCM mobility in a triply periodic box (MODEL.md section 3). Build it once per
+/// scene with `Fcm::new` and call `apply` every constraint iteration: it wraps unwrapped
+/// positions into the box itself, allocates nothing per call once warm, and returns
+/// bit-identical results whatever the rayon thread count.
 pub struct Fcm {
     settings: FcmSettings,
     viscosity: f64,
@@ -254,11 +262,12 @@ impl Fcm {
 
     /// The resolved grid, stencils and memory, for `wormsim check`.
     pub fn report(&self) -> FcmReport {
-        let buffers = 8
-            * (3 * self.wrapped.len()
-                + 5 * self.cg_products.len()
-                + 6 * self.cg_products.len() / PER_PARTICLE)
-            + std::mem::size_of::<Moments>()
+        // Per-particle buffers: wrapped positions, sources, the five CG vectors and the
+        // operator products, and every moment accumulator.
+        let buffers = size_of::<[f64; 3]>() * self.wrapped.len()
+            + size_of::<Source>() * self.sources.len()
+            + size_of::<f64>() * 6 * self.cg_products.len()
+            + size_of::<Moments>()
                 * (self.moments.len()
                     + self.grid_moments.len()
                     + self.fourier_moments.len()
