@@ -348,8 +348,21 @@ impl Fcm {
         self.moments = vec![Moments::default(); n];
         self.grid_moments = vec![Moments::default(); self.particles.grid_members.len()];
         self.fourier_moments = vec![Moments::default(); self.particles.fourier_members.len()];
-        let (slab_blocks, _) = self.solver.slab_blocks();
+        let (slab_blocks, slabs_per_block) = self.solver.slab_blocks();
         let (plane_blocks, planes_per_block) = self.solver.plane_blocks();
+        // A particle meets at most min(window, slabs in the block) slabs of a block, so
+        // this capacity holds any configuration and a solve never reallocates.
+        let windows: Vec<usize> = self
+            .particles
+            .grid_stencils
+            .iter()
+            .map(|s| s.axes[0].len())
+            .collect();
+        let cells_x = self.grid.cells[0];
+        let block_capacity = |b: usize| {
+            let slabs = ((b + 1) * slabs_per_block).min(cells_x) - b * slabs_per_block;
+            windows.iter().map(|&w| w.min(slabs)).sum::<usize>()
+        };
         let widest_z = self
             .particles
             .grid_stencils
@@ -358,8 +371,8 @@ impl Fcm {
             .max()
             .unwrap_or(0);
         self.slab_partials = (0..slab_blocks)
-            .map(|_| SlabPartials {
-                moments: Vec::new(),
+            .map(|b| SlabPartials {
+                moments: Vec::with_capacity(block_capacity(b)),
                 columns: vec![0.0; spread::interpolation_scratch_len(widest_z)],
             })
             .collect();
