@@ -15,7 +15,9 @@ run lattice_bdf2_300 "$lattice"
 run lattice_bdf2_1200 "$(variant lattice_bdf2_1200 's/StepsPerPeriod(300)/StepsPerPeriod(1200)/')"
 # The explicit scheme of the paper's supplement: 4000 steps per period, timed over 0.05.
 run lattice_ab2_4000 "$(variant lattice_ab2_4000 's/scheme: Bdf2/scheme: Ab2/; s/StepsPerPeriod(300), duration: Periods(2.0)/StepsPerPeriod(4000), duration: Periods(0.05)/')"
-run lattice_bdf2_300_stresslets "$(variant lattice_stresslets 's/Fcm(())/Fcm((stresslets: true))/')"
 run box_1.5L scenes/fcm/free_swimmer_box_1.5L.ron
 run box_2L scenes/fcm/free_swimmer_box_2L.ron
 run unbounded scenes/fcm/free_swimmer_unbounded.ron
+# Stresslets cost about 15 solves a solve: one period, compared with the first period of
+# lattice_bdf2_300 (read from its worms/ table).
+run lattice_bdf2_300_stresslets_1period "$(variant lattice_stresslets 's/Fcm(())/Fcm((stresslets: true))/; s/Periods(2.0)/Periods(1.0)/')"
