@@ -95,7 +95,7 @@ malformed_scenes! {
     wrong_type_float_count: line 5, ["worms[0].beads", "expected a whole number", "`15.5`"];
     negative_count: line 5, ["worms[0].beads", "`-15`", "out of range"];
     unknown_field: line 6, ["worms[0]", "unknown field `bead_radus`", "did you mean `bead_radius`?"];
-    unknown_variant: line 9, ["hydrodynamics", "unknown variant `Stokesian`", "`LocalDrag` or `Rpy`"];
+    unknown_variant: line 9, ["hydrodynamics", "unknown variant `Stokesian`", "`LocalDrag`, `Rpy`, `Fcm` or `FcmUnbounded`"];
     missing_field: line 7, ["worms[0]", "`bending` is missing", "opened at line 4"];
     missing_time: line 10, ["the scene", "`time` is missing"];
     // Sizes that must be positive.
