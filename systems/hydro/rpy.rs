@@ -212,33 +212,8 @@ mod tests {
             })
             .collect();
         let radii = vec![1.0; positions.len()];
-        let n = positions.len();
-        let mut matrix = nalgebra::DMatrix::zeros(6 * n, 6 * n);
-        let mut rpy = Rpy::new(0.9);
-        let mut motion = Motion::default();
-        for column in 0..6 * n {
-            let mut forces = vec![Vec3::zeros(); n];
-            let mut torques = vec![Vec3::zeros(); n];
-            let (p, k) = (column / 6, column % 6);
-            if k < 3 {
-                forces[p][k] = 1.0;
-            } else {
-                torques[p][k - 3] = 1.0;
-            }
-            let loads = Loads {
-                positions: &positions,
-                radii: &radii,
-                forces: &forces,
-                torques: &torques,
-            };
-            rpy.apply(&loads, &mut motion).unwrap();
-            for q in 0..n {
-                for d in 0..3 {
-                    matrix[(6 * q + d, column)] = motion.velocities[q][d];
-                    matrix[(6 * q + 3 + d, column)] = motion.angular_velocities[q][d];
-                }
-            }
-        }
+        let matrix =
+            crate::validate::assemble_mobility(&mut Rpy::new(0.9), &positions, &radii).unwrap();
         let asymmetry = (&matrix - matrix.transpose()).norm() / matrix.norm();
         assert!(asymmetry < 1e-14, "asymmetry {asymmetry}");
         let smallest = matrix.symmetric_eigenvalues().min();
