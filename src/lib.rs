@@ -3,6 +3,28 @@
 //! Lagrange multipliers, moving through a viscous fluid among fixed pillars. The physics
 //! contract is MODEL.md; this crate is the engine (ECS world, schedule, scene loading,
 //! output) and `systems/` holds the physics stages.
+//!
+//! Running a scene from the library:
+//!
+//! ```
+//! use std::path::Path;
+//! use wormsim::{Simulation, scene};
+//!
+//! let text = r#"Scene(
+//!     worms: [(beads: 6, bending: WormNumber(20.0),
+//!              gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)))],
+//!     hydrodynamics: Rpy,
+//!     time: (step: StepsPerPeriod(300), duration: Periods(0.1)),
+//! )"#;
+//! let resolved = scene::resolve::resolve(&scene::parse(text, Path::new("<doc>"))?)?;
+//! let mut simulation = Simulation::new(&resolved)?;
+//! for _ in 0..resolved.steps {
+//!     simulation.step()?;
+//! }
+//! assert_eq!(simulation.clock().step, 30);
+//! assert!(simulation.diagnostics().max_residual_over_dl < 3.1e-4);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod arrays;
 pub mod checkpoint;
