@@ -456,16 +456,6 @@ impl Simulation {
         self.per_worm(|arrays, p| arrays.tangents[p])
     }
 
-    /// Multipliers lambda_j of every worm's links, from the last accepted step.
-    pub fn worm_multipliers(&self) -> Vec<Vec<Vec3>> {
-        let arrays = self.world.resource::<SolverArrays>();
-        arrays
-            .worms
-            .iter()
-            .map(|w| arrays.multipliers[w.links.clone()].to_vec())
-            .collect()
-    }
-
     fn per_worm(&self, read: impl Fn(&SolverArrays, usize) -> Vec3) -> Vec<Vec<Vec3>> {
         let arrays = self.world.resource::<SolverArrays>();
         arrays

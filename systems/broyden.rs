@@ -118,11 +118,6 @@ impl Broyden {
         -self.apply(residual)
     }
 
-    /// Number of rank-one updates held.
-    pub fn updates(&self) -> usize {
-        self.updates.len()
-    }
-
     /// Update H with the secant pair: step `s` taken, residual change `y`.
     /// Skips the update when s^T H y vanishes (it would divide by zero).
     pub fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>) {

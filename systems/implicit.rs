@@ -278,18 +278,15 @@ impl WormModel<'_> {
         let motion = &self.mobility * loads;
         let velocities: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, p)).collect();
         let angular: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, beads + p)).collect();
-        let step_weight = self.step.weight * self.step.dt;
-        let scaled_v: Vec<Vec3> = velocities.iter().map(|v| v * step_weight).collect();
-        let scaled_w: Vec<Vec3> = angular.iter().map(|w| w * step_weight).collect();
         let mut out = DVector::zeros(block_len(beads));
         residual_block(
             self.worm,
             &iterate,
-            &scaled_v,
-            &scaled_w,
+            &velocities,
+            &angular,
             self.target_positions,
             self.target_rotations,
-            1.0,
+            self.step.weight * self.step.dt,
             out.as_mut_slice(),
         );
         out
