@@ -1,8 +1,9 @@
 //! The contiguous arrays the constraint iteration runs on (DESIGN.md, "hot loops run on
 //! contiguous arrays"). Gathered from the bead components once per step, worked on by
 //! every Broyden iteration (loads, mobility solve, tentative kinematics, residuals) and
-//! scattered back when the step is accepted. Beads are ordered worm by worm, head first;
-//! links likewise, so worm w's links are `layout.links` and its beads `layout.beads`.
+//! scattered back when the step is accepted. Beads are ordered worm by worm, head first,
+//! then the passive spheres; links likewise, so worm w's links are `layout.links` and its
+//! beads `layout.beads`.
 
 use crate::Vec3;
 use crate::components::Gait;
@@ -54,7 +55,9 @@ pub struct History {
 pub struct SolverArrays {
     /// Worm layouts in output order.
     pub worms: Vec<WormLayout>,
-    /// Bead entities in particle order.
+    /// Passive spheres' indices in the particle arrays (after every worm's beads).
+    pub spheres: Range<usize>,
+    /// Bead and sphere entities in particle order.
     pub entities: Vec<Entity>,
     /// Y^n of every bead (the accepted configuration).
     pub positions: Vec<Vec3>,
@@ -96,8 +99,8 @@ pub struct SolverArrays {
 
 impl SolverArrays {
     /// Lay out arrays for worms, each given by its layout fields and bead entities
-    /// (the ranges of `layout` are assigned here, in the given order).
-    pub fn new(worms: &[(WormLayout, Vec<Entity>)]) -> Self {
+    /// (the ranges of `layout` are assigned here, in the given order), then spheres.
+    pub fn new(worms: &[(WormLayout, Vec<Entity>)], spheres: &[Entity]) -> Self {
         let mut arrays = SolverArrays::default();
         let (mut bead, mut link) = (0, 0);
         for (layout, beads) in worms {
@@ -111,6 +114,9 @@ impl SolverArrays {
             bead += n;
             link += n.saturating_sub(1);
         }
+        arrays.entities.extend_from_slice(spheres);
+        arrays.spheres = bead..bead + spheres.len();
+        let bead = arrays.spheres.end;
         let zeros = vec![Vec3::zeros(); bead];
         arrays.positions = zeros.clone();
         arrays.tangents = zeros.clone();
@@ -142,7 +148,7 @@ impl SolverArrays {
             bending_modulus: 1.0,
             gait: Gait::Passive,
         };
-        Self::new(&[(layout, vec![Entity::PLACEHOLDER; beads])])
+        Self::new(&[(layout, vec![Entity::PLACEHOLDER; beads])], &[])
     }
 
     /// Number of links (multiplier vectors) over all worms.

@@ -68,9 +68,36 @@ pub struct BendingModulus(pub f64);
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct LinkLength(pub f64);
 
-/// Barrier force scale F_ref of a worm (114 K_b / L^2 by default).
+/// Barrier force scale F_ref of a worm (114 K_b / L^2 by default) or of a sphere.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct BarrierStrength(pub f64);
+
+/// A passive rigid sphere (its output index is the field).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sphere {
+    /// The sphere's output index.
+    pub sphere_index: usize,
+}
+
+/// A constant external force and torque, added to `Force` and `Torque` every step.
+#[derive(Component, Debug, Clone, Copy, PartialEq)]
+pub struct ConstantLoad {
+    /// The force.
+    pub force: Vec3,
+    /// The torque.
+    pub torque: Vec3,
+}
+
+/// The force a pillar's support exerts to hold it still, and its torque: the force the
+/// pillar exerts on the fluid less the barrier reactions it receives from beads and
+/// spheres (which its `Force` collects).
+#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
+pub struct Holding {
+    /// Holding force.
+    pub force: Vec3,
+    /// Holding torque.
+    pub torque: Vec3,
+}
 
 /// A pillar: a fixed sphere (held still; its output index is the field).
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]

@@ -17,6 +17,7 @@ use crate::schedule::{
 };
 use crate::systems::hydro::fcm::Fcm;
 use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
+use crate::systems::hydro::pillars::PillarHold;
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
 use crate::systems::solve::ConstraintProgress;
@@ -115,7 +116,9 @@ impl Simulation {
     pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
         let backend: Box<dyn Mobility> = match &scene.scene.hydrodynamics {
             HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
-            HydrodynamicsSpec::Rpy => Box::new(Rpy::new(scene.viscosity)),
+            HydrodynamicsSpec::Rpy => {
+                Box::new(Rpy::new(scene.viscosity).with_nearest_image(scene.periodic_box))
+            }
             HydrodynamicsSpec::FcmUnbounded => Box::new(FcmUnbounded::new(scene.viscosity)),
             HydrodynamicsSpec::Fcm(settings) => {
                 let edges = scene
@@ -125,6 +128,8 @@ impl Simulation {
                     .worms
                     .iter()
                     .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
+                    .chain(scene.spheres.iter().map(|s| s.radius))
+                    .chain(scene.pillars.iter().map(|p| p.radius))
                     .collect();
                 Box::new(
                     Fcm::new(settings, scene.viscosity, edges, &radii)
@@ -223,19 +228,64 @@ impl Simulation {
             };
             layouts.push((layout, beads));
         }
+        let spheres: Vec<Entity> = scene
+            .spheres
+            .iter()
+            .enumerate()
+            .map(|(index, sphere)| {
+                let entity = world
+                    .spawn((
+                        Position(Vec3::from(sphere.center)),
+                        Tangent(Vec3::x()),
+                        Radius(sphere.radius),
+                        Force::default(),
+                        Torque::default(),
+                        Velocity::default(),
+                        AngularVelocity::default(),
+                        ConstantLoad {
+                            force: Vec3::from(sphere.force),
+                            torque: Vec3::from(sphere.torque),
+                        },
+                        BarrierStrength(sphere.barrier_force),
+                        Sphere {
+                            sphere_index: index,
+                        },
+                        ParticleIndex(particle),
+                    ))
+                    .id();
+                particle += 1;
+                entity
+            })
+            .collect();
         for (index, pillar) in scene.pillars.iter().enumerate() {
             world.spawn((
                 Position(Vec3::from(pillar.center)),
                 Radius(pillar.radius),
+                Force::default(),
+                Torque::default(),
+                Holding::default(),
                 Fixed {
                     pillar_index: index,
                 },
             ));
         }
-        let mut arrays = SolverArrays::new(&layouts);
-        let initial = scene.worms.iter().flat_map(|w| {
-            (0..w.beads).map(move |n| (w.positions[n], w.tangents[n], w.bead_radius))
-        });
+        if !scene.pillars.is_empty() {
+            world.insert_resource(PillarHold::new(
+                scene.pillars.iter().map(|p| Vec3::from(p.center)).collect(),
+                scene.pillars.iter().map(|p| p.radius).collect(),
+            ));
+        }
+        let mut arrays = SolverArrays::new(&layouts, &spheres);
+        let initial = scene
+            .worms
+            .iter()
+            .flat_map(|w| (0..w.beads).map(move |n| (w.positions[n], w.tangents[n], w.bead_radius)))
+            .chain(
+                scene
+                    .spheres
+                    .iter()
+                    .map(|s| (Vec3::from(s.center), Vec3::x(), s.radius)),
+            );
         for (p, (position, tangent, radius)) in initial.enumerate() {
             arrays.positions[p] = position;
             arrays.tangents[p] = tangent;

@@ -6,6 +6,7 @@
 //! per iteration, so this is the hot path of a run.
 
 use crate::Vec3;
+use nalgebra::DMatrix;
 use thiserror::Error;
 
 /// Loads on every particle of one mobility solve, in the engine's fixed particle order.
@@ -82,6 +83,15 @@ pub enum MobilityError {
         what: &'static str,
         value: String,
     },
+    /// The pillar-pillar block of the mobility is not positive definite.
+    #[error("the {backend} pillar-pillar mobility is not positive definite (pillars too close?)")]
+    PillarMobility { backend: &'static str },
+    /// The held-pillar corrections did not stop the pillars.
+    #[error(
+        "held pillars still slip at {relative_slip:.3e} of the fastest particle's speed after \
+         {solves} solves"
+    )]
+    PillarsNotHeld { relative_slip: f64, solves: usize },
     /// The loads' slices disagree in length.
     #[error("mobility solve got {positions} positions but {other} {what}")]
     LengthMismatch {
@@ -132,4 +142,45 @@ pub fn check_loads(loads: &Loads<'_>) -> Result<(), MobilityError> {
         }
     }
     Ok(())
+}
+
+/// The grand mobility as a dense 6N x 6N matrix, column by column (one solve each).
+/// Unknowns are ordered (F_0 .. F_{N-1}, tau_0 .. tau_{N-1}) and rows
+/// (V_0 .. V_{N-1}, Omega_0 .. Omega_{N-1}).
+pub fn assemble_mobility(
+    mobility: &mut dyn Mobility,
+    positions: &[Vec3],
+    radii: &[f64],
+) -> Result<DMatrix<f64>, MobilityError> {
+    let n = positions.len();
+    let mut m = DMatrix::zeros(6 * n, 6 * n);
+    let mut forces = vec![Vec3::zeros(); n];
+    let mut torques = vec![Vec3::zeros(); n];
+    let mut motion = Motion::default();
+    for col in 0..6 * n {
+        forces
+            .iter_mut()
+            .chain(torques.iter_mut())
+            .for_each(|v| *v = Vec3::zeros());
+        let (p, d) = ((col % (3 * n)) / 3, col % 3);
+        if col < 3 * n {
+            forces[p][d] = 1.0;
+        } else {
+            torques[p][d] = 1.0;
+        }
+        let loads = Loads {
+            positions,
+            radii,
+            forces: &forces,
+            torques: &torques,
+        };
+        mobility.apply(&loads, &mut motion)?;
+        for q in 0..n {
+            for e in 0..3 {
+                m[(3 * q + e, col)] = motion.velocities[q][e];
+                m[(3 * n + 3 * q + e, col)] = motion.angular_velocities[q][e];
+            }
+        }
+    }
+    Ok(m)
 }

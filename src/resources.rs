@@ -94,6 +94,9 @@ pub struct StepDiagnostics {
     pub residual_history: Vec<f64>,
     /// The largest accepted max_j |g_j| / dL.
     pub max_residual_over_dl: f64,
+    /// Held pillars: max(|V_p|, |Omega_p| R_p) of the accepted solve over the fastest
+    /// particle's speed (the largest over the step's substeps; 0 without pillars).
+    pub pillar_slip: f64,
     /// Substeps the step finally took (1 unless it was retried in halves).
     pub substeps: u32,
     /// Wall-clock time of the whole step.

@@ -13,7 +13,7 @@ use crate::components::{Force, Torque};
 use crate::health;
 use crate::output;
 use crate::resources::{explicit_scheme, implicit_scheme, no_failure, whole_step_completed};
-use crate::systems::{barrier, drive, elastic, hydro, implicit, solve};
+use crate::systems::{barrier, drive, elastic, hydro, implicit, solve, spheres};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor};
 
@@ -99,7 +99,11 @@ pub fn step_schedule() -> Schedule {
     schedule.configure_sets((StepSet::Commit, StepSet::Output).run_if(no_failure));
     schedule.configure_sets(StepSet::Output.run_if(whole_step_completed));
     schedule.add_systems((
-        (clear_loads, solve::gather_configuration).in_set(StepSet::Prepare),
+        (
+            (clear_loads, spheres::add_constant_loads).chain(),
+            solve::gather_configuration,
+        )
+            .in_set(StepSet::Prepare),
         elastic::elastic_torques
             .run_if(explicit_scheme)
             .in_set(StepSet::Elastic),
@@ -120,7 +124,9 @@ pub fn step_schedule() -> Schedule {
         )
             .chain()
             .in_set(StepSet::Constraint),
-        solve::commit_step.in_set(StepSet::Commit),
+        (solve::commit_step, hydro::pillars::commit_holding)
+            .chain()
+            .in_set(StepSet::Commit),
         output::write_output.in_set(StepSet::Output),
     ));
     schedule

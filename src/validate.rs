@@ -7,6 +7,7 @@
 //! formulas and the dense assembly are public so that the tests use the same ones.
 
 use crate::Vec3;
+pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
 use crate::systems::hydro::fcm::special::{erf, erfc};
 use crate::systems::hydro::fcm::{Fcm, FcmSettings, sigma_monopole};
@@ -133,47 +134,6 @@ impl SplitMix64 {
             self.uniform() * lengths[2],
         )
     }
-}
-
-/// The grand mobility as a dense 6N x 6N matrix, column by column (one solve each).
-/// Unknowns are ordered (F_0 .. F_{N-1}, tau_0 .. tau_{N-1}) and rows
-/// (V_0 .. V_{N-1}, Omega_0 .. Omega_{N-1}).
-pub fn assemble_mobility(
-    mobility: &mut dyn Mobility,
-    positions: &[Vec3],
-    radii: &[f64],
-) -> Result<DMatrix<f64>, MobilityError> {
-    let n = positions.len();
-    let mut m = DMatrix::zeros(6 * n, 6 * n);
-    let mut forces = vec![Vec3::zeros(); n];
-    let mut torques = vec![Vec3::zeros(); n];
-    let mut motion = Motion::default();
-    for col in 0..6 * n {
-        forces
-            .iter_mut()
-            .chain(torques.iter_mut())
-            .for_each(|v| *v = Vec3::zeros());
-        let (p, d) = ((col % (3 * n)) / 3, col % 3);
-        if col < 3 * n {
-            forces[p][d] = 1.0;
-        } else {
-            torques[p][d] = 1.0;
-        }
-        let loads = Loads {
-            positions,
-            radii,
-            forces: &forces,
-            torques: &torques,
-        };
-        mobility.apply(&loads, &mut motion)?;
-        for q in 0..n {
-            for e in 0..3 {
-                m[(3 * q + e, col)] = motion.velocities[q][e];
-                m[(3 * n + 3 * q + e, col)] = motion.angular_velocities[q][e];
-            }
-        }
-    }
-    Ok(m)
 }
 
 /// The four pair blocks coupling source j's loads to receiver i's motion in one

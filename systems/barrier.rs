@@ -1,11 +1,13 @@
 //! The `Barrier` stage: steric repulsion (MODEL.md section 2, "Barrier", the seed's
 //! eq. 19 with the sign that repels) between beads and pillars, between beads of
-//! different worms and between non-adjacent beads of one worm. With a periodic box the
-//! nearest image is used. F_ref is the bead's worm's; between two worms the larger of
-//! the two, so that every pair force is equal and opposite.
+//! different worms, between non-adjacent beads of one worm, and between passive spheres
+//! and everything else. With a periodic box the nearest image is used. F_ref is the
+//! bead's worm's (or the sphere's) against a pillar; between two moving bodies the
+//! larger of the two, so that every pair force is equal and opposite. Pillars receive
+//! the reactions, which their holding forces carry.
 
 use crate::Vec3;
-use crate::components::{BarrierStrength, BeadOf, Fixed, Force, Position, Radius};
+use crate::components::{BarrierStrength, BeadOf, Fixed, Force, Position, Radius, Sphere};
 use crate::resources::{BarrierRange, PeriodicBox};
 use crate::scene::resolve::separation;
 use bevy_ecs::prelude::*;
@@ -23,21 +25,48 @@ pub fn barrier_force(r_nm: Vec3, contact: f64, range: f64, force_ref: f64) -> Ve
     force_ref / contact * ratio.powi(4) * r_nm
 }
 
+/// What a particle is to the barrier.
+#[derive(Clone, Copy)]
+enum Kind {
+    /// A bead: its worm, its index along the worm and the worm's F_ref.
+    Bead(Entity, usize, f64),
+    /// A passive sphere and its F_ref.
+    Sphere(f64),
+    /// A fixed pillar.
+    Pillar,
+}
+
 /// One particle as the barrier sees it.
 struct Body {
     entity: Entity,
     position: Vec3,
     radius: f64,
-    /// (worm entity, bead index, F_ref) for beads; `None` for pillars.
-    bead: Option<(Entity, usize, f64)>,
+    kind: Kind,
 }
 
-/// Add F^B to every bead's `Force` (pillars' reactions are carried by their holding
-/// forces, which the pillar stage accounts for).
+/// F_ref of the pair (n, m), or `None` when the pair does not interact (the same body,
+/// neighbouring beads of one worm, or two pillars).
+fn pair_force_ref(n: Kind, m: Kind) -> Option<f64> {
+    match (n, m) {
+        (Kind::Pillar, Kind::Pillar) => None,
+        (Kind::Bead(w, i, own), Kind::Bead(v, j, _)) if w == v => {
+            (i.abs_diff(j) > 1).then_some(own)
+        }
+        (Kind::Bead(_, _, a) | Kind::Sphere(a), Kind::Bead(_, _, b) | Kind::Sphere(b)) => {
+            Some(a.max(b))
+        }
+        (Kind::Bead(_, _, f) | Kind::Sphere(f), Kind::Pillar)
+        | (Kind::Pillar, Kind::Bead(_, _, f) | Kind::Sphere(f)) => Some(f),
+    }
+}
+
+/// Add F^B to every bead's and sphere's `Force`, and the reactions to the pillars'
+/// `Force` (their holding forces carry them, see `Holding`).
 pub fn barrier_forces(
     range: Res<BarrierRange>,
     periodic_box: Res<PeriodicBox>,
     beads: Query<(Entity, &Position, &Radius, &BeadOf)>,
+    spheres: Query<(Entity, &Position, &Radius, &BarrierStrength), With<Sphere>>,
     pillars: Query<(Entity, &Position, &Radius), With<Fixed>>,
     strengths: Query<&BarrierStrength>,
     mut forces: Query<&mut Force>,
@@ -48,41 +77,50 @@ pub fn barrier_forces(
             entity,
             position: position.0,
             radius: radius.0,
-            bead: Some((
+            kind: Kind::Bead(
                 of.worm,
                 of.index,
                 strengths.get(of.worm).map(|s| s.0).unwrap_or(0.0),
-            )),
+            ),
         })
         .collect();
+    bodies.extend(
+        spheres
+            .iter()
+            .map(|(entity, position, radius, strength)| Body {
+                entity,
+                position: position.0,
+                radius: radius.0,
+                kind: Kind::Sphere(strength.0),
+            }),
+    );
     bodies.extend(pillars.iter().map(|(entity, position, radius)| Body {
         entity,
         position: position.0,
         radius: radius.0,
-        bead: None,
+        kind: Kind::Pillar,
     }));
+    let mut totals = vec![Vec3::zeros(); bodies.len()];
     for (n, body) in bodies.iter().enumerate() {
-        let Some((worm, index, own_ref)) = body.bead else {
+        if matches!(body.kind, Kind::Pillar) {
             continue;
-        };
-        let mut total = Vec3::zeros();
+        }
         for (m, other) in bodies.iter().enumerate() {
             if m == n {
                 continue;
             }
-            let force_ref = match other.bead {
-                Some((other_worm, other_index, _)) if other_worm == worm => {
-                    if other_index.abs_diff(index) <= 1 {
-                        continue;
-                    }
-                    own_ref
-                }
-                Some((_, _, other_ref)) => own_ref.max(other_ref),
-                None => own_ref,
+            let Some(force_ref) = pair_force_ref(body.kind, other.kind) else {
+                continue;
             };
             let r_nm = separation(body.position, other.position, periodic_box.0);
-            total += barrier_force(r_nm, body.radius + other.radius, range.0, force_ref);
+            let force = barrier_force(r_nm, body.radius + other.radius, range.0, force_ref);
+            totals[n] += force;
+            if matches!(other.kind, Kind::Pillar) {
+                totals[m] -= force;
+            }
         }
+    }
+    for (body, total) in bodies.iter().zip(totals) {
         if let Ok(mut force) = forces.get_mut(body.entity) {
             force.0 += total;
         }

@@ -9,7 +9,10 @@
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
 //! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
-//! worm. Barrier and user loads are explicit, extrapolated as 2 F^n - F^{n-1}.
+//! worm. Barrier and user loads are explicit, extrapolated as 2 F^n - F^{n-1}. Passive
+//! spheres add their (Y / a, theta) to the unknowns with the same R_Y and R_theta; their
+//! block of the initial Jacobian is the identity (a sphere's own velocity hardly depends
+//! on its position).
 
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
@@ -48,6 +51,8 @@ pub struct ImplicitStep {
     pub offsets: Vec<usize>,
     /// Multiplier scale per worm: lambda = lambda_scale * unknown.
     pub multiplier_scales: Vec<f64>,
+    /// Start of the spheres' unknowns (6 per sphere, after every worm's block).
+    pub sphere_offset: usize,
 }
 
 /// The inverted initial Jacobian, kept across steps while it stays good.
@@ -336,6 +341,7 @@ pub fn start_implicit_solve(
         external_torques: arrays.external_torques.clone(),
         offsets: Vec::new(),
         multiplier_scales: Vec::new(),
+        sphere_offset: 0,
     };
     if let Some(h) = history {
         for p in 0..count {
@@ -346,7 +352,12 @@ pub fn start_implicit_solve(
         }
     }
     let drag = LocalDrag::new(fluid.viscosity);
-    let total: usize = arrays.worms.iter().map(|w| block_len(w.beads.len())).sum();
+    let total: usize = arrays
+        .worms
+        .iter()
+        .map(|w| block_len(w.beads.len()))
+        .sum::<usize>()
+        + 6 * arrays.spheres.len();
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
     for worm in &arrays.worms {
@@ -371,8 +382,20 @@ pub fn start_implicit_solve(
         targets.multiplier_scales.push(scale);
         offset += block_len(beads);
     }
+    targets.sphere_offset = offset;
+    for (k, p) in arrays.spheres.clone().enumerate() {
+        let (guess_position, guess_rotation) = match history {
+            Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
+            None => (arrays.positions[p], Vec3::zeros()),
+        };
+        let at = offset + 6 * k;
+        let x = unknowns.as_mut_slice();
+        write(x, at, guess_position / arrays.radii[p]);
+        write(x, at + 3, guess_rotation);
+    }
     if !cache.serves(weight, dt, config.jacobian_reuse_steps) {
-        let blocks = arrays
+        let sphere_unknowns = 6 * arrays.spheres.len();
+        let mut blocks: Vec<_> = arrays
             .worms
             .iter()
             .enumerate()
@@ -399,6 +422,12 @@ pub fn start_implicit_solve(
                 (start..start + x.len(), model.jacobian(x))
             })
             .collect();
+        if sphere_unknowns > 0 {
+            blocks.push((
+                offset..offset + sphere_unknowns,
+                DMatrix::identity(sphere_unknowns, sphere_unknowns),
+            ));
+        }
         match invert_blocks(blocks) {
             Ok(inverses) => {
                 *cache = JacobianCache {
@@ -454,6 +483,15 @@ pub fn apply_implicit_loads(
         arrays.forces[range.clone()].copy_from_slice(&forces);
         arrays.torques[range].copy_from_slice(&torques);
     }
+    let x = progress.unknowns.as_slice();
+    for (k, p) in arrays.spheres.clone().enumerate() {
+        let at = step.sphere_offset + 6 * k;
+        arrays.trial_positions[p] = arrays.radii[p] * read(x, at);
+        arrays.trial_rotations[p] = read(x, at + 3);
+        arrays.trial_tangents[p] = rotate(arrays.tangents[p], arrays.trial_rotations[p]);
+        arrays.forces[p] = step.external_forces[p];
+        arrays.torques[p] = step.external_torques[p];
+    }
 }
 
 /// Implicit iteration stages 3 and 4: the residuals of the iterate; accept, or update.
@@ -499,11 +537,25 @@ pub fn implicit_residual_and_update(
             arrays.residuals[link] = worm.link_length * read(out, layout.multiplier(j));
         }
     }
+    for (k, p) in arrays.spheres.clone().enumerate() {
+        let r_y = arrays.trial_positions[p]
+            - step.target_positions[p]
+            - step_weight * arrays.motion.velocities[p];
+        let r_theta = arrays.trial_rotations[p]
+            - step.target_rotations[p]
+            - step_weight * arrays.motion.angular_velocities[p];
+        let at = step.sphere_offset + 6 * k;
+        write(residual.as_mut_slice(), at, r_y / arrays.radii[p]);
+        write(residual.as_mut_slice(), at + 3, r_theta);
+        arrays.position_residuals[p] = r_y;
+        arrays.rotation_residuals[p] = r_theta;
+    }
     let kinematic = step
         .offsets
         .iter()
         .zip(&arrays.worms)
         .flat_map(|(start, worm)| residual.as_slice()[*start..*start + 6 * worm.beads.len()].iter())
+        .chain(&residual.as_slice()[step.sphere_offset..])
         .fold(0.0f64, |m, r| m.max(r.abs()));
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
     record_evaluation(&mut progress, &mut diagnostics, residual.amax());

@@ -1,6 +1,7 @@
 //! The physics stages of one time step, one module each (MODEL.md sections 2-4):
 //! elastic moments and drive, steric barrier, inextensibility constraints and their
-//! Broyden solve, the hydrodynamics backends and the time integrator.
+//! Broyden solve, the hydrodynamics backends, the time integrator and the passive
+//! spheres' loads.
 
 pub mod barrier;
 pub mod broyden;
@@ -11,3 +12,4 @@ pub mod hydro;
 pub mod implicit;
 pub mod integrate;
 pub mod solve;
+pub mod spheres;

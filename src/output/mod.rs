@@ -1,5 +1,5 @@
 //! The run's Parquet output (DESIGN.md, "Output"): `beads/`, `worms/`, `steps/` and, with
-//! pillars, `pillars/`, each a directory of parts closed every `frames_per_part` frames.
+//! pillars or spheres, `pillars/` and `spheres/`, each a directory of parts closed every `frames_per_part` frames.
 //! Every file carries the scene text, the engine version and the resolved settings in its
 //! key-value metadata. The [`Recorder`] resource owns the writers; the `Output` stage
 //! appends a steps row every step and a frame every `frame_every` steps. Its
@@ -11,7 +11,8 @@ pub mod tables;
 
 use crate::Vec3;
 use crate::components::{
-    AngularVelocity, BeadOf, Beads, Fixed, Position, Radius, Tangent, Velocity, WormIndex,
+    AngularVelocity, BeadOf, Beads, Fixed, Holding, Position, Radius, Sphere, Tangent, Velocity,
+    WormIndex,
 };
 use crate::engine::StepFailure;
 use crate::resources::{Failure, SimClock, StepDiagnostics};
@@ -24,7 +25,7 @@ use std::path::{Path, PathBuf};
 use tables::{Cell, Rows};
 
 /// The tables a run may write, each a directory of the run directory.
-pub const TABLES: [&str; 4] = ["beads", "worms", "steps", "pillars"];
+pub const TABLES: [&str; 5] = ["beads", "worms", "steps", "pillars", "spheres"];
 
 /// How far a run's output has got: what a resumed recorder continues from.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -96,6 +97,7 @@ pub struct Recorder {
     beads: Table,
     worms: Table,
     pillars: Option<Table>,
+    spheres: Option<Table>,
     steps: Table,
     frame_every: u64,
     frames_per_part: usize,
@@ -141,6 +143,11 @@ impl Recorder {
             } else {
                 Some(table("pillars", tables::pillar_schema())?)
             },
+            spheres: if scene.spheres.is_empty() {
+                None
+            } else {
+                Some(table("spheres", tables::sphere_schema())?)
+            },
             steps: table("steps", tables::step_schema())?,
             frame_every: scene.frame_every,
             frames_per_part: scene.frames_per_part,
@@ -154,12 +161,14 @@ impl Recorder {
         [&self.beads, &self.worms, &self.steps]
             .into_iter()
             .chain(self.pillars.as_ref())
+            .chain(self.spheres.as_ref())
     }
 
     fn tables_mut(&mut self) -> impl Iterator<Item = &mut Table> {
         [&mut self.beads, &mut self.worms, &mut self.steps]
             .into_iter()
             .chain(self.pillars.as_mut())
+            .chain(self.spheres.as_mut())
     }
 
     /// Flush every buffer and close every open part (the run's end, or its failure).
@@ -229,12 +238,18 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
         })
         .collect();
     worm_rows.sort_by_key(|row| row.0);
-    let mut pillars = world.query::<(&Fixed, &Position, &Radius)>();
+    let mut pillars = world.query::<(&Fixed, &Position, &Radius, &Holding)>();
     let mut pillar_rows: Vec<_> = pillars
         .iter(world)
-        .map(|(f, p, r)| (f.pillar_index, p.0, r.0))
+        .map(|(f, p, r, h)| (f.pillar_index, p.0, r.0, h.force, h.torque))
         .collect();
     pillar_rows.sort_by_key(|row| row.0);
+    let mut spheres = world.query::<(&Sphere, &Position, &Velocity, &AngularVelocity)>();
+    let mut sphere_rows: Vec<_> = spheres
+        .iter(world)
+        .map(|(s, y, v, w)| (s.sphere_index, y.0, v.0, w.0))
+        .collect();
+    sphere_rows.sort_by_key(|row| row.0);
 
     let mut recorder = world.resource_mut::<Recorder>();
     let frame = recorder.frames_written;
@@ -264,11 +279,24 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
         recorder.worms.rows.push(&cells);
     }
     if let Some(table) = recorder.pillars.as_mut() {
-        for (pillar, p, r) in pillar_rows {
+        for (pillar, p, r, force, torque) in pillar_rows {
             let mut cells = head.to_vec();
             cells.push(Cell::U32(pillar as u32));
             cells.extend(p.iter().map(|c| Cell::F64(*c)));
             cells.push(Cell::F64(r));
+            cells.extend(force.iter().chain(torque.iter()).map(|c| Cell::F64(*c)));
+            table.rows.push(&cells);
+        }
+    }
+    if let Some(table) = recorder.spheres.as_mut() {
+        for (sphere, y, v, w) in sphere_rows {
+            let mut cells = head.to_vec();
+            cells.push(Cell::U32(sphere as u32));
+            cells.extend(
+                [y, v, w]
+                    .iter()
+                    .flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))),
+            );
             table.rows.push(&cells);
         }
     }
@@ -297,6 +325,7 @@ pub fn write_output(world: &mut World) {
         Cell::U32(diagnostics.mobility_solves as u32),
         Cell::F64(diagnostics.max_residual_over_dl),
         Cell::U32(diagnostics.substeps),
+        Cell::F64(diagnostics.pillar_slip),
         Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
     ]);

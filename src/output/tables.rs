@@ -1,5 +1,5 @@
 //! The output tables' schemas and row builders (README, "Output schema"): long format,
-//! one row per bead (or worm, pillar, step) per frame, snake_case columns, each column's
+//! one row per bead (or worm, pillar, sphere, step) per frame, snake_case columns, each column's
 //! unit in its field metadata under the key `unit`.
 
 use arrow_array::builder::{Float64Builder, ListBuilder};
@@ -87,7 +87,7 @@ pub fn worm_schema() -> SchemaRef {
     ]))
 }
 
-/// `pillars/`: frame, step, time, pillar, centre, radius.
+/// `pillars/`: frame, step, time, pillar, centre, radius, holding force and torque.
 pub fn pillar_schema() -> SchemaRef {
     schema(&with_frame(&[
         ("pillar", Kind::U32, "1"),
@@ -95,6 +95,28 @@ pub fn pillar_schema() -> SchemaRef {
         ("y", Kind::F64, "length"),
         ("z", Kind::F64, "length"),
         ("radius", Kind::F64, "length"),
+        ("fx", Kind::F64, "force"),
+        ("fy", Kind::F64, "force"),
+        ("fz", Kind::F64, "force"),
+        ("tx", Kind::F64, "force*length"),
+        ("ty", Kind::F64, "force*length"),
+        ("tz", Kind::F64, "force*length"),
+    ]))
+}
+
+/// `spheres/`: frame, step, time, sphere, centre, velocity, angular velocity.
+pub fn sphere_schema() -> SchemaRef {
+    schema(&with_frame(&[
+        ("sphere", Kind::U32, "1"),
+        ("x", Kind::F64, "length"),
+        ("y", Kind::F64, "length"),
+        ("z", Kind::F64, "length"),
+        ("vx", Kind::F64, "length/time"),
+        ("vy", Kind::F64, "length/time"),
+        ("vz", Kind::F64, "length/time"),
+        ("wx", Kind::F64, "1/time"),
+        ("wy", Kind::F64, "1/time"),
+        ("wz", Kind::F64, "1/time"),
     ]))
 }
 
@@ -107,6 +129,7 @@ pub fn step_schema() -> SchemaRef {
         ("mobility_solves", Kind::U32, "1"),
         ("max_residual_over_dl", Kind::F64, "1"),
         ("substeps", Kind::U32, "1"),
+        ("pillar_slip", Kind::F64, "1"),
         ("residual_history", Kind::F64List, "1"),
         ("wall_seconds", Kind::F64, "s"),
     ])

@@ -5,7 +5,7 @@
 //! all, so a badly placed scene yields a short list rather than a line per pair. The
 //! pair loops are bounded by the scene's particle limit.
 
-use super::resolve::{Checker, Number, ResolvedPillar, ResolvedWorm, separation};
+use super::resolve::{Checker, Number, ResolvedPillar, ResolvedSphere, ResolvedWorm, separation};
 use crate::Vec3;
 
 /// Report every overlap among `worms` and `pillars` (nearest images with a box) and
@@ -126,6 +126,65 @@ fn check_pillar_pairs(
                     in_all(count, "earlier pillars overlap it")
                 ),
             );
+        }
+    }
+}
+
+/// Report each sphere that overlaps a pillar, a bead, an earlier sphere, or its own
+/// periodic image.
+pub(super) fn check_spheres(
+    check: &mut Checker<'_>,
+    spheres: &[ResolvedSphere],
+    worms: &[ResolvedWorm],
+    pillars: &[ResolvedPillar],
+    periodic_box: Option<[f64; 3]>,
+) {
+    let smallest_edge = periodic_box.map(|e| e.iter().copied().fold(f64::INFINITY, f64::min));
+    for (s, sphere) in spheres.iter().enumerate() {
+        let field = format!("spheres[{s}]");
+        if let Some(edge) = smallest_edge.filter(|e| 2.0 * sphere.radius > *e) {
+            check.fail(
+                &format!("{field}.radius"),
+                Number(sphere.radius),
+                format!(
+                    "the diameter {} exceeds the smallest box edge {}",
+                    show(2.0 * sphere.radius),
+                    show(edge)
+                ),
+            );
+            continue;
+        }
+        let centre = Vec3::from(sphere.center);
+        let bodies = pillars
+            .iter()
+            .enumerate()
+            .map(|(j, p)| (format!("pillars[{j}]"), Vec3::from(p.center), p.radius))
+            .chain(worms.iter().enumerate().flat_map(|(w, worm)| {
+                worm.positions
+                    .iter()
+                    .enumerate()
+                    .map(move |(n, y)| (format!("bead {n} of worms[{w}]"), *y, worm.bead_radius))
+            }))
+            .chain(
+                spheres[..s]
+                    .iter()
+                    .enumerate()
+                    .map(|(t, o)| (format!("spheres[{t}]"), Vec3::from(o.center), o.radius)),
+            );
+        for (name, other, radius) in bodies {
+            let r = separation(centre, other, periodic_box).norm();
+            if r < sphere.radius + radius {
+                check.fail(
+                    &format!("{field}.center"),
+                    show_point(&centre),
+                    format!(
+                        "overlaps {name} (distance {} < {})",
+                        show(r),
+                        show(sphere.radius + radius)
+                    ),
+                );
+                break;
+            }
         }
     }
 }

@@ -7,7 +7,7 @@
 //! allocation or a run that cannot finish.
 
 use super::locate::{Position, SourceMap};
-use super::overlap::check_geometry;
+use super::overlap::{check_geometry, check_spheres};
 use super::schema::*;
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
@@ -53,6 +53,73 @@ pub struct ResolvedPillar {
     pub radius: f64,
 }
 
+/// The pillar lattice, dimensional.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResolvedLattice {
+    /// Square or hexagonal.
+    pub kind: LatticeKind,
+    /// Centre-to-centre spacing q.
+    pub spacing: f64,
+    /// Pillar radius R.
+    pub radius: f64,
+    /// Pillars along x and y.
+    pub cells: [usize; 2],
+    /// Centre of pillar (0, 0).
+    pub origin: [f64; 3],
+}
+
+impl ResolvedLattice {
+    /// The lattice vectors a1, a2 (in the x-y plane).
+    pub fn vectors(&self) -> (Vec3, Vec3) {
+        let q = self.spacing;
+        match self.kind {
+            LatticeKind::Square => (Vec3::new(q, 0.0, 0.0), Vec3::new(0.0, q, 0.0)),
+            LatticeKind::Hexagonal => (
+                Vec3::new(q, 0.0, 0.0),
+                Vec3::new(0.5 * q, 0.5 * 3f64.sqrt() * q, 0.0),
+            ),
+        }
+    }
+
+    /// The point origin + u a1 + v a2.
+    pub fn point(&self, u: f64, v: f64) -> Vec3 {
+        let (a1, a2) = self.vectors();
+        Vec3::from(self.origin) + u * a1 + v * a2
+    }
+
+    /// The pillar centres, row by row (j outer, i inner). Hexagonal rows shift back by
+    /// a1 every second row so that the pillars fill the rectangular box.
+    pub fn centres(&self) -> Vec<Vec3> {
+        let [columns, rows] = self.cells;
+        (0..rows)
+            .flat_map(|j| {
+                (0..columns).map(move |i| {
+                    let shift = match self.kind {
+                        LatticeKind::Square => 0.0,
+                        LatticeKind::Hexagonal => (j / 2) as f64,
+                    };
+                    self.point(i as f64 - shift, j as f64)
+                })
+            })
+            .collect()
+    }
+}
+
+/// A passive sphere ready to spawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResolvedSphere {
+    /// Centre at the start.
+    pub center: [f64; 3],
+    /// Radius.
+    pub radius: f64,
+    /// Constant external force.
+    pub force: [f64; 3],
+    /// Constant external torque.
+    pub torque: [f64; 3],
+    /// Barrier F_ref against pillars and other spheres.
+    pub barrier_force: f64,
+}
+
 /// Everything the engine needs, validated and dimensional.
 #[derive(Debug, Clone, Serialize)]
 pub struct ResolvedScene {
@@ -72,8 +139,14 @@ pub struct ResolvedScene {
     pub periodic_box: Option<[f64; 3]>,
     /// Worms in output order.
     pub worms: Vec<ResolvedWorm>,
-    /// Pillars in output order.
+    /// Pillars in output order (a lattice's first, row by row, then single pillars).
     pub pillars: Vec<ResolvedPillar>,
+    /// The pillar lattice, if any.
+    pub lattice: Option<ResolvedLattice>,
+    /// Passive spheres in output order.
+    pub spheres: Vec<ResolvedSphere>,
+    /// Flow output, if any.
+    pub flow: Option<FlowOutputSpec>,
     /// Reference period 1/f (first `Wave` worm), if any worm beats.
     pub period: Option<f64>,
     /// Time step.
@@ -228,8 +301,11 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     let scene = &source.scene;
     let viscosity = scene.fluid.viscosity;
     let viscosity_ok = check.positive("fluid.viscosity", viscosity);
-    let box_ok = check_box(&mut check, scene.periodic_box);
-    check_barrier_solver_output(&mut check, scene);
+    let reference_length = scene.worms.first().map(|w| w.beads as f64 * w.link_length);
+    let (pillars, lattice) = resolve_pillars(&mut check, &scene.pillars, reference_length);
+    let periodic_box = resolve_box(&mut check, scene, lattice.as_ref());
+    let box_ok = check_box(&mut check, periodic_box);
+    check_barrier_solver_output(&mut check, scene, periodic_box);
 
     // The reference frequency: the first worm that beats.
     let frequency = scene.worms.iter().find_map(|w| match &w.gait {
@@ -243,12 +319,16 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         .worms
         .iter()
         .enumerate()
-        .filter_map(|(index, spec)| resolve_worm(&mut check, index, spec, scene, lay_out))
+        .filter_map(|(index, spec)| {
+            resolve_worm(&mut check, index, spec, scene, lattice.as_ref(), lay_out)
+        })
         .collect();
-    let pillars = resolve_pillars(&mut check, &scene.pillars);
+    let spheres = resolve_spheres(&mut check, &scene.spheres, &worms);
     if box_ok {
-        check_geometry(&mut check, &worms, &pillars, scene.periodic_box);
+        check_geometry(&mut check, &worms, &pillars, periodic_box);
+        check_spheres(&mut check, &spheres, &worms, &pillars, periodic_box);
     }
+    check_flow(&mut check, scene);
 
     let time = resolve_time(
         &mut check,
@@ -289,9 +369,12 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         source_text: source.text.clone(),
         scene: scene.clone(),
         viscosity,
-        periodic_box: scene.periodic_box,
+        periodic_box,
         worms,
         pillars,
+        lattice,
+        spheres,
+        flow: scene.output.flow.clone(),
         period,
         dt: time.dt.unwrap_or(0.0),
         steps: time.steps,
@@ -313,8 +396,106 @@ fn check_box(check: &mut Checker<'_>, periodic_box: Option<[f64; 3]>) -> bool {
     ok
 }
 
+/// The periodic box: the scene's, or the one its lattice defines (which a box given
+/// as well must equal).
+fn resolve_box(
+    check: &mut Checker<'_>,
+    scene: &Scene,
+    lattice: Option<&ResolvedLattice>,
+) -> Option<[f64; 3]> {
+    let Some((index, spec)) = scene
+        .pillars
+        .iter()
+        .enumerate()
+        .find(|(_, p)| matches!(p, PillarSpec::Lattice { .. }))
+    else {
+        return scene.periodic_box;
+    };
+    let derived = lattice_box(check, index, spec, lattice?)?;
+    if let Some(given) = scene.periodic_box {
+        let tolerance = 1e-9 * derived.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        if given
+            .iter()
+            .zip(&derived)
+            .any(|(g, d)| (g - d).abs() > tolerance)
+        {
+            check.fail(
+                "periodic_box",
+                format!("{given:?}"),
+                format!(
+                    "pillars[{index}] is a lattice, which defines the box {derived:?}; leave \
+                     periodic_box out"
+                ),
+            );
+        }
+    }
+    Some(derived)
+}
+
+/// Flow output needs the FCM grid and a positive cadence.
+fn check_flow(check: &mut Checker<'_>, scene: &Scene) {
+    let Some(flow) = &scene.output.flow else {
+        return;
+    };
+    if !matches!(scene.hydrodynamics, HydrodynamicsSpec::Fcm(_)) {
+        check.fail(
+            "output.flow",
+            "Some(..)",
+            "the flow field is the FCM grid's velocity: it needs hydrodynamics: Fcm(..)",
+        );
+    }
+    check.at_least("output.flow.every_frames", flow.every_frames, 1);
+    if let FlowRegionSpec::PlaneZ(z) = flow.region {
+        check.finite("output.flow.region", z);
+    }
+}
+
+/// Validate the passive spheres; F_ref defaults to the largest of the worms'.
+fn resolve_spheres(
+    check: &mut Checker<'_>,
+    specs: &[SphereSpec],
+    worms: &[ResolvedWorm],
+) -> Vec<ResolvedSphere> {
+    let largest_worm_force = worms.iter().map(|w| w.barrier_force).fold(0.0, f64::max);
+    let mut spheres = Vec::new();
+    for (index, spec) in specs.iter().enumerate() {
+        let field = |name: &str| format!("spheres[{index}].{name}");
+        let mut ok = check.positive(&field("radius"), spec.radius);
+        for (name, vector) in [
+            ("center", spec.center),
+            ("force", spec.force),
+            ("torque", spec.torque),
+        ] {
+            for (axis, c) in vector.iter().enumerate() {
+                ok &= check.finite(&field(&format!("{name}[{axis}]")), *c);
+            }
+        }
+        let barrier_force = match spec.barrier_force {
+            Some(force) => {
+                ok &= check.positive(&field("barrier_force"), force);
+                force
+            }
+            None => largest_worm_force,
+        };
+        if ok {
+            spheres.push(ResolvedSphere {
+                center: spec.center,
+                radius: spec.radius,
+                force: spec.force,
+                torque: spec.torque,
+                barrier_force,
+            });
+        }
+    }
+    spheres
+}
+
 /// The scalar settings outside the worms, pillars and time.
-fn check_barrier_solver_output(check: &mut Checker<'_>, scene: &Scene) {
+fn check_barrier_solver_output(
+    check: &mut Checker<'_>,
+    scene: &Scene,
+    periodic_box: Option<[f64; 3]>,
+) {
     check.positive("barrier.strength", scene.barrier.strength);
     let range = scene.barrier.range;
     if !(range.is_finite() && range > 1.0) {
@@ -333,12 +514,12 @@ fn check_barrier_solver_output(check: &mut Checker<'_>, scene: &Scene) {
         check.at_least("solver.broyden.jacobian_reuse_steps", steps, 1);
     }
     if let HydrodynamicsSpec::Fcm(settings) = &scene.hydrodynamics {
-        if scene.periodic_box.is_none() {
+        if periodic_box.is_none() {
             check.fail(
                 "hydrodynamics",
                 "Fcm",
-                "FCM solves in a triply periodic box: give periodic_box: (Lx, Ly, Lz), or use \
-                 FcmUnbounded or Rpy for unbounded fluid",
+                "FCM solves in a triply periodic box: give periodic_box: (Lx, Ly, Lz) or a \
+                 pillar Lattice, or use FcmUnbounded or Rpy for unbounded fluid",
             );
         }
         if let Err(e) = settings.validate() {
@@ -394,17 +575,25 @@ fn check_particle_count(check: &mut Checker<'_>, scene: &Scene) -> bool {
         .map(|w| w.beads)
         .filter(|&n| n <= MAX_BEADS_PER_WORM)
         .fold(0usize, usize::saturating_add);
-    let pillars = scene.pillars.len();
+    let pillars = scene
+        .pillars
+        .iter()
+        .map(|p| match p {
+            PillarSpec::At { .. } => 1,
+            PillarSpec::Lattice { cells, .. } => cells[0].saturating_mul(cells[1]),
+        })
+        .fold(0usize, usize::saturating_add)
+        .saturating_add(scene.spheres.len());
     let total = beads.saturating_add(pillars);
     if total <= MAX_PARTICLES {
         return true;
     }
     check.fail(
         "worms",
-        format!("{beads} beads and {pillars} pillars"),
+        format!("{beads} beads and {pillars} pillars and spheres"),
         format!(
-            "a scene may hold at most {MAX_PARTICLES} beads and pillars together (the barrier \
-             and the mobility cost a pair evaluation per pair of them every step)"
+            "a scene may hold at most {MAX_PARTICLES} beads, pillars and spheres together (the \
+             barrier and the mobility cost a pair evaluation per pair of them every step)"
         ),
     );
     false
@@ -575,6 +764,7 @@ fn resolve_worm(
     index: usize,
     spec: &WormSpec,
     scene: &Scene,
+    lattice: Option<&ResolvedLattice>,
     lay_out: bool,
 ) -> Option<ResolvedWorm> {
     let field = |name: &str| format!("worms[{index}].{name}");
@@ -691,16 +881,45 @@ fn resolve_worm(
     if check.problems.len() == before && is_positive(scene.fluid.viscosity) {
         check_derived(check, index, bending_modulus, barrier_force);
     }
+    let centre = placement.lattice_position.and_then(|[u, v]| {
+        let field = field("placement.lattice_position");
+        if !(u.is_finite() && v.is_finite()) {
+            check.fail(&field, format!("({u}, {v})"), "must be finite");
+            return None;
+        }
+        if placement.head != [0.0; 3] {
+            check.fail(
+                &field,
+                format!("({u}, {v})"),
+                "give placement.head or placement.lattice_position, not both",
+            );
+        }
+        match lattice {
+            Some(lattice) => Some(lattice.point(u, v)),
+            None => {
+                check.fail(
+                    &field,
+                    format!("({u}, {v})"),
+                    "needs a Lattice(..) in pillars to place the worm in",
+                );
+                None
+            }
+        }
+    });
     if check.problems.len() > before || !lay_out {
         return None;
     }
-    let (positions, tangents) = initial_shape(
+    let (mut positions, tangents) = initial_shape(
         spec.beads,
         spec.link_length,
         Vec3::from(placement.head),
         placement.heading_degrees.to_radians(),
         curvature,
     );
+    if let Some(centre) = centre {
+        let shift = centre - positions.iter().sum::<Vec3>() / positions.len() as f64;
+        positions.iter_mut().for_each(|y| *y += shift);
+    }
     if let Some(n) = positions
         .iter()
         .position(|y| !y.iter().all(|c| c.is_finite()))
@@ -771,8 +990,14 @@ pub fn initial_shape(
     (positions, tangents)
 }
 
-fn resolve_pillars(check: &mut Checker<'_>, specs: &[PillarSpec]) -> Vec<ResolvedPillar> {
-    let mut pillars = Vec::new();
+/// The pillars of every group, the lattice (at most one) and the box it defines.
+fn resolve_pillars(
+    check: &mut Checker<'_>,
+    specs: &[PillarSpec],
+    reference_length: Option<f64>,
+) -> (Vec<ResolvedPillar>, Option<ResolvedLattice>) {
+    let mut singles = Vec::new();
+    let mut lattice = None;
     for (index, spec) in specs.iter().enumerate() {
         match spec {
             PillarSpec::At { center, radius } => {
@@ -781,16 +1006,189 @@ fn resolve_pillars(check: &mut Checker<'_>, specs: &[PillarSpec]) -> Vec<Resolve
                     ok &= check.finite(&format!("pillars[{index}].center[{axis}]"), *c);
                 }
                 if ok {
-                    pillars.push(ResolvedPillar {
+                    singles.push(ResolvedPillar {
                         center: *center,
                         radius: *radius,
                     });
                 }
             }
+            PillarSpec::Lattice { .. } if lattice.is_some() => check.fail(
+                &format!("pillars[{index}]"),
+                "Lattice(..)",
+                "a scene holds at most one lattice (it defines the periodic box)",
+            ),
+            PillarSpec::Lattice { .. } => {
+                lattice = resolve_lattice(check, index, spec, reference_length);
+            }
         }
     }
-    pillars
+    let mut pillars: Vec<ResolvedPillar> = lattice
+        .iter()
+        .flat_map(|l| {
+            l.centres().into_iter().map(|c| ResolvedPillar {
+                center: c.into(),
+                radius: l.radius,
+            })
+        })
+        .collect();
+    pillars.extend(singles);
+    (pillars, lattice)
 }
+
+/// A length given directly or as a ratio to a reference: exactly one of the two.
+fn length_or_ratio(
+    check: &mut Checker<'_>,
+    field: &str,
+    direct: Option<f64>,
+    ratio_field: &str,
+    ratio: Option<f64>,
+    reference: Option<f64>,
+    reference_name: &str,
+) -> Option<f64> {
+    match (direct, ratio) {
+        (Some(value), None) => check.positive(field, value).then_some(value),
+        (None, Some(value)) => {
+            let reference = reference.filter(|r| is_positive(*r));
+            match reference {
+                Some(reference) => check
+                    .positive(ratio_field, value)
+                    .then_some(value * reference),
+                None => {
+                    check.fail(
+                        ratio_field,
+                        Number(value),
+                        format!("a ratio needs a valid {reference_name}"),
+                    );
+                    None
+                }
+            }
+        }
+        (Some(_), Some(_)) => {
+            check.fail(
+                ratio_field,
+                "both given",
+                format!("give {field} or {ratio_field}, not both"),
+            );
+            None
+        }
+        (None, None) => {
+            check.fail(field, "missing", format!("give {field} or {ratio_field}"));
+            None
+        }
+    }
+}
+
+fn resolve_lattice(
+    check: &mut Checker<'_>,
+    index: usize,
+    spec: &PillarSpec,
+    reference_length: Option<f64>,
+) -> Option<ResolvedLattice> {
+    let PillarSpec::Lattice {
+        kind,
+        spacing,
+        spacing_over_length,
+        radius,
+        radius_over_length,
+        cells,
+        height: _,
+        height_over_radius: _,
+        origin,
+    } = spec
+    else {
+        return None;
+    };
+    let field = |name: &str| format!("pillars[{index}].{name}");
+    let worm_length = "worm length L (worms[0].beads * link_length)";
+    let q = length_or_ratio(
+        check,
+        &field("spacing"),
+        *spacing,
+        &field("spacing_over_length"),
+        *spacing_over_length,
+        reference_length,
+        worm_length,
+    );
+    let r = length_or_ratio(
+        check,
+        &field("radius"),
+        *radius,
+        &field("radius_over_length"),
+        *radius_over_length,
+        reference_length,
+        worm_length,
+    );
+    let mut ok = q.is_some() && r.is_some();
+    for (axis, n) in cells.iter().enumerate() {
+        ok &= check.at_least(&field(&format!("cells[{axis}]")), *n, 1);
+    }
+    if *kind == LatticeKind::Hexagonal && cells[1] % 2 == 1 {
+        check.fail(
+            &field("cells[1]"),
+            cells[1],
+            "a hexagonal lattice is periodic only with an even number of rows",
+        );
+        ok = false;
+    }
+    for (axis, c) in origin.iter().enumerate() {
+        ok &= check.finite(&field(&format!("origin[{axis}]")), *c);
+    }
+    let (q, r) = (q?, r?);
+    if ok && q <= 2.0 * r {
+        check.fail(
+            &field("spacing"),
+            format!("q = {}, R = {}", Number(q), Number(r)),
+            "neighbouring pillars overlap: the spacing must exceed 2R",
+        );
+        ok = false;
+    }
+    ok.then_some(ResolvedLattice {
+        kind: *kind,
+        spacing: q,
+        radius: r,
+        cells: *cells,
+        origin: *origin,
+    })
+}
+
+/// The box a lattice defines: its x and y periods and its height.
+fn lattice_box(
+    check: &mut Checker<'_>,
+    index: usize,
+    spec: &PillarSpec,
+    lattice: &ResolvedLattice,
+) -> Option<[f64; 3]> {
+    let PillarSpec::Lattice {
+        height,
+        height_over_radius,
+        ..
+    } = spec
+    else {
+        return None;
+    };
+    let field = |name: &str| format!("pillars[{index}].{name}");
+    let height = match (height, height_over_radius) {
+        (None, None) => Some(PAPER_HEIGHT_OVER_RADIUS * lattice.radius),
+        (h, ratio) => length_or_ratio(
+            check,
+            &field("height"),
+            *h,
+            &field("height_over_radius"),
+            *ratio,
+            Some(lattice.radius),
+            "pillar radius",
+        ),
+    }?;
+    let (a1, a2) = lattice.vectors();
+    Some([
+        lattice.cells[0] as f64 * a1.x,
+        lattice.cells[1] as f64 * a2.y,
+        height,
+    ])
+}
+
+/// The paper's box height over the pillar radius.
+const PAPER_HEIGHT_OVER_RADIUS: f64 = 2.08;
 
 /// Separation vector a - b, with the nearest periodic image when there is a box.
 pub fn separation(a: Vec3, b: Vec3, periodic_box: Option<[f64; 3]>) -> Vec3 {

@@ -27,9 +27,14 @@ pub struct Scene {
     /// The worms, in output order (worm index 0, 1, ...). At least one; at most
     /// [`MAX_PARTICLES`](super::resolve::MAX_PARTICLES) beads and pillars in all.
     pub worms: Vec<WormSpec>,
-    /// Fixed pillars: a list of groups (single pillars; lattices to come). Default: none.
+    /// Fixed pillars: single pillars and at most one lattice, which also sets the
+    /// periodic box. Default: none.
     #[serde(default)]
     pub pillars: Vec<PillarSpec>,
+    /// Passive rigid spheres (colloids, tracers), free to move under the flow and an
+    /// optional constant force and torque. Default: none.
+    #[serde(default)]
+    pub spheres: Vec<SphereSpec>,
     /// The hydrodynamics backend. Default: `Rpy`.
     #[serde(default)]
     pub hydrodynamics: HydrodynamicsSpec,
@@ -154,6 +159,12 @@ pub struct PlacementSpec {
     pub heading_degrees: f64,
     /// Initial centreline shape. Default: `Straight`.
     pub shape: ShapeSpec,
+    /// Place the worm relative to the scene's pillar lattice instead of by `head`: its
+    /// centre (the mean of its bead centres) goes to lattice coordinates (u, v), the
+    /// point origin + u a1 + v a2 with lattice vectors a1 = (q, 0), a2 = (0, q) (square)
+    /// or (q/2, q sqrt(3)/2) (hexagonal), at the lattice's height. (0.5, 0.5) is the
+    /// centre of a square cell, between four pillars. Default: none (use `head`).
+    pub lattice_position: Option<[f64; 2]>,
 }
 
 impl Default for PlacementSpec {
@@ -162,6 +173,7 @@ impl Default for PlacementSpec {
             head: [0.0; 3],
             heading_degrees: 0.0,
             shape: ShapeSpec::Straight,
+            lattice_position: None,
         }
     }
 }
@@ -182,6 +194,7 @@ pub enum ShapeSpec {
 
 /// A group of fixed pillars.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum PillarSpec {
     /// One pillar of radius `radius` centred at `center`.
     At {
@@ -190,6 +203,80 @@ pub enum PillarSpec {
         /// Pillar radius R.
         radius: f64,
     },
+    /// A lattice of pillars filling the periodic box, which it defines: cells[0] q by
+    /// cells[1] q (square) or cells[1] q sqrt(3)/2 (hexagonal) by the height. Lengths
+    /// may be given as the paper's ratios to the first worm's length L = N dL. The
+    /// paper's: `Lattice(spacing_over_length: 0.47, radius_over_length: 0.177)`.
+    Lattice {
+        /// `Square` or `Hexagonal`. Default: `Square`.
+        #[serde(default)]
+        kind: LatticeKind,
+        /// Centre-to-centre spacing q. Give this or `spacing_over_length`.
+        #[serde(default)]
+        spacing: Option<f64>,
+        /// q / L.
+        #[serde(default)]
+        spacing_over_length: Option<f64>,
+        /// Pillar radius R. Give this or `radius_over_length`.
+        #[serde(default)]
+        radius: Option<f64>,
+        /// R / L.
+        #[serde(default)]
+        radius_over_length: Option<f64>,
+        /// Pillars along x and along y (even for a hexagonal lattice, so that it is
+        /// periodic). Default: (3, 3), the paper's box.
+        #[serde(default = "paper_cells")]
+        cells: [usize; 2],
+        /// The box height (z edge). Give this or `height_over_radius`; default:
+        /// height_over_radius 2.08 (the paper's: each pillar nearly meets its images and
+        /// acts as a column).
+        #[serde(default)]
+        height: Option<f64>,
+        /// Box height / R.
+        #[serde(default)]
+        height_over_radius: Option<f64>,
+        /// Centre of pillar (0, 0); pillar (i, j) sits at origin + i a1 + j a2 (see
+        /// `PlacementSpec::lattice_position`). Default: (0, 0, 0).
+        #[serde(default)]
+        origin: [f64; 3],
+    },
+}
+
+fn paper_cells() -> [usize; 2] {
+    [3, 3]
+}
+
+/// The lattice's geometry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum LatticeKind {
+    /// Pillars at i (q, 0) + j (0, q).
+    #[default]
+    Square,
+    /// Pillars at i (q, 0) + j (q/2, q sqrt(3)/2): six nearest neighbours.
+    Hexagonal,
+}
+
+/// A passive rigid sphere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereSpec {
+    /// Centre at the start.
+    pub center: [f64; 3],
+    /// Radius a_s. Default: 1.0.
+    #[serde(default = "one")]
+    pub radius: f64,
+    /// Constant external force on the sphere (e.g. buoyancy-corrected gravity).
+    /// Default: (0, 0, 0).
+    #[serde(default)]
+    pub force: [f64; 3],
+    /// Constant external torque. Default: (0, 0, 0).
+    #[serde(default)]
+    pub torque: [f64; 3],
+    /// F_ref of the barrier between this sphere and pillars or other spheres (against a
+    /// bead the bead's worm's F_ref applies, or the larger of the two). Default: the
+    /// largest F_ref of the worms.
+    #[serde(default)]
+    pub barrier_force: Option<f64>,
 }
 
 /// The hydrodynamics backend.
@@ -371,6 +458,32 @@ pub struct OutputSpec {
     pub frame_interval: Option<FrameIntervalSpec>,
     /// Frames per Parquet part before it is closed and a new one begun. Default: 100.
     pub frames_per_part: usize,
+    /// Write the fluid velocity on the FCM grid to `flow/` (`Fcm` only). Default: none.
+    pub flow: Option<FlowOutputSpec>,
+}
+
+/// Which flow fields to write and where.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlowOutputSpec {
+    /// Write the flow at every this many frames (the first frame included). Default: 1.
+    #[serde(default = "one_frame")]
+    pub every_frames: usize,
+    /// The grid nodes to write.
+    pub region: FlowRegionSpec,
+}
+
+fn one_frame() -> usize {
+    1
+}
+
+/// A part of the FCM grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum FlowRegionSpec {
+    /// Every grid node (Nx Ny Nz rows per flow frame).
+    Grid,
+    /// The plane of grid nodes nearest to z (wrapped into the box): Nx Ny rows.
+    PlaneZ(f64),
 }
 
 impl Default for OutputSpec {
@@ -379,6 +492,7 @@ impl Default for OutputSpec {
             directory: None,
             frame_interval: None,
             frames_per_part: 100,
+            flow: None,
         }
     }
 }

@@ -4,10 +4,13 @@
 //! the regularised Stokeslet and rotlet, valid for any radii; overlapping equal spheres
 //! use the overlap forms, which keep the grand mobility positive definite. Pairs are
 //! summed per particle in a fixed order, in parallel over particles, so the result does
-//! not depend on the thread count.
+//! not depend on the thread count. With a periodic box each pair interacts through its
+//! nearest image only (no lattice sums): not periodic hydrodynamics, but it makes the
+//! obstacles of a pillar lattice act on a worm wherever it has swum to.
 
 use crate::Vec3;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
+use crate::scene::resolve::separation;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
@@ -16,6 +19,7 @@ use std::f64::consts::PI;
 #[derive(Debug, Clone)]
 pub struct Rpy {
     viscosity: f64,
+    periodic_box: Option<[f64; 3]>,
 }
 
 /// The scalar coefficients of the pair blocks for particles i, j at separation r_ij:
@@ -72,7 +76,16 @@ const PARALLEL_THRESHOLD: usize = 256;
 impl Rpy {
     /// An RPY backend for fluid viscosity eta.
     pub fn new(viscosity: f64) -> Self {
-        Self { viscosity }
+        Self {
+            viscosity,
+            periodic_box: None,
+        }
+    }
+
+    /// Pairs interact through their nearest periodic image in a box of these edges.
+    pub fn with_nearest_image(mut self, periodic_box: Option<[f64; 3]>) -> Self {
+        self.periodic_box = periodic_box;
+        self
     }
 
     /// The pair coefficients for radii `ai`, `aj` at distance `r` (i != j), or `None`
@@ -129,7 +142,7 @@ impl Rpy {
         let mut v = loads.forces[i] / (6.0 * PI * eta * ai);
         let mut w = loads.torques[i] / (8.0 * PI * eta * ai.powi(3));
         for j in (0..loads.len()).filter(|&j| j != i) {
-            let r_ij = loads.positions[i] - loads.positions[j];
+            let r_ij = separation(loads.positions[i], loads.positions[j], self.periodic_box);
             let r = r_ij.norm();
             let c = self.coefficients(r, ai, loads.radii[j]).ok_or(
                 MobilityError::UnsupportedOverlap {

@@ -1,12 +1,13 @@
 //! The `Hydrodynamics` stage of each constraint iteration: one mobility solve of the
 //! current iterate's total loads, at the accepted positions for the explicit schemes and
 //! at the iterate's positions for the implicit one, through whichever backend the scene
-//! chose.
+//! chose, with the pillars held still when the scene has any.
 
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
 use crate::mobility::Loads;
 use crate::resources::{Failure, Hydrodynamics, SolverConfig, StepDiagnostics};
+use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// Solve (F, T) -> (V, Omega) for every bead.
@@ -14,6 +15,7 @@ pub fn mobility_solve(
     config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
+    hold: Option<ResMut<PillarHold>>,
     mut diagnostics: ResMut<StepDiagnostics>,
     mut failure: ResMut<Failure>,
 ) {
@@ -36,8 +38,12 @@ pub fn mobility_solve(
         forces,
         torques,
     };
-    diagnostics.mobility_solves += 1;
-    if let Err(error) = backend.0.apply(&loads, motion) {
-        failure.0 = Some(StepFailure::Hydrodynamics(error));
+    let solved = match hold {
+        Some(mut hold) => hold.solve(backend.0.as_mut(), &loads, motion),
+        None => backend.0.apply(&loads, motion).map(|()| 1),
+    };
+    match solved {
+        Ok(solves) => diagnostics.mobility_solves += solves,
+        Err(error) => failure.0 = Some(StepFailure::Hydrodynamics(error)),
     }
 }
