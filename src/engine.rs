@@ -323,9 +323,10 @@ impl Simulation {
         Ok(self)
     }
 
-    /// Advance one time step. A step whose solve does not converge is taken again from
-    /// the same state as 2, 4, ... substeps (up to `max_halvings` times), restarting the
-    /// multistep history; the next step returns to the full dt.
+    /// Advance one time step. A step whose solve does not converge, or whose iterate
+    /// brought a bead into a pillar (a step too long for the barrier to act), is taken
+    /// again from the same state as 2, 4, ... substeps (up to `max_halvings` times),
+    /// restarting the multistep history; the next step returns to the full dt.
     pub fn step(&mut self) -> Result<(), StepError> {
         let clock = self.clock();
         let max_halvings = self.world.resource::<SolverConfig>().max_halvings;
@@ -338,8 +339,12 @@ impl Simulation {
                 Ok(()) => break,
                 Err(failure) => failure,
             };
-            let retry =
-                matches!(failure, StepFailure::NotConverged { .. }) && halvings < max_halvings;
+            let retry = matches!(
+                failure,
+                StepFailure::NotConverged { .. }
+                    | StepFailure::PillarContact { .. }
+                    | StepFailure::Hydrodynamics(MobilityError::UnsupportedOverlap { .. })
+            ) && halvings < max_halvings;
             if !retry {
                 self.world.resource_mut::<SimClock>().substeps = 1;
                 let mut error = self.step_error(clock, failure);

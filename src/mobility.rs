@@ -6,6 +6,7 @@
 //! per iteration, so this is the hot path of a run.
 
 use crate::Vec3;
+pub use crate::systems::hydro::fcm::FlowField;
 use nalgebra::DMatrix;
 use thiserror::Error;
 
@@ -92,6 +93,9 @@ pub enum MobilityError {
          {solves} solves"
     )]
     PillarsNotHeld { relative_slip: f64, solves: usize },
+    /// The backend has no grid to sample a flow field on.
+    #[error("the {backend} backend has no grid to sample the flow on (flow output needs Fcm)")]
+    NoFlowField { backend: &'static str },
     /// The loads' slices disagree in length.
     #[error("mobility solve got {positions} positions but {other} {what}")]
     LengthMismatch {
@@ -108,6 +112,16 @@ pub trait Mobility: Send + Sync {
 
     /// Solve the mobility problem, overwriting `motion` (resized to the particle count).
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError>;
+
+    /// The fluid velocity on the backend's grid for `loads` (all nodes, or the plane of
+    /// nodes nearest `plane_z`), for backends that solve on a grid; `None` otherwise.
+    fn flow_field(
+        &mut self,
+        _loads: &Loads<'_>,
+        _plane_z: Option<f64>,
+    ) -> Option<Result<FlowField, MobilityError>> {
+        None
+    }
 }
 
 /// Check that the slices of `loads` agree in length and hold finite values.

@@ -6,6 +6,7 @@
 //! [`OutputCounters`] (frames written, next part of each table) go into every checkpoint,
 //! so a resumed run continues the numbering after the last closed part.
 
+pub mod flow;
 pub mod part;
 pub mod tables;
 
@@ -17,6 +18,7 @@ use crate::components::{
 use crate::engine::StepFailure;
 use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
+use crate::scene::schema::FlowOutputSpec;
 use bevy_ecs::prelude::*;
 pub use part::{OutputError, PartWriter};
 use serde::{Deserialize, Serialize};
@@ -25,7 +27,7 @@ use std::path::{Path, PathBuf};
 use tables::{Cell, Rows};
 
 /// The tables a run may write, each a directory of the run directory.
-pub const TABLES: [&str; 5] = ["beads", "worms", "steps", "pillars", "spheres"];
+pub const TABLES: [&str; 6] = ["beads", "worms", "steps", "pillars", "spheres", "flow"];
 
 /// How far a run's output has got: what a resumed recorder continues from.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -98,6 +100,7 @@ pub struct Recorder {
     worms: Table,
     pillars: Option<Table>,
     spheres: Option<Table>,
+    flow: Option<(Table, FlowOutputSpec)>,
     steps: Table,
     frame_every: u64,
     frames_per_part: usize,
@@ -148,6 +151,10 @@ impl Recorder {
             } else {
                 Some(table("spheres", tables::sphere_schema())?)
             },
+            flow: match &scene.flow {
+                Some(spec) => Some((table("flow", tables::flow_schema())?, spec.clone())),
+                None => None,
+            },
             steps: table("steps", tables::step_schema())?,
             frame_every: scene.frame_every,
             frames_per_part: scene.frames_per_part,
@@ -162,6 +169,7 @@ impl Recorder {
             .into_iter()
             .chain(self.pillars.as_ref())
             .chain(self.spheres.as_ref())
+            .chain(self.flow.as_ref().map(|(t, _)| t))
     }
 
     fn tables_mut(&mut self) -> impl Iterator<Item = &mut Table> {
@@ -169,6 +177,7 @@ impl Recorder {
             .into_iter()
             .chain(self.pillars.as_mut())
             .chain(self.spheres.as_mut())
+            .chain(self.flow.as_mut().map(|(t, _)| t))
     }
 
     /// Flush every buffer and close every open part (the run's end, or its failure).
@@ -251,6 +260,23 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
         .collect();
     sphere_rows.sort_by_key(|row| row.0);
 
+    let flow_spec = world
+        .resource::<Recorder>()
+        .flow
+        .as_ref()
+        .map(|(_, spec)| spec.clone())
+        .filter(|spec| {
+            // The first frame precedes every solve: there is no flow to sample yet.
+            let frame = world.resource::<Recorder>().frames_written;
+            clock.step > 0 && frame.is_multiple_of(spec.every_frames as u64)
+        });
+    let flow_field = match flow_spec {
+        Some(spec) => {
+            Some(flow::sample(world, &spec).map_err(|e| OutputError::Flow(e.to_string()))?)
+        }
+        None => None,
+    };
+
     let mut recorder = world.resource_mut::<Recorder>();
     let frame = recorder.frames_written;
     let head = [
@@ -297,6 +323,11 @@ pub fn record_frame(world: &mut World) -> Result<(), OutputError> {
                     .iter()
                     .flat_map(|vec| vec.iter().map(|c| Cell::F64(*c))),
             );
+            table.rows.push(&cells);
+        }
+    }
+    if let (Some((table, _)), Some(field)) = (recorder.flow.as_mut(), flow_field) {
+        for cells in flow::rows(&head, &field) {
             table.rows.push(&cells);
         }
     }

@@ -33,6 +33,9 @@ pub enum OutputError {
         #[source]
         source: parquet::errors::ParquetError,
     },
+    /// The flow field of a frame could not be sampled.
+    #[error("flow output: {0}")]
+    Flow(String),
 }
 
 /// The open part of a table.

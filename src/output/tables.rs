@@ -120,6 +120,21 @@ pub fn sphere_schema() -> SchemaRef {
     ]))
 }
 
+/// `flow/`: frame, step, time, node indices, node position, fluid velocity.
+pub fn flow_schema() -> SchemaRef {
+    schema(&with_frame(&[
+        ("i", Kind::U32, "1"),
+        ("j", Kind::U32, "1"),
+        ("k", Kind::U32, "1"),
+        ("x", Kind::F64, "length"),
+        ("y", Kind::F64, "length"),
+        ("z", Kind::F64, "length"),
+        ("ux", Kind::F64, "length/time"),
+        ("uy", Kind::F64, "length/time"),
+        ("uz", Kind::F64, "length/time"),
+    ]))
+}
+
 /// `steps/`: one row per accepted step with the constraint solve's diagnostics.
 pub fn step_schema() -> SchemaRef {
     schema(&[

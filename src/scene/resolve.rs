@@ -535,8 +535,12 @@ fn check_barrier_solver_output(
         );
     }
     check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
-    if scene.worms.is_empty() {
-        check.fail("worms", "[]", "a scene needs at least one worm");
+    if scene.worms.is_empty() && scene.spheres.is_empty() {
+        check.fail(
+            "worms",
+            "[]",
+            "a scene needs at least one worm or passive sphere",
+        );
     }
     match &scene.output.directory {
         Some(directory) if directory.trim().is_empty() => check.fail(

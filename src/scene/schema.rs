@@ -466,7 +466,8 @@ pub struct OutputSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FlowOutputSpec {
-    /// Write the flow at every this many frames (the first frame included). Default: 1.
+    /// Write the flow at every this many frames (frame numbers divisible by it; frame 0,
+    /// before the first solve, has none). Default: 1.
     #[serde(default = "one_frame")]
     pub every_frames: usize,
     /// The grid nodes to write.

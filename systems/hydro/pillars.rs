@@ -67,6 +67,16 @@ impl PillarHold {
         self.centres.len()
     }
 
+    /// The pillar centres.
+    pub fn centres(&self) -> &[Vec3] {
+        &self.centres
+    }
+
+    /// The pillar radii.
+    pub fn radii(&self) -> &[f64] {
+        &self.radii
+    }
+
     /// Whether there are no pillars.
     pub fn is_empty(&self) -> bool {
         self.centres.is_empty()

@@ -29,6 +29,7 @@ use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
 use rayon::prelude::*;
+use rustfft::num_complex::Complex64;
 use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
 use std::f64::consts::PI;
 use std::mem::size_of;
@@ -461,44 +462,18 @@ impl Fcm {
             partial.moments.clear();
             partial.moments.resize(last - first, Moments::default());
         }
-        let sources = &self.sources;
         let nf = parts.fourier_members.len();
-        let spread = |i: usize, slab: &mut [f64]| {
-            for &(p, t) in inc.slab(i) {
-                spread::spread_slab(
-                    slab,
-                    ny,
-                    nz,
-                    t,
-                    &parts.grid_stencils[p],
-                    &sources[parts.grid_members[p]],
-                );
-            }
-        };
-        let spread_spectral = |kz: usize, planes: &mut [rustfft::num_complex::Complex64]| {
+        let (spread, spread_spectral) = spreaders(parts, &self.sources, &self.grid);
+        let read_spectral = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
+            // The projection already divided by N, so the plane holds the coefficients
+            // of u(x) = sum_k u_k exp(i k x); planes 0 < kz < nz/2 stand for -kz too.
+            let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
+            let weight = if own_conjugate { 1.0 } else { 2.0 };
+            let local = kz % planes_per_block;
             for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
-                spread::spread_plane(
-                    planes,
-                    nx,
-                    ny,
-                    kz,
-                    stencil,
-                    &sources[parts.fourier_members[f]],
-                    1.0 / dv,
-                );
+                acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
             }
         };
-        let read_spectral =
-            |kz: usize, planes: &[rustfft::num_complex::Complex64], acc: &mut Vec<Moments>| {
-                // The projection already divided by N, so the plane holds the coefficients
-                // of u(x) = sum_k u_k exp(i k x); planes 0 < kz < nz/2 stand for -kz too.
-                let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
-                let weight = if own_conjugate { 1.0 } else { 2.0 };
-                let local = kz % planes_per_block;
-                for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
-                    acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
-                }
-            };
         let read = |i: usize, slab: &[f64], acc: &mut SlabPartials| {
             let first = inc.slab_start[(i / slabs_per_block) * slabs_per_block];
             for e in inc.slab_start[i]..inc.slab_start[i + 1] {
@@ -601,9 +576,95 @@ impl Fcm {
     }
 }
 
+impl Fcm {
+    /// The fluid velocity on the grid nodes for `loads` (with the stresslets of the last
+    /// solve, which must have been of the same loads): every node, or the node plane
+    /// nearest `plane_z`. One Stokes solve, whose real-space velocity is read slab by slab
+    /// instead of being interpolated at the particles.
+    pub fn flow_field(
+        &mut self,
+        loads: &Loads<'_>,
+        plane_z: Option<f64>,
+    ) -> Result<FlowField, MobilityError> {
+        check_loads(loads)?;
+        self.match_radii(loads.radii)?;
+        self.place(loads.positions);
+        for p in 0..loads.len() {
+            let mut source = Source::force_torque(loads.forces[p].into(), loads.torques[p].into());
+            let stresslet = self.stresslet(p);
+            for (row, s) in source.dipole.iter_mut().zip(stresslet) {
+                for (d, s) in row.iter_mut().zip(s) {
+                    *d += s;
+                }
+            }
+            self.sources[p] = source.to_storage(self.order);
+        }
+        let cells = self.cells();
+        let spacing = self.spacing();
+        let plane = plane_z.map(|z| {
+            let cell = (wrap(z, cells[2] as f64 * spacing[2]) / spacing[2]).round() as usize;
+            cell % cells[2]
+        });
+        let [_, ny, nz] = self.grid.cells;
+        let order = self.order;
+        let (spread, spread_spectral) = spreaders(&self.particles, &self.sources, &self.grid);
+        let (blocks, _) = self.solver.slab_blocks();
+        let (plane_blocks, _) = self.solver.plane_blocks();
+        let mut nodes: Vec<Vec<([usize; 3], [f64; 3])>> = vec![Vec::new(); blocks];
+        let read = |i: usize, slab: &[f64], out: &mut Vec<([usize; 3], [f64; 3])>| {
+            for j in 0..ny {
+                for k in 0..nz {
+                    let node = order.to_physical([i, j, k]);
+                    if plane.is_some_and(|z| node[2] != z) {
+                        continue;
+                    }
+                    let at = j * nz + k;
+                    let u = [0, 1, 2].map(|c| slab[c * ny * nz + at]);
+                    out.push((node, order.to_physical(u)));
+                }
+            }
+        };
+        self.solver.solve(
+            &spread,
+            &spread_spectral,
+            &|_, _, _: &mut ()| {},
+            &mut vec![(); plane_blocks],
+            &read,
+            &mut nodes,
+        );
+        self.stats.stokes_solves += 1;
+        let mut nodes: Vec<_> = nodes.into_iter().flatten().collect();
+        nodes.sort_by_key(|(node, _)| *node);
+        Ok(FlowField {
+            cells,
+            spacing,
+            nodes,
+        })
+    }
+}
+
+/// The fluid velocity at grid nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowField {
+    /// Cells per axis (x, y, z).
+    pub cells: [usize; 3],
+    /// Grid spacing per axis: node (i, j, k) sits at (i dx, j dy, k dz).
+    pub spacing: [f64; 3],
+    /// Each sampled node's indices and velocity, in (i, j, k) order.
+    pub nodes: Vec<([usize; 3], [f64; 3])>,
+}
+
 impl Mobility for Fcm {
     fn name(&self) -> &'static str {
         "Fcm"
+    }
+
+    fn flow_field(
+        &mut self,
+        loads: &Loads<'_>,
+        plane_z: Option<f64>,
+    ) -> Option<Result<FlowField, MobilityError>> {
+        Some(Fcm::flow_field(self, loads, plane_z))
     }
 
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
@@ -629,6 +690,46 @@ impl Mobility for Fcm {
         }
         Ok(())
     }
+}
+
+/// The spreading callbacks of a solve of `sources`: each real-space slab's Gaussians,
+/// and each Fourier-space plane's (for the particles spread spectrally).
+fn spreaders<'a>(
+    parts: &'a Particles,
+    sources: &'a [Source],
+    grid: &Grid,
+) -> (
+    impl Fn(usize, &mut [f64]) + Sync + 'a,
+    impl Fn(usize, &mut [Complex64]) + Sync + 'a,
+) {
+    let [nx, ny, nz] = grid.cells;
+    let inverse_volume = 1.0 / grid.cell_volume();
+    let spread = move |i: usize, slab: &mut [f64]| {
+        for &(p, t) in parts.incidence.slab(i) {
+            spread::spread_slab(
+                slab,
+                ny,
+                nz,
+                t,
+                &parts.grid_stencils[p],
+                &sources[parts.grid_members[p]],
+            );
+        }
+    };
+    let spread_spectral = move |kz: usize, planes: &mut [Complex64]| {
+        for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
+            spread::spread_plane(
+                planes,
+                nx,
+                ny,
+                kz,
+                stencil,
+                &sources[parts.fourier_members[f]],
+                inverse_volume,
+            );
+        }
+    };
+    (spread, spread_spectral)
 }
 
 /// The first radius that is not positive and finite, with its index.
