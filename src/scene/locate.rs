@@ -2,11 +2,13 @@
 //! where it is written in the RON text, so that semantic errors point at the source the
 //! way syntax errors do. It is a small scanner over RON's structure (brackets, field
 //! names, list and tuple elements, strings, raw strings, character literals and nested
-//! comments), not a second parser: it only has to find where each path starts. It never
-//! fails, takes time linear in the text and maps nothing deeper than [`MAX_DEPTH`]
-//! brackets, so it is safe on any input.
+//! comments), not a second parser: it only has to find where each path starts and, for
+//! text edits such as `--set` overrides, the byte span of each written value and where
+//! each struct's fields begin. It never fails, takes time linear in the text and maps
+//! nothing deeper than [`MAX_DEPTH`] brackets, so it is safe on any input.
 
 use std::collections::HashMap;
+use std::ops::Range;
 
 /// A 1-based line and column in the scene text (ordered line first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -22,6 +24,26 @@ pub struct Position {
 #[derive(Debug, Default, Clone)]
 pub struct SourceMap {
     positions: HashMap<String, Position>,
+    spans: HashMap<String, Span>,
+    bodies: HashMap<String, usize>,
+}
+
+/// Where an entry (a `name: value` field or a list or tuple element) is written, in byte
+/// offsets into the text.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Span {
+    /// The start of the entry: its field name, or its value for an element.
+    pub entry: usize,
+    /// The value, from its first token to the end of its last (comments excluded).
+    pub value: Range<usize>,
+}
+
+/// The entry being written in an open bracket: its path, where it starts and where its
+/// value starts (once a value token has come).
+struct Entry {
+    path: String,
+    start: usize,
+    value: Option<usize>,
 }
 
 /// Brackets nested deeper than this are not mapped. A scene that parses is far
@@ -54,23 +76,28 @@ pub struct Context {
     pub opened: Option<(char, Position)>,
 }
 
-/// One open bracket while scanning: its path, what it holds and the next element index.
+/// One open bracket while scanning: its path, what it holds, the next element index,
+/// the entry being written and the byte offset just inside the bracket.
 struct Frame {
     path: String,
     kind: Kind,
     next_index: usize,
     expecting_element: bool,
     opened: Option<(char, Position)>,
+    entry: Option<Entry>,
+    inside: usize,
 }
 
 impl Frame {
-    fn new(path: String, kind: Kind, opened: Option<(char, Position)>) -> Self {
+    fn new(path: String, kind: Kind, opened: Option<(char, Position)>, inside: usize) -> Self {
         Self {
             path,
             kind,
             next_index: 0,
             expecting_element: kind != Kind::Fields,
             opened,
+            entry: None,
+            inside,
         }
     }
 }
@@ -80,6 +107,12 @@ struct Scanner {
     chars: Vec<char>,
     i: usize,
     here: Position,
+    /// The byte offset of `i`.
+    byte: usize,
+    /// The byte offset where the token being read starts.
+    token_start: usize,
+    /// The byte offset just after the last token that can end a value.
+    last_token_end: usize,
     stack: Vec<Frame>,
     /// The path of the value being written right now (after `name:` or an element).
     current: String,
@@ -109,6 +142,17 @@ impl SourceMap {
         scanner.map
     }
 
+    /// The span of the entry `path`, if it is written.
+    pub fn span(&self, path: &str) -> Option<&Span> {
+        self.spans.get(path)
+    }
+
+    /// The byte offset just inside the opening bracket of the struct (or empty tuple)
+    /// written at `path` (`""`: the scene itself), where a field can be inserted.
+    pub fn struct_body(&self, path: &str) -> Option<usize> {
+        self.bodies.get(path).copied()
+    }
+
     /// Where `path` is written, or where its nearest written ancestor is (at worst the
     /// document's first token); `None` only for a document without tokens.
     pub fn find(&self, path: &str) -> Option<Position> {
@@ -131,7 +175,10 @@ impl Scanner {
             chars: text.chars().collect(),
             i: 0,
             here: Position { line: 1, column: 1 },
-            stack: vec![Frame::new(String::new(), Kind::Fields, None)],
+            byte: 0,
+            token_start: 0,
+            last_token_end: 0,
+            stack: vec![Frame::new(String::new(), Kind::Fields, None, 0)],
             current: String::new(),
             map: SourceMap::default(),
             stop,
@@ -146,6 +193,7 @@ impl Scanner {
     fn bump(&mut self) {
         if let Some(c) = self.peek(0) {
             self.i += 1;
+            self.byte += c.len_utf8();
             if c == '\n' {
                 self.here.line += 1;
                 self.here.column = 1;
@@ -175,6 +223,7 @@ impl Scanner {
             if self.stop.is_some_and(|stop| here >= stop) {
                 return;
             }
+            self.token_start = self.byte;
             self.map.positions.entry(String::new()).or_insert(here);
             match c {
                 '"' => {
@@ -199,26 +248,50 @@ impl Scanner {
                         '(' => Kind::Tuple,
                         _ => Kind::Fields,
                     };
-                    let frame = Frame::new(self.current.clone(), kind, Some((c, here)));
+                    let inside = self.byte + c.len_utf8();
+                    let frame = Frame::new(self.current.clone(), kind, Some((c, here)), inside);
                     self.stack.push(frame);
                     self.bump();
                 }
                 ')' | ']' | '}' => {
-                    if self.stack.len() > 1 {
-                        self.stack.pop();
+                    self.finish_entry();
+                    if self.stack.len() > 1
+                        && let Some(frame) = self.stack.pop()
+                        && (frame.kind == Kind::Fields || frame.next_index == 0)
+                    {
+                        self.map.bodies.entry(frame.path).or_insert(frame.inside);
                     }
                     self.current = self.top().path.clone();
                     self.bump();
                 }
                 ',' => {
+                    self.finish_entry();
                     let top = self.top_mut();
                     top.expecting_element = top.kind != Kind::Fields;
                     self.current = self.top().path.clone();
                     self.bump();
+                    continue;
                 }
                 c if is_word_char(c) => self.word(here),
                 _ => self.bump(),
             }
+            self.last_token_end = self.byte;
+        }
+    }
+
+    /// Close the entry of the innermost bracket at a `,` or its closing bracket.
+    fn finish_entry(&mut self) {
+        let end = self.last_token_end;
+        if let Some(Entry {
+            path,
+            start,
+            value: Some(value),
+        }) = self.top_mut().entry.take()
+        {
+            self.map.spans.entry(path).or_insert(Span {
+                entry: start,
+                value: value..end,
+            });
         }
     }
 
@@ -252,19 +325,31 @@ impl Scanner {
             self.element(here);
             return;
         }
+        let start = self.token_start;
+        let path = join(&self.top().path, &name);
         let top = self.top_mut();
         top.kind = Kind::Fields;
         top.expecting_element = false;
-        self.current = join(&self.top().path, &name);
+        top.entry = Some(Entry {
+            path: path.clone(),
+            start,
+            value: None,
+        });
+        self.current = path;
         self.map
             .positions
             .entry(self.current.clone())
             .or_insert(here);
     }
 
-    /// Record the start of an element, if the innermost bracket is awaiting one.
+    /// Record the start of a value token: of the pending field's value, and of an
+    /// element if the innermost bracket is awaiting one.
     fn element(&mut self, here: Position) {
+        let start = self.token_start;
         let top = self.top_mut();
+        if let Some(entry) = top.entry.as_mut().filter(|e| e.value.is_none()) {
+            entry.value = Some(start);
+        }
         if !top.expecting_element {
             return;
         }
@@ -272,6 +357,11 @@ impl Scanner {
         let index = top.next_index;
         top.next_index += 1;
         let element = format!("{}[{index}]", top.path);
+        top.entry = Some(Entry {
+            path: element.clone(),
+            start,
+            value: Some(start),
+        });
         let transparent = top.kind == Kind::Tuple && index == 0;
         self.map.positions.entry(element.clone()).or_insert(here);
         if !transparent {
@@ -374,6 +464,45 @@ impl Scanner {
             }
         }
     }
+}
+
+/// The byte offset of a 1-based line and column in `text`, if it is inside the text (a
+/// line's end counts as inside it).
+pub fn offset_of(text: &str, at: Position) -> Option<usize> {
+    let mut position = Position { line: 1, column: 1 };
+    for (offset, c) in text.char_indices() {
+        if position == at {
+            return Some(offset);
+        }
+        if c == '\n' {
+            if position.line == at.line {
+                return None;
+            }
+            position.line += 1;
+            position.column = 1;
+        } else {
+            position.column += 1;
+        }
+    }
+    None
+}
+
+/// The line and column of byte offset `offset` in `text` (the end of the text if beyond).
+pub fn position_of(text: &str, offset: usize) -> Position {
+    let mut position = Position { line: 1, column: 1 };
+    for c in text
+        .char_indices()
+        .take_while(|(o, _)| *o < offset)
+        .map(|(_, c)| c)
+    {
+        if c == '\n' {
+            position.line += 1;
+            position.column = 1;
+        } else {
+            position.column += 1;
+        }
+    }
+    position
 }
 
 /// Characters of a RON word: identifiers and numbers (`-1.5e+3`, `r#type`, `inf`).
@@ -481,6 +610,41 @@ mod tests {
             (end.container.as_str(), end.opened),
             ("", Some(('(', at(1, 6).unwrap())))
         );
+    }
+
+    #[test]
+    fn spans_cover_values_and_bodies_open_after_brackets() {
+        let text = "Scene(\n  worms: [(beads: 15, // n\n    bending: WormNumber(22.6)),\n    (beads: 3)],\n  fluid: (),\n  time: (step: Dt(0.1), duration: Time(2.0) /* t */),\n)";
+        let map = SourceMap::scan(text);
+        let value = |path: &str| {
+            let span = map.span(path).unwrap();
+            (
+                &text[span.entry..span.value.start],
+                &text[span.value.clone()],
+            )
+        };
+        assert_eq!(value("worms[0].beads"), ("beads: ", "15"));
+        assert_eq!(value("worms[0].bending"), ("bending: ", "WormNumber(22.6)"));
+        assert_eq!(value("worms[1]"), ("", "(beads: 3)"));
+        assert_eq!(value("time.duration"), ("duration: ", "Time(2.0)"));
+        assert_eq!(value("time.step[0]"), ("", "0.1"));
+        assert!(map.span("worms[0].gait").is_none());
+        let after = |path: &str| &text[map.struct_body(path).unwrap()..][..6];
+        assert_eq!(after(""), "\n  wor");
+        assert_eq!(after("worms[1]"), "beads:");
+        assert_eq!(after("fluid"), "),\n  t");
+        assert_eq!(map.struct_body("worms"), None);
+    }
+
+    #[test]
+    fn offsets_and_positions_convert_both_ways() {
+        let text = "(a: \"\u{e9}\",\n b: 1)";
+        let b = Position { line: 2, column: 2 };
+        let offset = offset_of(text, b).unwrap();
+        assert_eq!(&text[offset..offset + 1], "b");
+        assert_eq!(position_of(text, offset), b);
+        assert_eq!(offset_of(text, Position { line: 1, column: 9 }), None);
+        assert_eq!(position_of(text, 999), Position { line: 2, column: 7 });
     }
 
     #[test]

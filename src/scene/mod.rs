@@ -4,6 +4,7 @@
 
 pub mod locate;
 mod overlap;
+pub mod overrides;
 pub mod resolve;
 pub mod schema;
 mod syntax;
@@ -75,6 +76,8 @@ pub struct SceneSource {
     pub text: String,
     /// The parsed scene.
     pub scene: Scene,
+    /// The `--set` overrides applied to the file's text (none for a plain parse).
+    pub edits: overrides::Edits,
 }
 
 /// The RON dialect of scene files: implicit `Some` so optional fields read naturally.
@@ -98,6 +101,7 @@ pub fn parse(text: &str, label: &Path) -> Result<SceneSource, SceneError> {
         path: label.to_path_buf(),
         text: text.to_string(),
         scene,
+        edits: overrides::Edits::default(),
     })
 }
 

@@ -8,6 +8,7 @@
 
 use super::locate::{Position, SourceMap};
 use super::overlap::check_geometry;
+use super::overrides::Edits;
 use super::schema::*;
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
@@ -107,6 +108,8 @@ impl ResolvedScene {
 pub(super) struct Checker<'a> {
     map: SourceMap,
     file: &'a str,
+    /// Maps positions in edited text back to the file or a `--set` argument.
+    edits: &'a Edits,
     /// Each problem with the position it points at, for reporting in file order.
     problems: Vec<(Option<Position>, Problem)>,
 }
@@ -140,7 +143,7 @@ impl Checker<'_> {
     ) {
         let position = self.map.find(field);
         let location = match position {
-            Some(p) => format!("{}:{}:{}", self.file, p.line, p.column),
+            Some(p) => self.edits.describe(self.file, p),
             None => self.file.to_string(),
         };
         let problem = Problem {
@@ -223,6 +226,7 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     let mut check = Checker {
         map: SourceMap::scan(&source.text),
         file: &file,
+        edits: &source.edits,
         problems: Vec::new(),
     };
     let scene = &source.scene;

@@ -44,6 +44,11 @@ pub struct Scene {
     /// Where and how often to write. Default: see [`OutputSpec`].
     #[serde(default)]
     pub output: OutputSpec,
+    /// A parameter sweep for `wormsim sweep` (`wormsim run` runs the scene as written and
+    /// says it ignores this): every combination of the entries' values runs into
+    /// `OUT/<field>=<value>/...`, fields in this order. Default: none.
+    #[serde(default)]
+    pub sweep: Vec<SweepSpec>,
 }
 
 /// The Newtonian fluid.
@@ -390,4 +395,72 @@ pub enum FrameIntervalSpec {
     Steps(usize),
     /// n frames per period (rounded to whole steps).
     PerPeriod(usize),
+}
+
+/// One swept field of a [`Scene::sweep`], e.g.
+/// `(field: "worms[0].bending.WormNumber", values: [11.3, 15.1])`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// The field path, as error messages write it (`worms[0].gait.frequency`) or dotted
+    /// (`worms.0.gait.frequency`); a last step naming a variant writes it as a newtype
+    /// (`worms[0].bending.WormNumber` with 15.1 gives `bending: WormNumber(15.1)`), so
+    /// that the swept column is numeric. `wormsim sweep --set` on the same field replaces
+    /// the values.
+    pub field: String,
+    /// The values, at least one: numbers, or strings of RON text (`"Wave((..))"`).
+    pub values: Vec<SweepValue>,
+}
+
+/// A value of a swept field.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SweepValue {
+    /// A number, written into the scene as Rust formats it (`15.1`, `20`).
+    Number(f64),
+    /// RON text, written into the scene as it is.
+    Text(String),
+}
+
+impl SweepValue {
+    /// The value as RON text.
+    pub fn ron(&self) -> String {
+        match self {
+            SweepValue::Number(x) => x.to_string(),
+            SweepValue::Text(text) => text.clone(),
+        }
+    }
+}
+
+impl Serialize for SweepValue {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            SweepValue::Number(x) => serializer.serialize_f64(*x),
+            SweepValue::Text(text) => serializer.serialize_str(text),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SweepValue {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Visitor;
+        impl serde::de::Visitor<'_> for Visitor {
+            type Value = SweepValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a number or a string of RON text")
+            }
+            fn visit_f64<E>(self, x: f64) -> Result<SweepValue, E> {
+                Ok(SweepValue::Number(x))
+            }
+            fn visit_i64<E>(self, x: i64) -> Result<SweepValue, E> {
+                Ok(SweepValue::Number(x as f64))
+            }
+            fn visit_u64<E>(self, x: u64) -> Result<SweepValue, E> {
+                Ok(SweepValue::Number(x as f64))
+            }
+            fn visit_str<E>(self, text: &str) -> Result<SweepValue, E> {
+                Ok(SweepValue::Text(text.to_string()))
+            }
+        }
+        deserializer.deserialize_any(Visitor)
+    }
 }

@@ -4,7 +4,7 @@
 //! for a misspelt field or variant, the nearest correct name. ron's internal type names
 //! (`WormSpec`) are replaced by field paths (`worms[0]`).
 
-use super::locate::{Context, Position, context_at, is_word_char};
+use super::locate::{Context, Position, context_at, is_word_char, offset_of};
 use ron::error::{Error, SpannedError};
 
 /// A position after any text.
@@ -244,22 +244,7 @@ impl std::fmt::Display for Excerpt {
 
 /// The character index of a 1-based line and column, if it is inside the text.
 fn char_offset(text: &str, at: Position) -> Option<usize> {
-    let mut position = Position { line: 1, column: 1 };
-    for (index, c) in text.chars().enumerate() {
-        if position == at {
-            return Some(index);
-        }
-        if c == '\n' {
-            if position.line == at.line {
-                return None;
-            }
-            position.line += 1;
-            position.column = 1;
-        } else {
-            position.column += 1;
-        }
-    }
-    None
+    offset_of(text, at).map(|offset| text[..offset].chars().count())
 }
 
 #[cfg(test)]
