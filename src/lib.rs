@@ -40,6 +40,7 @@ pub mod scene;
 pub mod schedule;
 pub mod signals;
 pub mod snapshot;
+pub mod sweep;
 #[path = "../systems/mod.rs"]
 pub mod systems;
 pub mod validate;

@@ -1,6 +1,7 @@
 //! The `wormsim` command line: `run` a scene into Parquet with a progress bar and a
 //! closing summary, `resume` a stopped or killed run from its checkpoint, `check` a scene
-//! and print its resolved settings. Exit codes: 0 ok (also a resume of a finished run),
+//! and print its resolved settings (`--set FIELD=VALUE` overrides a field of the scene),
+//! `sweep` a scene over combinations of field values. Exit codes: 0 ok (also a resume of a finished run),
 //! 1 a failed run, 2 bad input (the scene, the options, an occupied, unwritable or
 //! too-small output location, an unusable checkpoint), 130 and 143 a run stopped by
 //! SIGINT or SIGTERM (128 + the signal's number) with its checkpoint written.
@@ -12,8 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use wormsim::memory;
 use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
+use wormsim::scene::ResolvedScene;
+use wormsim::scene::overrides::{self, Override};
 use wormsim::scene::schema::HydrodynamicsSpec;
-use wormsim::scene::{self, ResolvedScene};
 use wormsim::signals::Stop;
 use wormsim::systems::hydro::fcm::Fcm;
 
@@ -50,6 +52,10 @@ enum Command {
         /// Start even if the scene's memory estimate exceeds the available memory.
         #[arg(long)]
         force: bool,
+        /// Override a field of the scene, e.g. `worms[0].gait.frequency=2.0` (VALUE is
+        /// RON; `worms[0].bending.WormNumber=15.1` writes a variant). Repeatable.
+        #[arg(long = "set", value_name = "FIELD=VALUE")]
+        set: Vec<String>,
     },
     /// Continue a stopped or killed run from the checkpoint in its output directory.
     Resume {
@@ -73,6 +79,29 @@ enum Command {
     Check {
         /// The scene file (RON).
         scene: PathBuf,
+        /// Override a field of the scene (as for `run`). Repeatable.
+        #[arg(long = "set", value_name = "FIELD=VALUE")]
+        set: Vec<String>,
+    },
+    /// Run every combination of the values of swept fields (the scene's `sweep` block and
+    /// `--set`), each into OUT/<field>=<value>/..; finished variants are skipped, stopped
+    /// ones resumed.
+    Sweep {
+        /// The scene file (RON).
+        scene: PathBuf,
+        /// A swept field and its values, e.g. `worms[0].bending.WormNumber=11.3,15.1`
+        /// (split at top-level commas). Repeatable.
+        #[arg(long = "set", value_name = "FIELD=V1,V2,..")]
+        set: Vec<String>,
+        /// The sweep's root directory (default: the scene's output directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Runs at once (default: the number of cores, at most the number of runs).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Worker threads of each run (default: cores / jobs, at least 1).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -84,7 +113,20 @@ const RUN_FAILED: u8 = 1;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check { scene } => check(&scene),
+        Command::Check { scene, set } => check(&scene, &set),
+        Command::Sweep {
+            scene,
+            set,
+            out,
+            jobs,
+            threads,
+        } => ExitCode::from(wormsim::sweep::sweep(&wormsim::sweep::SweepOptions {
+            scene,
+            set,
+            out,
+            jobs,
+            threads,
+        })),
         Command::Validate { full } => validate(full),
         Command::Run {
             scene,
@@ -93,13 +135,14 @@ fn main() -> ExitCode {
             overwrite,
             resume,
             force,
+            set,
         } => {
             let existing = match (overwrite, resume) {
                 (true, _) => Existing::Overwrite,
                 (_, true) => Existing::Resume,
                 _ => Existing::Refuse,
             };
-            run_scene(&scene, out, threads, existing, force)
+            run_scene(&scene, &set, out, threads, existing, force)
         }
         Command::Resume {
             out,
@@ -112,11 +155,15 @@ fn main() -> ExitCode {
     }
 }
 
-fn load(path: &Path) -> Result<ResolvedScene, ExitCode> {
-    scene::load(path).map_err(|e| {
-        eprintln!("error: {e}");
-        ExitCode::from(BAD_INPUT)
-    })
+/// Load a scene with `--set` overrides.
+fn load(path: &Path, set: &[String]) -> Result<ResolvedScene, ExitCode> {
+    let overrides: Result<Vec<Override>, _> = set.iter().map(|a| Override::parse(a)).collect();
+    overrides
+        .and_then(|o| overrides::load(path, &o))
+        .map_err(|e| {
+            eprintln!("error: {e}");
+            ExitCode::from(BAD_INPUT)
+        })
 }
 
 /// The derived numbers a user checks before a run.
@@ -205,8 +252,8 @@ fn validate(full: bool) -> ExitCode {
     }
 }
 
-fn check(path: &Path) -> ExitCode {
-    let scene = match load(path) {
+fn check(path: &Path, set: &[String]) -> ExitCode {
+    let scene = match load(path, set) {
         Ok(s) => s,
         Err(code) => return code,
     };
@@ -241,10 +288,8 @@ fn print_summary(scene: &ResolvedScene, summary: &RunSummary, out: &Path) {
             .unwrap_or_default(),
         summary.wall.as_secs_f64()
     );
-    for (i, speed) in summary.speeds_over_fl.iter().enumerate() {
-        if let Some(v) = speed {
-            println!("worm {i}: V/(f L) over the last period = {v:.5}");
-        }
+    for line in summary.speed_lines() {
+        println!("{line}");
     }
     println!(
         "constraints: max |g_j|/dL = {:.3e}; {:.2} iterations and {:.2} mobility solves per step",
@@ -283,15 +328,22 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
 
 fn run_scene(
     path: &Path,
+    set: &[String],
     out: Option<PathBuf>,
     threads: Option<usize>,
     existing: Existing,
     force: bool,
 ) -> ExitCode {
-    let scene = match load(path) {
+    let scene = match load(path, set) {
         Ok(s) => s,
         Err(code) => return code,
     };
+    if !scene.scene.sweep.is_empty() {
+        eprintln!(
+            "note: `wormsim run` ignores the scene's sweep block and runs the scene as \
+             written; use `wormsim sweep` to run its variants"
+        );
+    }
     if let Err(code) = set_threads(threads) {
         return code;
     }

@@ -189,6 +189,30 @@ pub struct RunSummary {
     pub wall: Duration,
 }
 
+/// What precedes a worm's speed in [`RunSummary::speed_lines`].
+const SPEED_LABEL: &str = ": V/(f L) over the last period = ";
+
+impl RunSummary {
+    /// One line per beating worm, as `wormsim run` prints them:
+    /// `worm 0: V/(f L) over the last period = 0.06877`.
+    pub fn speed_lines(&self) -> Vec<String> {
+        self.speeds_over_fl
+            .iter()
+            .enumerate()
+            .filter_map(|(i, v)| v.map(|v| format!("worm {i}{SPEED_LABEL}{v:.5}")))
+            .collect()
+    }
+}
+
+/// The speeds in the [`RunSummary::speed_lines`] of a run's printed output, as printed.
+pub fn printed_speeds(text: &str) -> Vec<&str> {
+    text.lines()
+        .filter(|line| line.starts_with("worm "))
+        .filter_map(|line| line.split_once(SPEED_LABEL))
+        .map(|(_, speed)| speed.trim())
+        .collect()
+}
+
 /// How [`run_to_end`] ended, when no step failed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunOutcome {

@@ -19,7 +19,8 @@ pub enum Signal {
 }
 
 impl Signal {
-    fn number(self) -> i32 {
+    /// The signal's number (2 for SIGINT, 15 for SIGTERM).
+    pub fn number(self) -> i32 {
         match self {
             Signal::Interrupt => SIGINT,
             Signal::Terminate => SIGTERM,

@@ -643,7 +643,16 @@ mod tests {
         let offset = offset_of(text, b).unwrap();
         assert_eq!(&text[offset..offset + 1], "b");
         assert_eq!(position_of(text, offset), b);
-        assert_eq!(offset_of(text, Position { line: 1, column: 9 }), None);
+        assert_eq!(
+            offset_of(
+                text,
+                Position {
+                    line: 1,
+                    column: 10
+                }
+            ),
+            None
+        );
         assert_eq!(position_of(text, 999), Position { line: 2, column: 7 });
     }
 

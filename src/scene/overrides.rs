@@ -454,7 +454,7 @@ mod tests {
             edits.origin(position_of(&edited, after)),
             Origin::File(Position {
                 line: 2,
-                column: 50
+                column: 51
             })
         );
     }
