@@ -1,9 +1,10 @@
 //! Helpers shared by the integration tests: scenes from inline RON, runs without output,
-//! centre-of-mass bookkeeping.
+//! centre-of-mass bookkeeping, the Python interpreter that reads Parquet back.
 
 #![allow(dead_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use wormsim::scene::{self, ResolvedScene};
 use wormsim::{Simulation, Vec3};
 
@@ -61,4 +62,43 @@ pub fn free_swimmer_speed(
     }
     let displacement = com(&simulation, 0) - start;
     (displacement.norm() / 33.0, displacement, worst)
+}
+
+/// The Python interpreter with pyarrow and polars: `$WORMSIM_PYTHON` if set, else a
+/// virtual environment made once under `target/py-venv` with the pinned packages of
+/// tests/python/requirements.txt.
+pub fn python() -> PathBuf {
+    if let Some(p) = std::env::var_os("WORMSIM_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let venv = root.join("target/py-venv");
+    let interpreter = venv.join("bin/python");
+    let ready = Command::new(&interpreter)
+        .args(["-c", "import pyarrow, polars"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ready {
+        let made = Command::new("python3")
+            .arg("-m")
+            .arg("venv")
+            .arg(&venv)
+            .status();
+        assert!(
+            made.is_ok_and(|s| s.success()),
+            "python3 -m venv {} failed",
+            venv.display()
+        );
+        let installed = Command::new(&interpreter)
+            .args(["-m", "pip", "install", "--quiet", "-r"])
+            .arg(root.join("tests/python/requirements.txt"))
+            .status();
+        assert!(
+            installed.is_ok_and(|s| s.success()),
+            "installing pyarrow and polars into {} failed (set WORMSIM_PYTHON to an \
+             interpreter that has them)",
+            venv.display()
+        );
+    }
+    interpreter
 }
