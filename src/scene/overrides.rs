@@ -111,22 +111,17 @@ impl FieldPath {
         }
     }
 
-    /// The enclosing path and the last step's field name (if it is a name).
-    fn parent_and_name(&self) -> (FieldPath, Option<&str>) {
-        let (last, parent) = self
-            .segments
-            .split_last()
-            .expect("a parsed path has a segment");
-        let name = match last {
-            Segment::Name(name) => Some(name.as_str()),
-            Segment::Index(_) => None,
-        };
-        (
-            FieldPath {
-                segments: parent.to_vec(),
-            },
-            name,
-        )
+    /// The enclosing path and the last step's field name, if the last step is a name.
+    fn parent_and_name(&self) -> Option<(FieldPath, &str)> {
+        match self.segments.split_last()? {
+            (Segment::Name(name), parent) => Some((
+                FieldPath {
+                    segments: parent.to_vec(),
+                },
+                name,
+            )),
+            (Segment::Index(_), _) => None,
+        }
     }
 
     /// The first prefix of the path that `map` does not find written.
@@ -305,8 +300,7 @@ pub fn apply(
                 format!("{}{value}", &edited[span.entry..span.value.start]),
             ),
             None => {
-                let (parent, name) = target.parent_and_name();
-                let body = name.and_then(|name| {
+                let body = target.parent_and_name().and_then(|(parent, name)| {
                     map.struct_body(&parent.canonical())
                         .map(|at| (at, format!("{name}: {value}, ")))
                 });
