@@ -96,6 +96,10 @@ pub struct StepDiagnostics {
     pub max_residual_over_dl: f64,
     /// Substeps the step finally took (1 unless it was retried in halves).
     pub substeps: u32,
+    /// Viscous dissipation rate of the accepted iterate (of the last substep), the power
+    /// the particles put into the fluid: D = sum_p F_p . V_p + T_p . Omega_p, which is
+    /// >= 0 because the mobility is positive definite (MODEL.md section 5, efficiency).
+    pub dissipation: f64,
     /// Wall-clock time of the whole step.
     pub wall: Duration,
     /// When the step began.

@@ -12,6 +12,7 @@ use crate::components::{
     AngularVelocity, Force, Multipliers, ParticleIndex, Position, Radius, Tangent, Torque, Velocity,
 };
 use crate::engine::StepFailure;
+use crate::mobility::Motion;
 use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
 use crate::scene::schema::InitialJacobianSpec;
 use crate::schedule::ConstraintIteration;
@@ -331,6 +332,8 @@ pub fn commit_step(
         trial_tangents,
         trial_rotations,
         motion,
+        forces,
+        torques,
         external_forces,
         external_torques,
         history,
@@ -351,8 +354,26 @@ pub fn commit_step(
         clock.step += 1;
     }
     clock.time = clock.step as f64 * clock.dt + clock.substep as f64 * clock.step_dt();
+    diagnostics.dissipation = dissipation_rate(forces, torques, motion);
     diagnostics.wall = diagnostics.started.map(|t| t.elapsed()).unwrap_or_default();
     diagnostics.max_residual_over_dl = diagnostics
         .max_residual_over_dl
         .max(progress.max_residual_over_dl);
+}
+
+/// The power the particles put into the fluid, sum_p F_p . V_p + T_p . Omega_p: the
+/// viscous dissipation rate D of MODEL.md section 5. Fixed particles (V = Omega = 0) add
+/// nothing, so the moving beads' sum is the whole of it.
+pub fn dissipation_rate(forces: &[Vec3], torques: &[Vec3], motion: &Motion) -> f64 {
+    let translation: f64 = forces
+        .iter()
+        .zip(&motion.velocities)
+        .map(|(f, v)| f.dot(v))
+        .sum();
+    let rotation: f64 = torques
+        .iter()
+        .zip(&motion.angular_velocities)
+        .map(|(t, w)| t.dot(w))
+        .sum();
+    translation + rotation
 }

@@ -299,6 +299,7 @@ pub fn write_output(world: &mut World) {
         Cell::U32(diagnostics.substeps),
         Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
+        Cell::F64(diagnostics.dissipation),
     ]);
     // Steps rows between far-apart frames are written in batches, not held to the frame.
     let result = if clock.step.is_multiple_of(recorder.frame_every) {

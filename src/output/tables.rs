@@ -109,6 +109,7 @@ pub fn step_schema() -> SchemaRef {
         ("substeps", Kind::U32, "1"),
         ("residual_history", Kind::F64List, "1"),
         ("wall_seconds", Kind::F64, "s"),
+        ("dissipation", Kind::F64, "force*length/time"),
     ])
 }
 
