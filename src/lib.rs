@@ -26,6 +26,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod analysis;
 pub mod arrays;
 pub mod checkpoint;
 pub mod components;
@@ -34,6 +35,7 @@ pub mod health;
 pub mod memory;
 pub mod mobility;
 pub mod output;
+pub mod render;
 pub mod resources;
 pub mod run;
 pub mod scene;

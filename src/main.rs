@@ -74,6 +74,26 @@ enum Command {
         /// The scene file (RON).
         scene: PathBuf,
     },
+    /// Per-run speed, heading, lattice locking and efficiency of a run or a sweep root;
+    /// printed and written to OUT/analysis.parquet.
+    Analyze {
+        /// A run directory, or a sweep root with runs in `field=value/` folders below it.
+        out: PathBuf,
+        /// The free-swimming speed V0/(f L) that V/V0 divides by.
+        #[arg(long, conflicts_with = "free_run")]
+        free_speed: Option<f64>,
+        /// A free swimmer's run directory whose speed is V0.
+        #[arg(long)]
+        free_run: Option<PathBuf>,
+        /// Whole periods at the end of each run to average over (default: the second half).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        periods: Option<u32>,
+    },
+    /// Draw each run's outline, trajectory and speed (and a sweep's speed plots) as PNGs.
+    Render {
+        /// A run directory or a sweep root.
+        out: PathBuf,
+    },
 }
 
 /// Exit code for bad input.
@@ -86,6 +106,15 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { scene } => check(&scene),
         Command::Validate { full } => validate(full),
+        Command::Analyze {
+            out,
+            free_speed,
+            free_run,
+            periods,
+        } => analyze(&out, free_speed, free_run, periods),
+        Command::Render { out } => {
+            finish_report(wormsim::render::render(&out).map(|written| written.join("\n")))
+        }
         Command::Run {
             scene,
             out,
@@ -202,6 +231,42 @@ fn validate(full: bool) -> ExitCode {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(RUN_FAILED)
+    }
+}
+
+fn analyze(
+    out: &Path,
+    free_speed: Option<f64>,
+    free_run: Option<PathBuf>,
+    periods: Option<u32>,
+) -> ExitCode {
+    use wormsim::analysis::{AnalyzeOptions, FreeSpeed};
+    let free_speed = match (free_speed, free_run) {
+        (Some(v0), _) if !(v0.is_finite() && v0 > 0.0) => {
+            eprintln!("error: --free-speed = {v0}: must be a positive number (V0/(f L))");
+            return ExitCode::from(BAD_INPUT);
+        }
+        (Some(v0), _) => Some(FreeSpeed::Given(v0)),
+        (None, run) => run.map(FreeSpeed::Run),
+    };
+    let options = AnalyzeOptions {
+        free_speed,
+        periods,
+    };
+    finish_report(wormsim::analysis::analyze_and_write(out, &options))
+}
+
+/// Print an analysis command's text, or its error with exit code 2.
+fn finish_report(result: Result<String, wormsim::analysis::AnalysisError>) -> ExitCode {
+    match result {
+        Ok(text) => {
+            emit(&text);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(BAD_INPUT)
+        }
     }
 }
 

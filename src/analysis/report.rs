@@ -1,0 +1,292 @@
+//! The analysis table: one row per run, the swept fields first, then the metrics, each
+//! column with its unit. The same columns are printed as an aligned text table and
+//! written to `OUT/analysis.parquet` (the unit in each field's metadata under `unit`, as
+//! in the run tables); a null (no lattice, no V0) prints as `-`.
+
+use super::AnalysisError;
+use super::metrics::Metrics;
+use super::runs::{FieldValue, RunDir};
+use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_schema::{DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The analysis file written into the analysed directory.
+pub const ANALYSIS_FILE: &str = "analysis.parquet";
+
+/// One run's row.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// The run directory relative to the analysed directory (`.` for itself).
+    pub run: String,
+    /// The swept fields of its path.
+    pub fields: Vec<(String, FieldValue)>,
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// V/V0, when V0 is known.
+    pub speed_over_free: Option<f64>,
+}
+
+impl Row {
+    /// The row of `run` (found under `root`), with V0/(f L) if known.
+    pub fn new(
+        root: &Path,
+        run: RunDir,
+        metrics: Metrics,
+        free_speed_over_fl: Option<f64>,
+    ) -> Self {
+        let relative = run.path.strip_prefix(root).unwrap_or(&run.path);
+        let run_name = match relative.as_os_str().is_empty() {
+            true => ".".to_string(),
+            false => relative.display().to_string(),
+        };
+        Self {
+            run: run_name,
+            fields: run.fields,
+            speed_over_free: free_speed_over_fl.map(|v0| metrics.speed_over_fl / v0),
+            metrics,
+        }
+    }
+}
+
+/// The cells of one column.
+enum Cells {
+    Text(Vec<Option<String>>),
+    Number(Vec<Option<f64>>, Precision),
+    Count(Vec<u32>),
+    Flag(Vec<Option<bool>>),
+}
+
+/// How a number column prints.
+#[derive(Clone, Copy)]
+enum Precision {
+    /// As written (swept values).
+    AsIs,
+    /// With this many significant digits.
+    Significant(usize),
+}
+
+/// `x` with `digits` significant digits, in scientific notation when tiny or huge.
+fn significant(x: f64, digits: usize) -> String {
+    let magnitude = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        x.to_string()
+    } else if (1e-3..1e6).contains(&magnitude) {
+        let decimals = (digits as i32 - 1 - magnitude.log10().floor() as i32).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.prec$e}", prec = digits - 1)
+    }
+}
+
+/// A named column with its unit.
+struct Column {
+    name: String,
+    unit: &'static str,
+    cells: Cells,
+}
+
+fn number(name: &str, unit: &'static str, values: Vec<Option<f64>>) -> Column {
+    Column {
+        name: name.into(),
+        unit,
+        cells: Cells::Number(values, Precision::Significant(5)),
+    }
+}
+
+/// The swept fields' names in order of first appearance.
+fn field_names(rows: &[Row]) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for (name, _) in rows.iter().flat_map(|r| &r.fields) {
+        if !names.contains(name) {
+            names.push(name.clone());
+        }
+    }
+    names
+}
+
+/// A swept field's column: numbers if every value is one, text otherwise.
+fn field_column(rows: &[Row], name: &str) -> Column {
+    let values: Vec<Option<&FieldValue>> = rows
+        .iter()
+        .map(|r| r.fields.iter().find(|(n, _)| n == name).map(|(_, v)| v))
+        .collect();
+    let numeric = values
+        .iter()
+        .flatten()
+        .all(|v| matches!(v, FieldValue::Number(_)));
+    let cells = if numeric {
+        let numbers = values
+            .iter()
+            .map(|v| match v {
+                Some(FieldValue::Number(x)) => Some(*x),
+                _ => None,
+            })
+            .collect();
+        Cells::Number(numbers, Precision::AsIs)
+    } else {
+        Cells::Text(values.iter().map(|v| v.map(|v| v.to_string())).collect())
+    };
+    Column {
+        name: name.into(),
+        unit: "1",
+        cells,
+    }
+}
+
+/// The metric columns' names (a swept field may not reuse one).
+const METRIC_COLUMNS: [&str; 14] = [
+    "run",
+    "periods",
+    "t_start",
+    "t_end",
+    "speed_over_fl",
+    "speed_over_free",
+    "heading_degrees",
+    "lattice",
+    "folded_heading_degrees",
+    "spacing_over_length",
+    "locked_speed_over_fl",
+    "locked",
+    "dissipation",
+    "efficiency",
+];
+
+fn columns(rows: &[Row], root: &Path) -> Result<Vec<Column>, AnalysisError> {
+    let m = |f: fn(&Metrics) -> Option<f64>| rows.iter().map(|r| f(&r.metrics)).collect();
+    let mut out = vec![Column {
+        name: "run".into(),
+        unit: "1",
+        cells: Cells::Text(rows.iter().map(|r| Some(r.run.clone())).collect()),
+    }];
+    for name in field_names(rows) {
+        if METRIC_COLUMNS.contains(&name.as_str()) {
+            return Err(AnalysisError::new(
+                root,
+                format!("swept field `{name}` has the name of an analysis column"),
+            ));
+        }
+        out.push(field_column(rows, &name));
+    }
+    out.push(Column {
+        name: "periods".into(),
+        unit: "1",
+        cells: Cells::Count(rows.iter().map(|r| r.metrics.periods).collect()),
+    });
+    out.extend([
+        number("t_start", "time", m(|x| Some(x.t_start))),
+        number("t_end", "time", m(|x| Some(x.t_end))),
+        number("speed_over_fl", "1", m(|x| Some(x.speed_over_fl))),
+        number(
+            "speed_over_free",
+            "1",
+            rows.iter().map(|r| r.speed_over_free).collect(),
+        ),
+        number("heading_degrees", "degree", m(|x| Some(x.heading_degrees))),
+        Column {
+            name: "lattice".into(),
+            unit: "1",
+            cells: Cells::Text(
+                rows.iter()
+                    .map(|r| r.metrics.lattice.map(|l| l.kind.name().to_string()))
+                    .collect(),
+            ),
+        },
+        number(
+            "folded_heading_degrees",
+            "degree",
+            m(|x| x.folded_heading_degrees),
+        ),
+        number("spacing_over_length", "1", m(|x| x.spacing_over_length)),
+        number("locked_speed_over_fl", "1", m(|x| x.locked_speed_over_fl)),
+        Column {
+            name: "locked".into(),
+            unit: "1",
+            cells: Cells::Flag(rows.iter().map(|r| r.metrics.locked).collect()),
+        },
+        number(
+            "dissipation",
+            "force*length/time",
+            m(|x| Some(x.dissipation)),
+        ),
+        number("efficiency", "1", m(|x| Some(x.efficiency))),
+    ]);
+    Ok(out)
+}
+
+impl Cells {
+    fn text(&self, row: usize) -> String {
+        let dash = || "-".to_string();
+        match self {
+            Self::Text(v) => v[row].clone().unwrap_or_else(dash),
+            Self::Number(v, Precision::AsIs) => v[row].map(|x| x.to_string()).unwrap_or_else(dash),
+            Self::Number(v, Precision::Significant(digits)) => {
+                v[row].map(|x| significant(x, *digits)).unwrap_or_else(dash)
+            }
+            Self::Count(v) => v[row].to_string(),
+            Self::Flag(v) => v[row].map(|b| b.to_string()).unwrap_or_else(dash),
+        }
+    }
+
+    fn array(&self) -> (DataType, ArrayRef) {
+        match self {
+            Self::Text(v) => (DataType::Utf8, Arc::new(StringArray::from(v.clone()))),
+            Self::Number(v, _) => (DataType::Float64, Arc::new(Float64Array::from(v.clone()))),
+            Self::Count(v) => (DataType::UInt32, Arc::new(UInt32Array::from(v.clone()))),
+            Self::Flag(v) => (DataType::Boolean, Arc::new(BooleanArray::from(v.clone()))),
+        }
+    }
+}
+
+/// The rows as an aligned text table, a header line first.
+pub fn format_table(rows: &[Row], root: &Path) -> Result<String, AnalysisError> {
+    let columns = columns(rows, root)?;
+    let cells: Vec<Vec<String>> = columns
+        .iter()
+        .map(|c| {
+            std::iter::once(c.name.clone())
+                .chain((0..rows.len()).map(|r| c.cells.text(r)))
+                .collect()
+        })
+        .collect();
+    let widths: Vec<usize> = cells
+        .iter()
+        .map(|c| c.iter().map(String::len).max().unwrap_or(0))
+        .collect();
+    let lines: Vec<String> = (0..=rows.len())
+        .map(|line| {
+            cells
+                .iter()
+                .zip(&widths)
+                .map(|(c, w)| format!("{:>w$}", c[line]))
+                .collect::<Vec<_>>()
+                .join("  ")
+        })
+        .collect();
+    Ok(lines.join("\n"))
+}
+
+/// Write the rows to `root/analysis.parquet`.
+pub fn write_parquet(rows: &[Row], root: &Path) -> Result<(), AnalysisError> {
+    let path = root.join(ANALYSIS_FILE);
+    let fail = |e: &dyn std::fmt::Display| AnalysisError::new(&path, format!("cannot write: {e}"));
+    let columns = columns(rows, root)?;
+    let (fields, arrays): (Vec<Field>, Vec<ArrayRef>) = columns
+        .iter()
+        .map(|c| {
+            let (data_type, array) = c.cells.array();
+            let field = Field::new(&c.name, data_type, true)
+                .with_metadata(HashMap::from([("unit".to_string(), c.unit.to_string())]));
+            (field, array)
+        })
+        .unzip();
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| fail(&e))?;
+    let file = std::fs::File::create(&path).map_err(|e| fail(&e))?;
+    let mut writer = ArrowWriter::try_new(file, schema, None).map_err(|e| fail(&e))?;
+    writer.write(&batch).map_err(|e| fail(&e))?;
+    writer.close().map_err(|e| fail(&e))?;
+    Ok(())
+}
