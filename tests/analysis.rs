@@ -1,0 +1,278 @@
+//! `wormsim analyze` and `wormsim render` on real runs of the real binary: a short worm
+//! among four pillars in a periodic box and a free swimmer. The printed and written
+//! V/(f L) agree with the `worms/` table read independently, the lattice spacing is
+//! recovered, the efficiency is positive, the `steps.dissipation` column is >= 0, the
+//! PNGs decode; a sweep root gives one row per run with its swept field; a directory
+//! that is not a run is an error naming it (exit 2).
+
+use arrow_array::{Array, Float64Array, StringArray, UInt32Array};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const LATTICE_SCENE: &str = r#"Scene(
+    name: "tiny_lattice",
+    worms: [(beads: 6, bending: WormNumber(20.0),
+             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
+             placement: (head: (5.0, 20.0, 0.0), heading_degrees: 0.0))],
+    periodic_box: (40.0, 40.0, 4.16),
+    pillars: [
+        At(center: (10.0, 10.0, 0.0), radius: 2.0),
+        At(center: (30.0, 10.0, 0.0), radius: 2.0),
+        At(center: (10.0, 30.0, 0.0), radius: 2.0),
+        At(center: (30.0, 30.0, 0.0), radius: 2.0),
+    ],
+    hydrodynamics: Rpy,
+    time: (step: StepsPerPeriod(60), duration: Periods(3.0)),
+)"#;
+
+const FREE_SCENE: &str = r#"Scene(
+    name: "tiny_free",
+    worms: [(beads: 15, link_length: 2.2, bending: WormNumber(22.6),
+             gait: Wave((amplitude_times_length: 8.25, wavelengths_per_body: 0.75)))],
+    hydrodynamics: Rpy,
+    time: (step: StepsPerPeriod(60), duration: Periods(2.0)),
+)"#;
+
+/// Pillar spacing q and worm length L = 6 x 2.2 of the lattice scene.
+const SPACING: f64 = 20.0;
+const LENGTH: f64 = 13.2;
+
+fn wormsim(args: &[&str]) -> (i32, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_wormsim"))
+        .args(args)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&output.stdout).into_owned()
+        + &String::from_utf8_lossy(&output.stderr);
+    (output.status.code().unwrap_or(-1), text)
+}
+
+/// A fresh scratch directory for `name` under the target directory.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Run `scene` into `out` with the binary.
+fn run_scene(scene: &str, dir: &Path, out: &Path) {
+    let path = dir.join("scene.ron");
+    std::fs::write(&path, scene).unwrap();
+    let (code, text) = wormsim(&[
+        "run",
+        path.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+}
+
+/// Float64 columns of every part of a table directory (or one file), concatenated.
+fn read_f64(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+    let files: Vec<PathBuf> = if path.is_dir() {
+        let mut f: Vec<_> = std::fs::read_dir(path)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+            .collect();
+        f.sort();
+        f
+    } else {
+        vec![path.to_path_buf()]
+    };
+    let mut out = vec![Vec::new(); names.len()];
+    for file in files {
+        let reader = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(file).unwrap())
+            .unwrap()
+            .build()
+            .unwrap();
+        for batch in reader {
+            let batch = batch.unwrap();
+            for (column, name) in out.iter_mut().zip(names) {
+                let array = batch.column_by_name(name).unwrap();
+                let values = array.as_any().downcast_ref::<Float64Array>().unwrap();
+                column.extend((0..values.len()).map(|i| values.value(i)));
+            }
+        }
+    }
+    out
+}
+
+/// V/(f L) of worm 0 over the last `periods` periods (f = 1), from `worms/` directly.
+fn speed_from_worms(run: &Path, periods: f64, length: f64) -> f64 {
+    let columns = read_f64(&run.join("worms"), &["time", "com_x", "com_y", "com_z"]);
+    let (t, x, y, z) = (&columns[0], &columns[1], &columns[2], &columns[3]);
+    let end = t.len() - 1;
+    let start = t
+        .iter()
+        .position(|&s| (s - (t[end] - periods)).abs() < 1e-9)
+        .unwrap();
+    let d = [x[end] - x[start], y[end] - y[start], z[end] - z[start]];
+    (d[0].hypot(d[1]).hypot(d[2])) / (t[end] - t[start]) / length
+}
+
+/// The value printed in column `name` of the first row of the analysis table.
+fn printed_value(text: &str, name: &str) -> f64 {
+    let mut lines = text.lines().skip_while(|l| !l.contains(name));
+    let header: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
+    let row: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
+    let column = header.iter().position(|h| *h == name).unwrap();
+    row[column].parse().unwrap()
+}
+
+fn analysis_value(out: &Path, name: &str) -> Vec<f64> {
+    read_f64(&out.join("analysis.parquet"), &[name]).remove(0)
+}
+
+/// Width, height and whether more than one colour appears, of a PNG.
+fn decode_png(path: &Path) -> (u32, u32, bool) {
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut reader = png::Decoder::new(file).read_info().unwrap();
+    let mut buffer = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buffer).unwrap();
+    let pixels = &buffer[..info.buffer_size()];
+    let varied = pixels.chunks(3).any(|p| p != &pixels[..3]);
+    (info.width, info.height, varied)
+}
+
+#[test]
+fn lattice_run_is_analysed_and_rendered() {
+    let dir = scratch("analysis_lattice");
+    let run = dir.join("run");
+    run_scene(LATTICE_SCENE, &dir, &run);
+    let dissipation = read_f64(&run.join("steps"), &["dissipation"]).remove(0);
+    assert_eq!(dissipation.len(), 180);
+    let largest = dissipation.iter().copied().fold(0.0, f64::max);
+    assert!(largest > 0.0);
+    assert!(
+        dissipation.iter().all(|&d| d >= -1e-12 * largest),
+        "{dissipation:?}"
+    );
+
+    let (code, text) = wormsim(&["analyze", run.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    let expected = speed_from_worms(&run, 1.0, LENGTH);
+    let written = analysis_value(&run, "speed_over_fl")[0];
+    assert!(
+        (written - expected).abs() <= 1e-12 * expected,
+        "{written} vs {expected}"
+    );
+    let printed = printed_value(&text, "speed_over_fl");
+    assert!(
+        (printed - expected).abs() <= 1e-4 * expected,
+        "{expected}\n{text}"
+    );
+    assert!(analysis_value(&run, "heading_degrees")[0].is_finite());
+    assert!(analysis_value(&run, "efficiency")[0] > 0.0);
+    let q_over_l = analysis_value(&run, "spacing_over_length")[0];
+    assert!((q_over_l - SPACING / LENGTH).abs() < 1e-12, "{q_over_l}");
+    let locked_speed = analysis_value(&run, "locked_speed_over_fl")[0];
+    assert!((locked_speed - 2f64.sqrt() * SPACING / LENGTH).abs() < 1e-12);
+    assert!(text.contains("square"), "{text}");
+
+    // Two whole periods when asked for.
+    let (code, text) = wormsim(&["analyze", run.to_str().unwrap(), "--periods", "2"]);
+    assert_eq!(code, 0, "{text}");
+    let expected = speed_from_worms(&run, 2.0, LENGTH);
+    assert!((analysis_value(&run, "speed_over_fl")[0] - expected).abs() <= 1e-12 * expected);
+    let (code, text) = wormsim(&["analyze", run.to_str().unwrap(), "--periods", "4"]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains("--periods = 4"), "{text}");
+
+    let (code, text) = wormsim(&["render", run.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    for (name, size) in [
+        ("outline.png", (800, 800)),
+        ("trajectory.png", (800, 800)),
+        ("speed.png", (800, 500)),
+    ] {
+        let (w, h, varied) = decode_png(&run.join("render").join(name));
+        assert_eq!((w, h), size, "{name}");
+        assert!(varied, "{name} is a single colour");
+    }
+}
+
+#[test]
+fn free_swimmer_speed_and_efficiency() {
+    let dir = scratch("analysis_free");
+    let run = dir.join("run");
+    run_scene(FREE_SCENE, &dir, &run);
+    let (code, text) = wormsim(&["analyze", run.to_str().unwrap(), "--free-speed", "0.0688"]);
+    assert_eq!(code, 0, "{text}");
+    let expected = speed_from_worms(&run, 1.0, 33.0);
+    let written = analysis_value(&run, "speed_over_fl")[0];
+    assert!(
+        (written - expected).abs() <= 1e-12 * expected,
+        "{written} vs {expected}"
+    );
+    let relative = analysis_value(&run, "speed_over_free")[0];
+    assert!((relative - expected / 0.0688).abs() < 1e-12);
+    let efficiency = analysis_value(&run, "efficiency")[0];
+    assert!(efficiency > 0.0 && efficiency < 1.0, "{efficiency}");
+    // No pillars: the heading only, no lattice fields.
+    let file = std::fs::File::open(run.join("analysis.parquet")).unwrap();
+    let batch = ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    assert!(batch.column_by_name("lattice").unwrap().is_null(0));
+    assert!(batch.column_by_name("locked").unwrap().is_null(0));
+}
+
+#[test]
+fn sweep_root_gives_a_row_per_run_with_its_field() {
+    let root = scratch("analysis_sweep");
+    for a in ["1", "2"] {
+        run_scene(LATTICE_SCENE, &root, &root.join(format!("a={a}")));
+    }
+    let (code, text) = wormsim(&["analyze", root.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(analysis_value(&root, "a"), vec![1.0, 2.0]);
+    let file = std::fs::File::open(root.join("analysis.parquet")).unwrap();
+    let batch = ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    let runs = batch.column_by_name("run").unwrap();
+    let runs = runs.as_any().downcast_ref::<StringArray>().unwrap();
+    assert_eq!((runs.value(0), runs.value(1)), ("a=1", "a=2"));
+    let periods = batch.column_by_name("periods").unwrap();
+    assert_eq!(
+        periods
+            .as_any()
+            .downcast_ref::<UInt32Array>()
+            .unwrap()
+            .value(0),
+        1
+    );
+    let unit = batch
+        .schema()
+        .field_with_name("dissipation")
+        .unwrap()
+        .metadata()["unit"]
+        .clone();
+    assert_eq!(unit, "force*length/time");
+
+    let (code, text) = wormsim(&["render", root.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    let (w, h, varied) = decode_png(&root.join("render").join("speed_vs_a.png"));
+    assert_eq!((w, h), (800, 500));
+    assert!(varied);
+}
+
+#[test]
+fn a_directory_that_is_not_a_run_is_an_error_naming_it() {
+    let dir = scratch("analysis_not_a_run");
+    let (code, text) = wormsim(&["analyze", dir.to_str().unwrap()]);
+    assert_eq!(code, 2, "{text}");
+    assert!(text.contains(dir.to_str().unwrap()), "{text}");
+    assert!(text.contains("not a run directory"), "{text}");
+}
