@@ -209,6 +209,8 @@ impl Plot {
             let width = text_width(label, TEXT_SCALE) as i64;
             let x = right - 10 - width;
             self.canvas
+                .fill_rect(x - 30, y - 3, right - 4, y + glyph_h + 3, WHITE);
+            self.canvas
                 .fill_rect(x - 26, y + 2, x - 8, y + glyph_h - 2, *color);
             draw_text(&mut self.canvas, x, y, label, TEXT_SCALE, BLACK);
         }
