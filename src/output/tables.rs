@@ -147,6 +147,7 @@ pub fn step_schema() -> SchemaRef {
         ("pillar_slip", Kind::F64, "1"),
         ("residual_history", Kind::F64List, "1"),
         ("wall_seconds", Kind::F64, "s"),
+        ("dissipation", Kind::F64, "force*length/time"),
     ])
 }
 
