@@ -62,12 +62,15 @@ pub enum StepFailure {
         /// The offending vector.
         value: String,
     },
-    /// A bead centre came closer to a pillar centre than contact: it entered the pillar.
+    /// A bead or sphere centre came closer to a pillar centre than contact: it entered
+    /// the pillar.
     #[error(
-        "stage Commit: a bead entered pillar {pillar} (centre distance {distance:.6} < \
+        "stage {stage}: a particle entered pillar {pillar} (centre distance {distance:.6} < \
          a + R = {contact:.6})"
     )]
     PillarContact {
+        /// The stage that found it.
+        stage: &'static str,
         /// The bead, in particle order.
         particle: usize,
         /// The pillar's index.
@@ -407,10 +410,17 @@ impl Simulation {
 
     fn describe_particle(&mut self, particle: usize) -> String {
         let mut beads = self.world.query::<(&ParticleIndex, &BeadOf)>();
+        let mut spheres = self.world.query::<(&ParticleIndex, &Sphere)>();
         beads
             .iter(&self.world)
             .find(|(index, _)| index.0 == particle)
             .map(|(_, of)| format!(", worm {} bead {}", of.worm_index, of.index))
+            .or_else(|| {
+                spheres
+                    .iter(&self.world)
+                    .find(|(index, _)| index.0 == particle)
+                    .map(|(_, sphere)| format!(", sphere {}", sphere.sphere_index))
+            })
             .unwrap_or_default()
     }
 

@@ -30,8 +30,10 @@ fn first_non_finite(positions: &[Vec3], tangents: &[Vec3]) -> Option<StepFailure
         })
 }
 
-/// The deepest bead-pillar overlap (centre distance below a + R), if any.
-fn deepest_pillar_contact(
+/// The deepest overlap of a particle with a pillar (centre distance below a + R), if
+/// any, reported as found by `stage`.
+pub fn deepest_pillar_contact(
+    stage: &'static str,
     positions: &[Vec3],
     radii: &[f64],
     pillars: &[(usize, Vec3, f64)],
@@ -46,6 +48,7 @@ fn deepest_pillar_contact(
             if contact - distance > depth {
                 depth = contact - distance;
                 deepest = Some(StepFailure::PillarContact {
+                    stage,
                     particle,
                     pillar,
                     distance,
@@ -71,6 +74,7 @@ pub fn check_converged_iterate(
         .collect();
     let found = first_non_finite(&arrays.trial_positions, &arrays.trial_tangents).or_else(|| {
         deepest_pillar_contact(
+            "Commit",
             &arrays.trial_positions,
             &arrays.radii,
             &pillars,
@@ -116,11 +120,12 @@ mod tests {
             Vec3::new(0.0, 2.9, 0.0),
             Vec3::new(0.0, 0.0, -2.5),
         ];
-        let failure = deepest_pillar_contact(&positions, &radii, &pillars, None);
+        let failure = deepest_pillar_contact("Commit", &positions, &radii, &pillars, None);
         assert!(
             matches!(
                 failure,
                 Some(StepFailure::PillarContact {
+                    stage: "Commit",
                     particle: 2,
                     pillar: 0,
                     ..
@@ -129,7 +134,7 @@ mod tests {
             "{failure:?}"
         );
         assert_eq!(
-            deepest_pillar_contact(&positions[..1], &radii, &pillars, None),
+            deepest_pillar_contact("Commit", &positions[..1], &radii, &pillars, None),
             None
         );
     }

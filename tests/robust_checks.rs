@@ -145,7 +145,7 @@ fn a_bead_entering_a_pillar_stops_the_run_naming_bead_and_pillar() {
     let output = run_scene(&scene, &out, &[]);
     let (stderr, _) = assert_failed_cleanly(&output, &out);
     for expected in [
-        "stage Commit",
+        "stage Hydrodynamics",
         "entered pillar 0",
         "a + R = 2.500000",
         ", worm 0 bead ",

@@ -5,8 +5,9 @@
 
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
+use crate::health::deepest_pillar_contact;
 use crate::mobility::Loads;
-use crate::resources::{Failure, Hydrodynamics, SolverConfig, StepDiagnostics};
+use crate::resources::{Failure, Hydrodynamics, PeriodicBox, SolverConfig, StepDiagnostics};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
@@ -16,6 +17,7 @@ pub fn mobility_solve(
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
     hold: Option<ResMut<PillarHold>>,
+    periodic_box: Res<PeriodicBox>,
     mut diagnostics: ResMut<StepDiagnostics>,
     mut failure: ResMut<Failure>,
 ) {
@@ -39,7 +41,21 @@ pub fn mobility_solve(
         torques,
     };
     let solved = match hold {
-        Some(mut hold) => hold.solve(backend.0.as_mut(), &loads, motion),
+        Some(mut hold) => {
+            // A particle inside a pillar has no meaningful mobility: the step was too long
+            // for the barrier to act (it is retried in substeps).
+            let pillars: Vec<_> = (0..hold.len())
+                .map(|p| (p, hold.centres()[p], hold.radii()[p]))
+                .collect();
+            let positions = loads.positions;
+            if let Some(contact) =
+                deepest_pillar_contact("Hydrodynamics", positions, radii, &pillars, periodic_box.0)
+            {
+                failure.0 = Some(contact);
+                return;
+            }
+            hold.solve(backend.0.as_mut(), &loads, motion)
+        }
         None => backend.0.apply(&loads, motion).map(|()| 1),
     };
     match solved {
