@@ -218,6 +218,37 @@ fn describe(scene: &ResolvedScene) -> String {
             w.barrier_force
         ));
     }
+    if let Some(lattice) = &scene.lattice {
+        let length = scene.worms.first().map(|w| w.length);
+        let ratio = |x: f64| {
+            length
+                .map(|l| format!(" ({:.4} L)", x / l))
+                .unwrap_or_default()
+        };
+        lines.push(format!(
+            "lattice: {:?}, {} x {} pillars, q = {:.6}{}, R = {:.6}{}",
+            lattice.kind,
+            lattice.cells[0],
+            lattice.cells[1],
+            lattice.spacing,
+            ratio(lattice.spacing),
+            lattice.radius,
+            ratio(lattice.radius)
+        ));
+    }
+    if let Some(edges) = scene.periodic_box {
+        lines.push(format!(
+            "box: {:.6} x {:.6} x {:.6}",
+            edges[0], edges[1], edges[2]
+        ));
+    }
+    if !scene.pillars.is_empty() || !scene.spheres.is_empty() {
+        lines.push(format!(
+            "pillars: {} held; passive spheres: {}",
+            scene.pillars.len(),
+            scene.spheres.len()
+        ));
+    }
     let per_period = scene
         .period
         .map(|p| format!(", {:.1} steps per period", p / scene.dt))

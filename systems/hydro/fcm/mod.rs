@@ -463,7 +463,8 @@ impl Fcm {
             partial.moments.resize(last - first, Moments::default());
         }
         let nf = parts.fourier_members.len();
-        let (spread, spread_spectral) = spreaders(parts, &self.sources, &self.grid);
+        let spread = slab_spreader(parts, &self.sources, &self.grid);
+        let spread_spectral = plane_spreader(parts, &self.sources, &self.grid);
         let read_spectral = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
             // The projection already divided by N, so the plane holds the coefficients
             // of u(x) = sum_k u_k exp(i k x); planes 0 < kz < nz/2 stand for -kz too.
@@ -607,7 +608,8 @@ impl Fcm {
         });
         let [_, ny, nz] = self.grid.cells;
         let order = self.order;
-        let (spread, spread_spectral) = spreaders(&self.particles, &self.sources, &self.grid);
+        let spread = slab_spreader(&self.particles, &self.sources, &self.grid);
+        let spread_spectral = plane_spreader(&self.particles, &self.sources, &self.grid);
         let (blocks, _) = self.solver.slab_blocks();
         let (plane_blocks, _) = self.solver.plane_blocks();
         let mut nodes: Vec<Vec<([usize; 3], [f64; 3])>> = vec![Vec::new(); blocks];
@@ -692,19 +694,14 @@ impl Mobility for Fcm {
     }
 }
 
-/// The spreading callbacks of a solve of `sources`: each real-space slab's Gaussians,
-/// and each Fourier-space plane's (for the particles spread spectrally).
-fn spreaders<'a>(
+/// The real-space spreading callback of a solve of `sources`: each slab's Gaussians.
+fn slab_spreader<'a>(
     parts: &'a Particles,
     sources: &'a [Source],
     grid: &Grid,
-) -> (
-    impl Fn(usize, &mut [f64]) + Sync + 'a,
-    impl Fn(usize, &mut [Complex64]) + Sync + 'a,
-) {
-    let [nx, ny, nz] = grid.cells;
-    let inverse_volume = 1.0 / grid.cell_volume();
-    let spread = move |i: usize, slab: &mut [f64]| {
+) -> impl Fn(usize, &mut [f64]) + Sync + 'a {
+    let [_, ny, nz] = grid.cells;
+    move |i: usize, slab: &mut [f64]| {
         for &(p, t) in parts.incidence.slab(i) {
             spread::spread_slab(
                 slab,
@@ -715,8 +712,19 @@ fn spreaders<'a>(
                 &sources[parts.grid_members[p]],
             );
         }
-    };
-    let spread_spectral = move |kz: usize, planes: &mut [Complex64]| {
+    }
+}
+
+/// The Fourier-space spreading callback of a solve of `sources`: each kz-plane's
+/// factors of the particles spread spectrally.
+fn plane_spreader<'a>(
+    parts: &'a Particles,
+    sources: &'a [Source],
+    grid: &Grid,
+) -> impl Fn(usize, &mut [Complex64]) + Sync + 'a {
+    let [nx, ny, _] = grid.cells;
+    let inverse_volume = 1.0 / grid.cell_volume();
+    move |kz: usize, planes: &mut [Complex64]| {
         for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
             spread::spread_plane(
                 planes,
@@ -728,8 +736,7 @@ fn spreaders<'a>(
                 inverse_volume,
             );
         }
-    };
-    (spread, spread_spectral)
+    }
 }
 
 /// The first radius that is not positive and finite, with its index.
