@@ -6,7 +6,7 @@
 
 use crate::output::tables;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::HydrodynamicsSpec;
+use crate::scene::schema::{FlowRegionSpec, HydrodynamicsSpec};
 use crate::systems::hydro::fcm::planned_cells;
 use thiserror::Error;
 
@@ -47,10 +47,10 @@ const WRITER_OVER_RAW: u64 = 2;
 /// The memory a run of `scene` needs beyond the program itself, in bytes: the bead and
 /// link arrays, each worm's dense initial Jacobian with its Cholesky factor and the
 /// Broyden updates of one step, and the rows each output table holds in memory until a
-/// part (or row group) is written. A backend with a grid (FCM) adds its grid and FFT
-/// buffers here.
+/// part (or row group) is written, the held pillars' mobility block and a flow frame. A
+/// backend with a grid (FCM) adds its grid and FFT buffers here.
 pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
-    let beads = scene.bead_count() as u64;
+    let beads = (scene.bead_count() + scene.spheres.len()) as u64;
     let links: u64 = scene.worms.iter().map(|w| w.beads as u64 - 1).sum();
     let arrays = beads * BYTES_PER_BEAD + links * BYTES_PER_LINK;
     let implicit = scene.scene.solver.scheme.is_implicit();
@@ -68,18 +68,32 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             2 * unknowns * unknowns * 8
         })
         .sum();
-    let hydrodynamics = match (&scene.scene.hydrodynamics, scene.periodic_box) {
+    let (hydrodynamics, flow_nodes) = match (&scene.scene.hydrodynamics, scene.periodic_box) {
         (HydrodynamicsSpec::Fcm(settings), Some(edges)) => {
             let a_min = scene
                 .worms
                 .iter()
                 .map(|w| w.bead_radius)
+                .chain(scene.spheres.iter().map(|s| s.radius))
+                .chain(scene.pillars.iter().map(|p| p.radius))
                 .fold(f64::INFINITY, f64::min);
-            let cells = planned_cells(settings, edges, a_min);
-            cells.iter().map(|&c| c as u64).product::<u64>() * BYTES_PER_FCM_CELL
+            let cells = planned_cells(settings, edges, a_min).map(|c| c as u64);
+            let flow_nodes = match scene.flow.as_ref().map(|f| &f.region) {
+                Some(FlowRegionSpec::Grid) => cells.iter().product::<u64>(),
+                Some(FlowRegionSpec::PlaneZ(_)) => cells[0] * cells[1],
+                None => 0,
+            };
+            (
+                cells.iter().product::<u64>() * BYTES_PER_FCM_CELL,
+                flow_nodes,
+            )
         }
-        _ => 0,
+        _ => (0, 0),
     };
+    // Held pillars: M_pp and its inverse, 6P x 6P each.
+    let pillar_block = 2 * (6 * scene.pillars.len() as u64).pow(2) * 8;
+    // A flow frame: the sampled field and its buffered rows.
+    let flow = flow_nodes * 8 * (6 + tables::flow_schema().fields().len() as u64);
     let broyden = 2 * 3 * links * 8 * scene.scene.solver.max_iterations as u64;
     // A part holds frames_per_part frames, or the whole run if that is shorter.
     let frames = (scene.frames_per_part as u64).min(scene.steps / scene.frame_every + 1);
@@ -95,10 +109,14 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             tables::pillar_schema().fields().len(),
         )
         + buffered(
+            frames * scene.spheres.len() as u64,
+            tables::sphere_schema().fields().len(),
+        )
+        + buffered(
             (frames * scene.frame_every).min(scene.steps),
             tables::step_schema().fields().len(),
         );
-    arrays + jacobians + broyden + output + hydrodynamics
+    arrays + jacobians + broyden + output + hydrodynamics + pillar_block + flow
 }
 
 /// The value in bytes of a `Key:   123 kB` line of a /proc file.

@@ -51,3 +51,54 @@ fn parquet_output_reads_back_in_pyarrow_and_polars() {
         String::from_utf8_lossy(&output.stderr)
     );
 }
+
+#[test]
+fn sphere_pillar_and_flow_tables_read_back_in_pyarrow_and_polars() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let out = dir.join("bodies_python");
+    let scene = dir.join("bodies_python.ron");
+    // 10 steps, a frame every 2 (6 frames with the initial one); grid 72 x 72 x 72.
+    let text = r#"Scene(
+        periodic_box: (20.0, 20.0, 20.0),
+        worms: [],
+        pillars: [At(center: (10.0, 10.0, 4.0), radius: 2.0)],
+        spheres: [
+            (center: (8.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
+            (center: (12.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
+        ],
+        hydrodynamics: Fcm(()),
+        time: (step: Dt(1.0), duration: Time(10.0)),
+        output: (frame_interval: Steps(2), flow: (region: PlaneZ(10.0))),
+    )"#;
+    std::fs::write(&scene, text).unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .arg("--overwrite")
+        .status()
+        .unwrap();
+    assert!(status.success(), "wormsim run failed: {status}");
+    let output = Command::new(python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_bodies.py"))
+        .arg(&out)
+        .args([
+            "--frames",
+            "6",
+            "--spheres",
+            "2",
+            "--pillars",
+            "1",
+            "--plane-nodes",
+            "5184",
+        ])
+        .output()
+        .unwrap();
+    println!("{}", String::from_utf8_lossy(&output.stdout));
+    assert!(
+        output.status.success(),
+        "check_bodies.py: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+}

@@ -134,6 +134,14 @@ malformed_scenes! {
     too_many_beads: line 5, ["worms[0].beads = 1000000000000:", "at most 1000"];
     too_many_steps: line 11, ["time.duration = 1000 over dt = 1e-9 is 1.000e12 steps:", "at most 1e9 steps"];
     max_iterations_huge: line 10, ["solver.max_iterations = 1000000000:", "at most 10000"];
+    // Lattices, spheres and flow output.
+    lattice_both_spacings: line 6, ["pillars[0].spacing_over_length = both given:", "not both"];
+    lattice_hexagonal_odd_rows: line 8, ["pillars[0].cells[1] = 3:", "even number of rows"];
+    lattice_box_mismatch: line 3, ["periodic_box = [50.0, 50.0, 12.0]:", "defines the box (46.53, 46.53, 12.14928)"];
+    lattice_position_without_lattice: line 6, ["worms[0].placement.lattice_position = (1.5, 0.5):", "needs a Lattice"];
+    flow_without_fcm: line 7, ["output.flow = Some(..):", "needs hydrodynamics: Fcm"];
+    sphere_inside_pillar: line 6, ["spheres[0].center = (1.0000, 30.0000, 0.0000):", "overlaps pillars[0]"];
+    sphere_radius_zero: line 6, ["spheres[0].radius = 0:", "greater than zero"];
     // Output.
     empty_output_directory: line 11, ["output.directory = \"\":", "must name a directory"];
     name_with_separator: line 3, ["name = \"../../elsewhere\":", "out/<name>", "output.directory"];

@@ -427,8 +427,11 @@ fn resolve_box(
                 "periodic_box",
                 format!("{given:?}"),
                 format!(
-                    "pillars[{index}] is a lattice, which defines the box {derived:?}; leave \
-                     periodic_box out"
+                    "pillars[{index}] is a lattice, which defines the box ({}, {}, {}); leave \
+                     periodic_box out",
+                    Number(derived[0]),
+                    Number(derived[1]),
+                    Number((derived[2] * 1e9).round() / 1e9)
                 ),
             );
         }
