@@ -2,7 +2,8 @@
 //! accepted step the constraints hold to the paper's tolerance, no bead enters a pillar
 //! and the held pillars do not move; after a few beats the worm swims along a lattice
 //! diagonal at the locking speed V = sqrt(2) q f of the paper (q/L = 0.47, R/L = 0.177,
-//! W = 11.3, below the critical spacing). The same holds with held pillars in FCM.
+//! W = 11.3, below the critical spacing), out through the periodic box with continuous
+//! coordinates. Held pillars stay still in FCM too.
 
 mod common;
 
@@ -105,6 +106,15 @@ fn a_worm_in_the_paper_lattice_locks_onto_a_diagonal_at_sqrt2_q_f() {
         "V/(fL) = {speed:.4}, not locked at {locked:.4}"
     );
     assert!((heading - 45.0).abs() < 10.0, "heading {heading:.1} deg");
+    // It swam out of the box through the periodic images, with continuous coordinates:
+    // each beat moved it by about one lattice diagonal.
+    let edge = resolved.periodic_box.unwrap()[0];
+    let travelled = starts[4] - starts[0];
+    assert!(travelled.norm() > edge, "travelled {travelled:?}");
+    for pair in starts[2..].windows(2) {
+        let beat = (pair[1] - pair[0]).norm();
+        assert!((beat - 2f64.sqrt() * lattice.spacing).abs() < 0.05 * beat, "beat {beat}");
+    }
 }
 
 #[test]
