@@ -15,6 +15,7 @@ use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
 use crate::schedule::{
     ConstraintIteration, StepSchedule, StepSet, iteration_schedule, step_schedule,
 };
+use crate::systems::barrier::BarrierBodies;
 use crate::systems::hydro::fcm::Fcm;
 use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use crate::systems::hydro::pillars::PillarHold;
@@ -155,7 +156,6 @@ impl Simulation {
             viscosity: scene.viscosity,
         });
         world.insert_resource(PeriodicBox(scene.periodic_box));
-        world.insert_resource(BarrierRange(scene.scene.barrier.range));
         world.insert_resource(SolverConfig {
             tolerance: solver.tolerance,
             kinematic_tolerance: solver.kinematic_tolerance,
@@ -264,8 +264,6 @@ impl Simulation {
             world.spawn((
                 Position(Vec3::from(pillar.center)),
                 Radius(pillar.radius),
-                Force::default(),
-                Torque::default(),
                 Holding::default(),
                 Fixed {
                     pillar_index: index,
@@ -295,6 +293,9 @@ impl Simulation {
             arrays.radii[p] = radius;
         }
         world.insert_resource(arrays);
+        let barrier =
+            BarrierBodies::from_world(&mut world, scene.scene.barrier.range, scene.periodic_box);
+        world.insert_resource(barrier);
         world.add_schedule(step_schedule());
         world.add_schedule(iteration_schedule());
         let mut simulation = Self { world };

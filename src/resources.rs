@@ -52,10 +52,6 @@ pub struct Fluid {
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
 pub struct PeriodicBox(pub Option<[f64; 3]>);
 
-/// The barrier's range R_ref / (a_n + a_m).
-#[derive(Resource, Debug, Clone, Copy, PartialEq)]
-pub struct BarrierRange(pub f64);
-
 /// Settings of the constraint solve and the integrator.
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct SolverConfig {

@@ -110,7 +110,9 @@ pub fn step_schedule() -> Schedule {
         drive::drive_torques
             .run_if(explicit_scheme)
             .in_set(StepSet::Drive),
-        barrier::barrier_forces.in_set(StepSet::Barrier),
+        barrier::barrier_forces
+            .run_if(explicit_scheme)
+            .in_set(StepSet::Barrier),
         (
             solve::gather_external_loads,
             solve::initial_multipliers,

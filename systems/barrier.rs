@@ -4,13 +4,18 @@
 //! and everything else. With a periodic box the nearest image is used. F_ref is the
 //! bead's worm's (or the sphere's) against a pillar; between two moving bodies the
 //! larger of the two, so that every pair force is equal and opposite. Pillars receive
-//! the reactions, which their holding forces carry.
+//! the reactions, which their holding forces carry. The explicit schemes evaluate it
+//! once per step in `Barrier`; `Bdf2` evaluates it at every iterate, with the other
+//! loads of the new time level, so a step cannot overrun the barrier's stiffness.
 
 use crate::Vec3;
-use crate::components::{BarrierStrength, BeadOf, Fixed, Force, Position, Radius, Sphere};
-use crate::resources::{BarrierRange, PeriodicBox};
+use crate::arrays::SolverArrays;
+use crate::components::{
+    BarrierStrength, BeadOf, Fixed, Force, ParticleIndex, Position, Radius, Sphere, WormIndex,
+};
 use crate::scene::resolve::separation;
 use bevy_ecs::prelude::*;
+use std::ops::Range;
 
 /// The barrier force on particle n from particle m, for separation `r_nm = Y_n - Y_m`,
 /// radii sum `contact = a_n + a_m`, range factor `range` (R_ref = range * contact) and
@@ -26,26 +31,18 @@ pub fn barrier_force(r_nm: Vec3, contact: f64, range: f64, force_ref: f64) -> Ve
 }
 
 /// What a particle is to the barrier.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Kind {
-    /// A bead: its worm, its index along the worm and the worm's F_ref.
-    Bead(Entity, usize, f64),
+    /// A bead: its worm's index, its index along the worm and the worm's F_ref.
+    Bead(usize, usize, f64),
     /// A passive sphere and its F_ref.
     Sphere(f64),
     /// A fixed pillar.
     Pillar,
 }
 
-/// One particle as the barrier sees it.
-struct Body {
-    entity: Entity,
-    position: Vec3,
-    radius: f64,
-    kind: Kind,
-}
-
-/// F_ref of the pair (n, m), or `None` when the pair does not interact (the same body,
-/// neighbouring beads of one worm, or two pillars).
+/// F_ref of the pair (n, m), or `None` when the pair does not interact (neighbouring
+/// beads of one worm, or two pillars).
 fn pair_force_ref(n: Kind, m: Kind) -> Option<f64> {
     match (n, m) {
         (Kind::Pillar, Kind::Pillar) => None,
@@ -60,68 +57,152 @@ fn pair_force_ref(n: Kind, m: Kind) -> Option<f64> {
     }
 }
 
-/// Add F^B to every bead's and sphere's `Force`, and the reactions to the pillars'
-/// `Force` (their holding forces carry them, see `Holding`).
-pub fn barrier_forces(
-    range: Res<BarrierRange>,
-    periodic_box: Res<PeriodicBox>,
-    beads: Query<(Entity, &Position, &Radius, &BeadOf)>,
-    spheres: Query<(Entity, &Position, &Radius, &BarrierStrength), With<Sphere>>,
-    pillars: Query<(Entity, &Position, &Radius), With<Fixed>>,
-    strengths: Query<&BarrierStrength>,
-    mut forces: Query<&mut Force>,
-) {
-    let mut bodies: Vec<Body> = beads
-        .iter()
-        .map(|(entity, position, radius, of)| Body {
-            entity,
-            position: position.0,
-            radius: radius.0,
-            kind: Kind::Bead(
-                of.worm,
-                of.index,
-                strengths.get(of.worm).map(|s| s.0).unwrap_or(0.0),
-            ),
-        })
-        .collect();
-    bodies.extend(
-        spheres
-            .iter()
-            .map(|(entity, position, radius, strength)| Body {
-                entity,
-                position: position.0,
-                radius: radius.0,
-                kind: Kind::Sphere(strength.0),
-            }),
-    );
-    bodies.extend(pillars.iter().map(|(entity, position, radius)| Body {
-        entity,
-        position: position.0,
-        radius: radius.0,
-        kind: Kind::Pillar,
-    }));
-    let mut totals = vec![Vec3::zeros(); bodies.len()];
-    for (n, body) in bodies.iter().enumerate() {
-        if matches!(body.kind, Kind::Pillar) {
-            continue;
+/// Every body the barrier acts between: the moving particles in the solver's particle
+/// order (beads, then spheres), then the pillars, which never move. Built once per run
+/// from the components; evaluated at the accepted configuration by the explicit
+/// schemes' `Barrier` stage and at every iterate by the implicit scheme.
+#[derive(Resource, Debug, Clone)]
+pub struct BarrierBodies {
+    kinds: Vec<Kind>,
+    pillar_centres: Vec<Vec3>,
+    pillar_radii: Vec<f64>,
+    range: f64,
+    periodic_box: Option<[f64; 3]>,
+    /// The barrier's reaction on each pillar (pillar order) at the last evaluation.
+    pub pillar_reactions: Vec<Vec3>,
+}
+
+impl BarrierBodies {
+    /// The bodies of `world`: beads and spheres by `ParticleIndex`, pillars by
+    /// `Fixed::pillar_index`.
+    pub fn from_world(world: &mut World, range: f64, periodic_box: Option<[f64; 3]>) -> Self {
+        let mut moving: Vec<(usize, Kind)> = Vec::new();
+        let mut beads = world.query::<(&ParticleIndex, &BeadOf)>();
+        let strengths: Vec<(usize, usize, usize)> = beads
+            .iter(world)
+            .map(|(p, of)| (p.0, of.worm_index, of.index))
+            .collect();
+        let mut worm_strengths = world.query::<(&WormIndex, &BarrierStrength)>();
+        let worm_force: Vec<(usize, f64)> = worm_strengths
+            .iter(world)
+            .map(|(w, s)| (w.0, s.0))
+            .collect();
+        for (p, worm, index) in strengths {
+            let force = worm_force
+                .iter()
+                .find(|(w, _)| *w == worm)
+                .map(|(_, f)| *f)
+                .unwrap_or(0.0);
+            moving.push((p, Kind::Bead(worm, index, force)));
         }
-        for (m, other) in bodies.iter().enumerate() {
-            if m == n {
-                continue;
-            }
-            let Some(force_ref) = pair_force_ref(body.kind, other.kind) else {
-                continue;
-            };
-            let r_nm = separation(body.position, other.position, periodic_box.0);
-            let force = barrier_force(r_nm, body.radius + other.radius, range.0, force_ref);
-            totals[n] += force;
-            if matches!(other.kind, Kind::Pillar) {
-                totals[m] -= force;
-            }
+        let mut spheres = world.query::<(&ParticleIndex, &BarrierStrength, &Sphere)>();
+        moving.extend(
+            spheres
+                .iter(world)
+                .map(|(p, s, _)| (p.0, Kind::Sphere(s.0))),
+        );
+        moving.sort_by_key(|(p, _)| *p);
+        let mut pillars: Vec<(usize, Vec3, f64)> = world
+            .query::<(&Fixed, &Position, &Radius)>()
+            .iter(world)
+            .map(|(f, y, r)| (f.pillar_index, y.0, r.0))
+            .collect();
+        pillars.sort_by_key(|(index, _, _)| *index);
+        let mut kinds: Vec<Kind> = moving.into_iter().map(|(_, kind)| kind).collect();
+        kinds.extend(pillars.iter().map(|_| Kind::Pillar));
+        Self {
+            kinds,
+            pillar_centres: pillars.iter().map(|(_, y, _)| *y).collect(),
+            pillar_radii: pillars.iter().map(|(_, _, r)| *r).collect(),
+            range,
+            periodic_box,
+            pillar_reactions: vec![Vec3::zeros(); pillars.len()],
         }
     }
-    for (body, total) in bodies.iter().zip(totals) {
-        if let Ok(mut force) = forces.get_mut(body.entity) {
+
+    /// Add F^B at `positions` (the moving particles, in particle order, with `radii`)
+    /// to `forces`, and record the pillars' reactions.
+    pub fn add_forces(&mut self, positions: &[Vec3], radii: &[f64], forces: &mut [Vec3]) {
+        let mut reactions = std::mem::take(&mut self.pillar_reactions);
+        reactions.fill(Vec3::zeros());
+        self.accumulate(
+            &self.kinds[..positions.len()],
+            positions,
+            radii,
+            forces,
+            Some(&mut reactions),
+        );
+        self.pillar_reactions = reactions;
+    }
+
+    /// Add to `forces` the F^B that the particles `particles` (a worm's beads, at
+    /// `positions` with `radii`, in order) exert on each other and receive from the
+    /// pillars: the barrier as one worm's Jacobian model sees it.
+    pub fn add_forces_within(
+        &self,
+        particles: Range<usize>,
+        positions: &[Vec3],
+        radii: &[f64],
+        forces: &mut [Vec3],
+    ) {
+        self.accumulate(&self.kinds[particles], positions, radii, forces, None);
+    }
+
+    /// The barrier among the moving bodies `moving` (at `positions`) and between them
+    /// and every pillar.
+    fn accumulate(
+        &self,
+        moving: &[Kind],
+        positions: &[Vec3],
+        radii: &[f64],
+        forces: &mut [Vec3],
+        mut reactions: Option<&mut [Vec3]>,
+    ) {
+        let pillars = self
+            .pillar_centres
+            .iter()
+            .zip(&self.pillar_radii)
+            .map(|(y, r)| (Kind::Pillar, *y, *r));
+        let bodies: Vec<(Kind, Vec3, f64)> = moving
+            .iter()
+            .zip(positions.iter().zip(radii))
+            .map(|(kind, (y, r))| (*kind, *y, *r))
+            .chain(pillars)
+            .collect();
+        for (n, &(kind, position, radius)) in bodies[..moving.len()].iter().enumerate() {
+            let mut total = Vec3::zeros();
+            for (m, &(other, other_position, other_radius)) in bodies.iter().enumerate() {
+                if m == n {
+                    continue;
+                }
+                let Some(force_ref) = pair_force_ref(kind, other) else {
+                    continue;
+                };
+                let r_nm = separation(position, other_position, self.periodic_box);
+                let force = barrier_force(r_nm, radius + other_radius, self.range, force_ref);
+                total += force;
+                if let Some(reactions) = reactions.as_deref_mut()
+                    && m >= moving.len()
+                {
+                    reactions[m - moving.len()] -= force;
+                }
+            }
+            forces[n] += total;
+        }
+    }
+}
+
+/// `Barrier` (explicit schemes): add F^B of the accepted configuration to every bead's
+/// and sphere's `Force`.
+pub fn barrier_forces(
+    mut bodies: ResMut<BarrierBodies>,
+    arrays: Res<SolverArrays>,
+    mut forces: Query<&mut Force>,
+) {
+    let mut totals = vec![Vec3::zeros(); arrays.positions.len()];
+    bodies.add_forces(&arrays.positions, &arrays.radii, &mut totals);
+    for (entity, total) in arrays.entities.iter().zip(totals) {
+        if let Ok(mut force) = forces.get_mut(*entity) {
             force.0 += total;
         }
     }

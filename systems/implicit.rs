@@ -9,7 +9,8 @@
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
 //! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
-//! worm. Barrier and user loads are explicit, extrapolated as 2 F^n - F^{n-1}. Passive
+//! worm. The barrier is evaluated at every iterate too (it is the stiffest load near a
+//! pillar); user loads are explicit, extrapolated as 2 F^n - F^{n-1}. Passive
 //! spheres add their (Y / a, theta) to the unknowns with the same R_Y and R_theta; their
 //! block of the initial Jacobian is the identity (a sphere's own velocity hardly depends
 //! on its position).
@@ -19,6 +20,7 @@ use crate::arrays::{SolverArrays, WormLayout};
 use crate::engine::StepFailure;
 use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
 use crate::scene::schema::InitialJacobianSpec;
+use crate::systems::barrier::BarrierBodies;
 use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
@@ -257,6 +259,8 @@ struct WormModel<'a> {
     external_forces: &'a [Vec3],
     external_torques: &'a [Vec3],
     mobility: DMatrix<f64>,
+    radius: f64,
+    barrier: &'a BarrierBodies,
     step: &'a ImplicitStep,
     multiplier_scale: f64,
 }
@@ -266,12 +270,19 @@ impl WormModel<'_> {
     fn residual(&self, x: &[f64]) -> DVector<f64> {
         let beads = self.worm.beads.len();
         let iterate = unpack(x, self.worm, self.tangents_now, self.multiplier_scale);
-        let (forces, torques) = worm_loads(
+        let (mut forces, torques) = worm_loads(
             self.worm,
             &iterate,
             self.external_forces,
             self.external_torques,
             self.step.time,
+        );
+        let radii = vec![self.radius; beads];
+        self.barrier.add_forces_within(
+            self.worm.beads.clone(),
+            &iterate.positions,
+            &radii,
+            &mut forces,
         );
         let loads = DVector::from_iterator(
             6 * beads,
@@ -319,6 +330,7 @@ impl WormModel<'_> {
 #[allow(clippy::too_many_arguments)]
 pub fn start_implicit_solve(
     config: Res<SolverConfig>,
+    barrier: Res<BarrierBodies>,
     mut cache: ResMut<JacobianCache>,
     clock: Res<SimClock>,
     fluid: Res<Fluid>,
@@ -414,6 +426,8 @@ pub fn start_implicit_solve(
                         &arrays.positions[range.clone()],
                         arrays.radii[range.start],
                     ),
+                    radius: arrays.radii[range.start],
+                    barrier: &barrier,
                     step: &targets,
                     multiplier_scale: targets.multiplier_scales[w],
                 };
@@ -452,10 +466,12 @@ pub fn start_implicit_solve(
     *step = targets;
 }
 
-/// Implicit iteration stage 1: the iterate from the unknowns; its total loads.
+/// Implicit iteration stage 1: the iterate from the unknowns; its total loads, the
+/// barrier's at the iterate's positions included.
 pub fn apply_implicit_loads(
     step: Res<ImplicitStep>,
     progress: Res<ConstraintProgress>,
+    mut barrier: ResMut<BarrierBodies>,
     mut arrays: ResMut<SolverArrays>,
 ) {
     let arrays = &mut *arrays;
@@ -492,6 +508,7 @@ pub fn apply_implicit_loads(
         arrays.forces[p] = step.external_forces[p];
         arrays.torques[p] = step.external_torques[p];
     }
+    barrier.add_forces(&arrays.trial_positions, &arrays.radii, &mut arrays.forces);
 }
 
 /// Implicit iteration stages 3 and 4: the residuals of the iterate; accept, or update.

@@ -1,6 +1,6 @@
 //! Passive spheres' own loads: each sphere's constant external force and torque (its
 //! `ConstantLoad`, e.g. buoyancy-corrected gravity), added in `Prepare` once the loads
-//! are cleared, so the barrier and user systems of the later stages add to them. The
+//! are cleared, so the user systems of the later stages add to them. The
 //! spheres then move with whatever the hydrodynamics gives them, like beads without
 //! constraints.
 

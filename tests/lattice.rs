@@ -113,7 +113,10 @@ fn a_worm_in_the_paper_lattice_locks_onto_a_diagonal_at_sqrt2_q_f() {
     assert!(travelled.norm() > edge, "travelled {travelled:?}");
     for pair in starts[2..].windows(2) {
         let beat = (pair[1] - pair[0]).norm();
-        assert!((beat - 2f64.sqrt() * lattice.spacing).abs() < 0.05 * beat, "beat {beat}");
+        assert!(
+            (beat - 2f64.sqrt() * lattice.spacing).abs() < 0.05 * beat,
+            "beat {beat}"
+        );
     }
 }
 

@@ -365,9 +365,9 @@ pub enum SchemeSpec {
     /// the first step; forces explicit as in the paper's supplement. Needs small steps
     /// (about 4000 per period for the paper's free swimmer).
     Ab2,
-    /// Second-order backward differentiation with elastic, drive and constraint loads and
-    /// the mobility at the new time level (implicit Euler for the first step), solved for
-    /// positions, tangent rotations and multipliers together; barrier and user loads
+    /// Second-order backward differentiation with elastic, drive, barrier and constraint
+    /// loads and the mobility at the new time level (implicit Euler for the first step),
+    /// solved for positions, tangent rotations and multipliers together; user loads
     /// extrapolated. Stable at a few hundred steps per period.
     #[default]
     Bdf2,

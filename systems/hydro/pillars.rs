@@ -9,9 +9,10 @@
 //! slip is below [`SLIP_TOLERANCE`] of the fastest particle's speed.
 
 use crate::Vec3;
-use crate::components::{Fixed, Force, Holding};
+use crate::components::{Fixed, Holding};
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, assemble_mobility};
 use crate::resources::StepDiagnostics;
+use crate::systems::barrier::BarrierBodies;
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
 
@@ -190,18 +191,19 @@ impl PillarHold {
 }
 
 /// `Commit`: each pillar's holding force and torque from the accepted solve: the load
-/// it exerts on the fluid less the barrier reactions in its `Force`.
+/// it exerts on the fluid less the barrier's reactions on it.
 pub fn commit_holding(
     hold: Option<Res<PillarHold>>,
+    barrier: Res<BarrierBodies>,
     mut diagnostics: ResMut<StepDiagnostics>,
-    mut pillars: Query<(&Fixed, &Force, &mut Holding)>,
+    mut pillars: Query<(&Fixed, &mut Holding)>,
 ) {
     let Some(hold) = hold else {
         return;
     };
-    for (fixed, reaction, mut holding) in &mut pillars {
+    for (fixed, mut holding) in &mut pillars {
         let p = fixed.pillar_index;
-        holding.force = hold.forces[p] - reaction.0;
+        holding.force = hold.forces[p] - barrier.pillar_reactions[p];
         holding.torque = hold.torques[p];
     }
     diagnostics.pillar_slip = diagnostics.pillar_slip.max(hold.relative_slip);
