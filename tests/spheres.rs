@@ -1,16 +1,19 @@
 //! Passive spheres and the flow output (issue: FCM in scenes): a sphere sedimenting in a
 //! periodic box against Hasimoto, two spheres falling side by side against the RPY pair
 //! mobility, a sphere pushed onto a pillar against the barrier's force balance, and the
-//! sampled FCM flow against the periodic Stokeslet away from the sphere.
+//! sampled FCM flow against the sphere's own velocity and against the regularised
+//! periodic Stokeslet away from it.
 
 mod common;
 
 use common::*;
+use nalgebra::Matrix3;
 use std::f64::consts::PI;
 use wormsim::arrays::SolverArrays;
 use wormsim::components::{Fixed, Holding};
 use wormsim::output::flow;
 use wormsim::scene::schema::{FlowOutputSpec, FlowRegionSpec};
+use wormsim::validate::PeriodicStokeslet;
 use wormsim::{Simulation, Vec3};
 
 /// Sphere centres and velocities after the last step.
@@ -156,4 +159,51 @@ fn the_sampled_flow_averaged_over_the_sphere_is_its_velocity() {
     let k = plane.nodes[0].0[2];
     let from_grid: Vec<_> = field.nodes.iter().filter(|(n, _)| n[2] == k).collect();
     assert!(plane.nodes.iter().zip(from_grid).all(|(a, b)| a == b));
+}
+
+/// Away from the sphere the sampled flow is the periodic Stokeslet G F with the Gaussian
+/// envelope's correction (sigma_D^2 / 2) lap G F (Hasimoto's Ewald sum in
+/// `validate::PeriodicStokeslet`), compared up to a uniform flow: differences between
+/// nodes, so the reference's additive constant drops out.
+#[test]
+fn the_sampled_flow_is_the_regularised_periodic_stokeslet_away_from_the_sphere() {
+    let resolved = scene(SEDIMENTING);
+    let mut simulation = Simulation::new(&resolved).unwrap();
+    run(&mut simulation, 1);
+    let (centre, _) = spheres(&simulation)[0];
+    let spec = FlowOutputSpec {
+        every_frames: 1,
+        region: FlowRegionSpec::PlaneZ(centre.z),
+    };
+    let field = flow::sample(simulation.world_mut(), &spec).unwrap();
+    let stokeslet = PeriodicStokeslet::new(10.0, 1.0);
+    let force = Vec3::new(0.0, 0.0, -1.0);
+    let sigma2 = 1.0 / PI;
+    let identity = Matrix3::identity();
+    let compared: Vec<(Vec3, Vec3)> = field
+        .nodes
+        .iter()
+        .filter_map(|(node, u)| {
+            let at = Vec3::from([0, 1, 2].map(|d| node[d] as f64 * field.spacing[d]));
+            let mut r = at - centre;
+            r.iter_mut().for_each(|c| *c -= 10.0 * (*c / 10.0).round());
+            let d = r.norm();
+            (d >= 3.5).then(|| {
+                let rr = r * r.transpose() / (d * d);
+                let free = (identity + rr) / (8.0 * PI * d);
+                let envelope = (identity - 3.0 * rr) * (sigma2 / (8.0 * PI * d.powi(3)));
+                let expected = (free + envelope + stokeslet.regular_part(r)) * force;
+                (Vec3::from(*u), expected)
+            })
+        })
+        .collect();
+    let (u0, e0) = compared[0];
+    let worst = compared
+        .iter()
+        .map(|(u, e)| ((u - u0) - (e - e0)).norm())
+        .fold(0.0, f64::max);
+    let scale = compared.iter().map(|(_, e)| e.norm()).fold(0.0, f64::max);
+    println!("{} nodes: worst {worst:.3e} of {scale:.3e}", compared.len());
+    assert!(compared.len() > 500);
+    assert!(worst < 0.01 * scale, "worst {worst:.3e} of {scale:.3e}");
 }
