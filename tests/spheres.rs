@@ -161,10 +161,11 @@ fn the_sampled_flow_averaged_over_the_sphere_is_its_velocity() {
     assert!(plane.nodes.iter().zip(from_grid).all(|(a, b)| a == b));
 }
 
-/// Away from the sphere the sampled flow is the periodic Stokeslet G F with the Gaussian
-/// envelope's correction (sigma_D^2 / 2) lap G F (Hasimoto's Ewald sum in
-/// `validate::PeriodicStokeslet`), compared up to a uniform flow: differences between
-/// nodes, so the reference's additive constant drops out.
+/// Away from the sphere the sampled flow is the periodic Stokeslet G F smoothed by the
+/// force's Gaussian envelope, (1 + (sigma_D^2 / 2) lap) G F: the free-space part in closed
+/// form, the periodic part H + (sigma_D^2 / 2) lap H from Hasimoto's Ewald sum
+/// (`validate::PeriodicStokeslet`; lap H carries the uniform back-flow of the mean
+/// pressure gradient).
 #[test]
 fn the_sampled_flow_is_the_regularised_periodic_stokeslet_away_from_the_sphere() {
     let resolved = scene(SEDIMENTING);
@@ -180,9 +181,11 @@ fn the_sampled_flow_is_the_regularised_periodic_stokeslet_away_from_the_sphere()
     let force = Vec3::new(0.0, 0.0, -1.0);
     let sigma2 = 1.0 / PI;
     let identity = Matrix3::identity();
+    // Every third node keeps the Ewald sums (and their finite differences) quick.
     let compared: Vec<(Vec3, Vec3)> = field
         .nodes
         .iter()
+        .step_by(3)
         .filter_map(|(node, u)| {
             let at = Vec3::from([0, 1, 2].map(|d| node[d] as f64 * field.spacing[d]));
             let mut r = at - centre;
@@ -192,18 +195,18 @@ fn the_sampled_flow_is_the_regularised_periodic_stokeslet_away_from_the_sphere()
                 let rr = r * r.transpose() / (d * d);
                 let free = (identity + rr) / (8.0 * PI * d);
                 let envelope = (identity - 3.0 * rr) * (sigma2 / (8.0 * PI * d.powi(3)));
-                let expected = (free + envelope + stokeslet.regular_part(r)) * force;
+                let periodic = stokeslet.pair_correction(r, sigma2)[0];
+                let expected = (free + envelope + periodic) * force;
                 (Vec3::from(*u), expected)
             })
         })
         .collect();
-    let (u0, e0) = compared[0];
     let worst = compared
         .iter()
-        .map(|(u, e)| ((u - u0) - (e - e0)).norm())
+        .map(|(u, e)| (u - e).norm())
         .fold(0.0, f64::max);
     let scale = compared.iter().map(|(_, e)| e.norm()).fold(0.0, f64::max);
     println!("{} nodes: worst {worst:.3e} of {scale:.3e}", compared.len());
-    assert!(compared.len() > 500);
-    assert!(worst < 0.01 * scale, "worst {worst:.3e} of {scale:.3e}");
+    assert!(compared.len() > 200);
+    assert!(worst < 1e-4 * scale, "worst {worst:.3e} of {scale:.3e}");
 }
