@@ -156,6 +156,7 @@ impl Simulation {
             viscosity: scene.viscosity,
         });
         world.insert_resource(PeriodicBox(scene.periodic_box));
+        world.insert_resource(PlanarMotion(scene.scene.planar_motion));
         world.insert_resource(SolverConfig {
             tolerance: solver.tolerance,
             kinematic_tolerance: solver.kinematic_tolerance,

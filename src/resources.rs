@@ -48,6 +48,10 @@ pub struct Fluid {
     pub viscosity: f64,
 }
 
+/// Whether motion is kept in planes z = const (`Scene::planar_motion`).
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanarMotion(pub bool);
+
 /// The triply periodic box, if any (edges along x, y, z).
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
 pub struct PeriodicBox(pub Option<[f64; 3]>);

@@ -210,3 +210,31 @@ fn the_sampled_flow_is_the_regularised_periodic_stokeslet_away_from_the_sphere()
     assert!(compared.len() > 200);
     assert!(worst < 1e-4 * scale, "worst {worst:.3e} of {scale:.3e}");
 }
+
+#[test]
+fn planar_motion_removes_the_out_of_plane_velocity_and_keeps_the_rest() {
+    let text = |planar: bool| {
+        format!(
+            r#"Scene(
+                worms: [],
+                planar_motion: {planar},
+                spheres: [(center: (0.0, 0.0, 0.0), force: (1.0, 0.0, -1.0))],
+                hydrodynamics: Rpy,
+                time: (step: Dt(0.1), duration: Time(1.0)),
+            )"#
+        )
+    };
+    let final_state = |planar: bool| {
+        let resolved = scene(&text(planar));
+        let mut simulation = Simulation::new(&resolved).unwrap();
+        run(&mut simulation, resolved.steps);
+        spheres(&simulation)[0]
+    };
+    let (free, _) = final_state(false);
+    let (planar, velocity) = final_state(true);
+    let drift = 1.0 / (6.0 * PI);
+    assert!((free.z + drift).abs() < 1e-12, "free sphere at {free:?}");
+    assert_eq!(planar.z, 0.0);
+    assert_eq!(velocity.z, 0.0);
+    assert!((planar.x - drift).abs() < 1e-12 && (velocity.x - drift).abs() < 1e-12);
+}

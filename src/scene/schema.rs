@@ -35,6 +35,14 @@ pub struct Scene {
     /// optional constant force and torque. Default: none.
     #[serde(default)]
     pub spheres: Vec<SphereSpec>,
+    /// Keep the motion planar: after each mobility solve the velocities' z components and
+    /// the angular velocities' x and y components are removed, so every bead and sphere
+    /// stays in the plane z = const it starts in and tangents stay in the x-y plane (the
+    /// paper's motion is planar). With spherical pillars the plane is an unstable
+    /// equilibrium: round-off grows into out-of-plane motion unless it is removed.
+    /// Default: false.
+    #[serde(default)]
+    pub planar_motion: bool,
     /// The hydrodynamics backend. Default: `Rpy`.
     #[serde(default)]
     pub hydrodynamics: HydrodynamicsSpec,

@@ -1,13 +1,16 @@
 //! The `Hydrodynamics` stage of each constraint iteration: one mobility solve of the
 //! current iterate's total loads, at the accepted positions for the explicit schemes and
 //! at the iterate's positions for the implicit one, through whichever backend the scene
-//! chose, with the pillars held still when the scene has any.
+//! chose, with the pillars held still when the scene has any, and projected onto planar
+//! motion when the scene asks for it.
 
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
 use crate::health::deepest_pillar_contact;
 use crate::mobility::Loads;
-use crate::resources::{Failure, Hydrodynamics, PeriodicBox, SolverConfig, StepDiagnostics};
+use crate::resources::{
+    Failure, Hydrodynamics, PeriodicBox, PlanarMotion, SolverConfig, StepDiagnostics,
+};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
@@ -18,6 +21,7 @@ pub fn mobility_solve(
     mut backend: ResMut<Hydrodynamics>,
     hold: Option<ResMut<PillarHold>>,
     periodic_box: Res<PeriodicBox>,
+    planar: Res<PlanarMotion>,
     mut diagnostics: ResMut<StepDiagnostics>,
     mut failure: ResMut<Failure>,
 ) {
@@ -61,5 +65,12 @@ pub fn mobility_solve(
     match solved {
         Ok(solves) => diagnostics.mobility_solves += solves,
         Err(error) => failure.0 = Some(StepFailure::Hydrodynamics(error)),
+    }
+    if planar.0 {
+        motion.velocities.iter_mut().for_each(|v| v.z = 0.0);
+        motion.angular_velocities.iter_mut().for_each(|w| {
+            w.x = 0.0;
+            w.y = 0.0;
+        });
     }
 }
