@@ -14,7 +14,8 @@ use crate::resources::{
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
-/// Solve (F, T) -> (V, Omega) for every bead.
+/// Solve (F, T) -> (V, Omega) for every bead and sphere.
+#[allow(clippy::too_many_arguments)]
 pub fn mobility_solve(
     config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
