@@ -24,31 +24,15 @@ fn parquet_output_reads_back_in_pyarrow_and_polars() {
                 "frame_interval: PerPeriod(20), frames_per_part: 100",
                 "frame_interval: Steps(15), frames_per_part: 4",
             );
-    std::fs::write(&scene, text).unwrap();
-    let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
-        .arg("run")
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .arg("--overwrite")
-        .status()
-        .unwrap();
-    assert!(status.success(), "wormsim run failed: {status}");
+    run_scene(&scene, text, &out);
     let parts = std::fs::read_dir(out.join("beads")).unwrap().count();
     assert_eq!(parts, 6, "21 frames in parts of 4 make 6 parts");
-    let output = Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_output.py"))
-        .arg(&out)
-        .args([
+    check_with_python(
+        "check_output.py",
+        &out,
+        &[
             "--frames", "21", "--beads", "30", "--worms", "2", "--steps", "300",
-        ])
-        .output()
-        .unwrap();
-    println!("{}", String::from_utf8_lossy(&output.stdout));
-    assert!(
-        output.status.success(),
-        "check_output.py: {}",
-        String::from_utf8_lossy(&output.stderr)
+        ],
     );
 }
 
@@ -70,20 +54,11 @@ fn sphere_pillar_and_flow_tables_read_back_in_pyarrow_and_polars() {
         time: (step: Dt(1.0), duration: Time(10.0)),
         output: (frame_interval: Steps(2), flow: (region: PlaneZ(10.0))),
     )"#;
-    std::fs::write(&scene, text).unwrap();
-    let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
-        .arg("run")
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .arg("--overwrite")
-        .status()
-        .unwrap();
-    assert!(status.success(), "wormsim run failed: {status}");
-    let output = Command::new(python())
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_bodies.py"))
-        .arg(&out)
-        .args([
+    run_scene(&scene, text, &out);
+    check_with_python(
+        "check_bodies.py",
+        &out,
+        &[
             "--frames",
             "6",
             "--spheres",
@@ -92,13 +67,40 @@ fn sphere_pillar_and_flow_tables_read_back_in_pyarrow_and_polars() {
             "1",
             "--plane-nodes",
             "5184",
-        ])
+        ],
+    );
+}
+
+/// Write `text` to `scene` and run it into `out` with the real binary.
+fn run_scene(scene: &Path, text: impl AsRef<str>, out: &Path) {
+    std::fs::write(scene, text.as_ref()).unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_wormsim"))
+        .arg("run")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .arg("--overwrite")
+        .status()
+        .unwrap();
+    assert!(status.success(), "wormsim run failed: {status}");
+}
+
+/// Run `tests/python/<script> OUT ARGS..` and require it to pass.
+fn check_with_python(script: &str, out: &Path, args: &[&str]) {
+    let output = Command::new(python())
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/python")
+                .join(script),
+        )
+        .arg(out)
+        .args(args)
         .output()
         .unwrap();
     println!("{}", String::from_utf8_lossy(&output.stdout));
     assert!(
         output.status.success(),
-        "check_bodies.py: {}",
+        "{script}: {}",
         String::from_utf8_lossy(&output.stderr)
     );
 }
