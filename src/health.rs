@@ -6,10 +6,9 @@
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
-use crate::components::{Fixed, Position, Radius};
 use crate::engine::StepFailure;
 use crate::resources::{Failure, PeriodicBox};
-use crate::scene::resolve::separation;
+use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// The first bead (in particle order) whose new position or tangent is not finite.
@@ -30,56 +29,23 @@ fn first_non_finite(positions: &[Vec3], tangents: &[Vec3]) -> Option<StepFailure
         })
 }
 
-/// The deepest overlap of a particle with a pillar (centre distance below a + R), if
-/// any, reported as found by `stage`.
-pub fn deepest_pillar_contact(
-    stage: &'static str,
-    positions: &[Vec3],
-    radii: &[f64],
-    pillars: &[(usize, Vec3, f64)],
-    periodic_box: Option<[f64; 3]>,
-) -> Option<StepFailure> {
-    let mut deepest: Option<StepFailure> = None;
-    let mut depth = 0.0;
-    for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
-        for &(pillar, centre, radius) in pillars {
-            let distance = separation(*y, centre, periodic_box).norm();
-            let contact = a + radius;
-            if contact - distance > depth {
-                depth = contact - distance;
-                deepest = Some(StepFailure::PillarContact {
-                    stage,
-                    particle,
-                    pillar,
-                    distance,
-                    contact,
-                });
-            }
-        }
-    }
-    deepest
-}
-
 /// End of `Constraint`: check the converged iterate (the configuration `Commit` would
 /// accept).
 pub fn check_converged_iterate(
     arrays: Res<SolverArrays>,
     periodic_box: Res<PeriodicBox>,
-    pillars: Query<(&Fixed, &Position, &Radius)>,
+    pillars: Option<Res<PillarHold>>,
     mut failure: ResMut<Failure>,
 ) {
-    let pillars: Vec<(usize, Vec3, f64)> = pillars
-        .iter()
-        .map(|(fixed, position, radius)| (fixed.pillar_index, position.0, radius.0))
-        .collect();
     let found = first_non_finite(&arrays.trial_positions, &arrays.trial_tangents).or_else(|| {
-        deepest_pillar_contact(
-            "Commit",
-            &arrays.trial_positions,
-            &arrays.radii,
-            &pillars,
-            periodic_box.0,
-        )
+        pillars.and_then(|pillars| {
+            pillars.deepest_contact(
+                "Commit",
+                &arrays.trial_positions,
+                &arrays.radii,
+                periodic_box.0,
+            )
+        })
     });
     if found.is_some() {
         failure.0 = found;
@@ -113,14 +79,14 @@ mod tests {
     /// Of two overlapping beads the deeper one is reported; touching is not an overlap.
     #[test]
     fn the_deepest_pillar_overlap_is_reported() {
-        let pillars = [(0, Vec3::zeros(), 2.0)];
+        let pillars = PillarHold::new(vec![Vec3::zeros()], vec![2.0]);
         let radii = [1.0; 3];
         let positions = [
             Vec3::new(3.0, 0.0, 0.0),
             Vec3::new(0.0, 2.9, 0.0),
             Vec3::new(0.0, 0.0, -2.5),
         ];
-        let failure = deepest_pillar_contact("Commit", &positions, &radii, &pillars, None);
+        let failure = pillars.deepest_contact("Commit", &positions, &radii, None);
         assert!(
             matches!(
                 failure,
@@ -134,7 +100,7 @@ mod tests {
             "{failure:?}"
         );
         assert_eq!(
-            deepest_pillar_contact("Commit", &positions[..1], &radii, &pillars, None),
+            pillars.deepest_contact("Commit", &positions[..1], &radii, None),
             None
         );
     }

@@ -11,7 +11,7 @@
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::{
-    BarrierStrength, BeadOf, Fixed, Force, ParticleIndex, Position, Radius, Sphere, WormIndex,
+    BarrierStrength, BeadOf, Fixed, Force, ParticleIndex, Position, Radius, Sphere,
 };
 use crate::scene::resolve::separation;
 use bevy_ecs::prelude::*;
@@ -76,31 +76,17 @@ impl BarrierBodies {
     /// The bodies of `world`: beads and spheres by `ParticleIndex`, pillars by
     /// `Fixed::pillar_index`.
     pub fn from_world(world: &mut World, range: f64, periodic_box: Option<[f64; 3]>) -> Self {
-        let mut moving: Vec<(usize, Kind)> = Vec::new();
         let mut beads = world.query::<(&ParticleIndex, &BeadOf)>();
-        let strengths: Vec<(usize, usize, usize)> = beads
+        let mut moving: Vec<(usize, Kind)> = beads
             .iter(world)
-            .map(|(p, of)| (p.0, of.worm_index, of.index))
+            .map(|(p, of)| {
+                let force = world.get::<BarrierStrength>(of.worm).map_or(0.0, |s| s.0);
+                (p.0, Kind::Bead(of.worm_index, of.index, force))
+            })
             .collect();
-        let mut worm_strengths = world.query::<(&WormIndex, &BarrierStrength)>();
-        let worm_force: Vec<(usize, f64)> = worm_strengths
-            .iter(world)
-            .map(|(w, s)| (w.0, s.0))
-            .collect();
-        for (p, worm, index) in strengths {
-            let force = worm_force
-                .iter()
-                .find(|(w, _)| *w == worm)
-                .map(|(_, f)| *f)
-                .unwrap_or(0.0);
-            moving.push((p, Kind::Bead(worm, index, force)));
-        }
-        let mut spheres = world.query::<(&ParticleIndex, &BarrierStrength, &Sphere)>();
-        moving.extend(
-            spheres
-                .iter(world)
-                .map(|(p, s, _)| (p.0, Kind::Sphere(s.0))),
-        );
+        let mut spheres =
+            world.query_filtered::<(&ParticleIndex, &BarrierStrength), With<Sphere>>();
+        moving.extend(spheres.iter(world).map(|(p, s)| (p.0, Kind::Sphere(s.0))));
         moving.sort_by_key(|(p, _)| *p);
         let mut pillars: Vec<(usize, Vec3, f64)> = world
             .query::<(&Fixed, &Position, &Radius)>()
@@ -158,23 +144,21 @@ impl BarrierBodies {
         forces: &mut [Vec3],
         mut reactions: Option<&mut [Vec3]>,
     ) {
-        let pillars = self
-            .pillar_centres
-            .iter()
-            .zip(&self.pillar_radii)
-            .map(|(y, r)| (Kind::Pillar, *y, *r));
-        let bodies: Vec<(Kind, Vec3, f64)> = moving
-            .iter()
-            .zip(positions.iter().zip(radii))
-            .map(|(kind, (y, r))| (*kind, *y, *r))
-            .chain(pillars)
-            .collect();
-        for (n, &(kind, position, radius)) in bodies[..moving.len()].iter().enumerate() {
-            let mut total = Vec3::zeros();
-            for (m, &(other, other_position, other_radius)) in bodies.iter().enumerate() {
-                if m == n {
-                    continue;
+        let count = moving.len() + self.pillar_centres.len();
+        let body = |k: usize| -> (Kind, Vec3, f64) {
+            match moving.get(k) {
+                Some(kind) => (*kind, positions[k], radii[k]),
+                None => {
+                    let p = k - moving.len();
+                    (Kind::Pillar, self.pillar_centres[p], self.pillar_radii[p])
                 }
+            }
+        };
+        for (n, force_on_n) in forces.iter_mut().enumerate().take(moving.len()) {
+            let (kind, position, radius) = body(n);
+            let mut total = Vec3::zeros();
+            for m in (0..count).filter(|&m| m != n) {
+                let (other, other_position, other_radius) = body(m);
                 let Some(force_ref) = pair_force_ref(kind, other) else {
                     continue;
                 };
@@ -187,7 +171,7 @@ impl BarrierBodies {
                     reactions[m - moving.len()] -= force;
                 }
             }
-            forces[n] += total;
+            *force_on_n += total;
         }
     }
 }

@@ -259,7 +259,7 @@ struct WormModel<'a> {
     external_forces: &'a [Vec3],
     external_torques: &'a [Vec3],
     mobility: DMatrix<f64>,
-    radius: f64,
+    radii: &'a [f64],
     barrier: &'a BarrierBodies,
     step: &'a ImplicitStep,
     multiplier_scale: f64,
@@ -277,11 +277,10 @@ impl WormModel<'_> {
             self.external_torques,
             self.step.time,
         );
-        let radii = vec![self.radius; beads];
         self.barrier.add_forces_within(
             self.worm.beads.clone(),
             &iterate.positions,
-            &radii,
+            self.radii,
             &mut forces,
         );
         let loads = DVector::from_iterator(
@@ -426,7 +425,7 @@ pub fn start_implicit_solve(
                         &arrays.positions[range.clone()],
                         arrays.radii[range.start],
                     ),
-                    radius: arrays.radii[range.start],
+                    radii: &arrays.radii[range.clone()],
                     barrier: &barrier,
                     step: &targets,
                     multiplier_scale: targets.multiplier_scales[w],

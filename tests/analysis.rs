@@ -126,6 +126,18 @@ fn analysis_value(out: &Path, name: &str) -> Vec<f64> {
     read_f64(&out.join("analysis.parquet"), &[name]).remove(0)
 }
 
+/// The rows of `OUT/analysis.parquet`.
+fn analysis_batch(out: &Path) -> arrow_array::RecordBatch {
+    let file = std::fs::File::open(out.join("analysis.parquet")).unwrap();
+    ParquetRecordBatchReaderBuilder::try_new(file)
+        .unwrap()
+        .build()
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+}
+
 /// Width, height and whether more than one colour appears, of a PNG.
 fn decode_png(path: &Path) -> (u32, u32, bool) {
     let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
@@ -212,14 +224,7 @@ fn free_swimmer_speed_and_efficiency() {
     let efficiency = analysis_value(&run, "efficiency")[0];
     assert!(efficiency > 0.0 && efficiency < 1.0, "{efficiency}");
     // No pillars: the heading only, no lattice fields.
-    let file = std::fs::File::open(run.join("analysis.parquet")).unwrap();
-    let batch = ParquetRecordBatchReaderBuilder::try_new(file)
-        .unwrap()
-        .build()
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap();
+    let batch = analysis_batch(&run);
     assert!(batch.column_by_name("lattice").unwrap().is_null(0));
     assert!(batch.column_by_name("locked").unwrap().is_null(0));
 }
@@ -233,14 +238,7 @@ fn sweep_root_gives_a_row_per_run_with_its_field() {
     let (code, text) = wormsim(&["analyze", root.to_str().unwrap()]);
     assert_eq!(code, 0, "{text}");
     assert_eq!(analysis_value(&root, "a"), vec![1.0, 2.0]);
-    let file = std::fs::File::open(root.join("analysis.parquet")).unwrap();
-    let batch = ParquetRecordBatchReaderBuilder::try_new(file)
-        .unwrap()
-        .build()
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap();
+    let batch = analysis_batch(&root);
     let runs = batch.column_by_name("run").unwrap();
     let runs = runs.as_any().downcast_ref::<StringArray>().unwrap();
     assert_eq!((runs.value(0), runs.value(1)), ("a=1", "a=2"));

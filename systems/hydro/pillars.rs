@@ -10,8 +10,10 @@
 
 use crate::Vec3;
 use crate::components::{Fixed, Holding};
+use crate::engine::StepFailure;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, assemble_mobility};
 use crate::resources::StepDiagnostics;
+use crate::scene::resolve::separation;
 use crate::systems::barrier::BarrierBodies;
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
@@ -76,6 +78,37 @@ impl PillarHold {
     /// The pillar radii.
     pub fn radii(&self) -> &[f64] {
         &self.radii
+    }
+
+    /// The deepest overlap of a particle at `positions` (radii `radii`, nearest images in
+    /// `periodic_box`) with a pillar, centre distance below a + R, reported as found by
+    /// `stage`.
+    pub fn deepest_contact(
+        &self,
+        stage: &'static str,
+        positions: &[Vec3],
+        radii: &[f64],
+        periodic_box: Option<[f64; 3]>,
+    ) -> Option<StepFailure> {
+        let mut deepest = None;
+        let mut depth = 0.0;
+        for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
+            for (pillar, (centre, radius)) in self.centres.iter().zip(&self.radii).enumerate() {
+                let distance = separation(*y, *centre, periodic_box).norm();
+                let contact = a + radius;
+                if contact - distance > depth {
+                    depth = contact - distance;
+                    deepest = Some(StepFailure::PillarContact {
+                        stage,
+                        particle,
+                        pillar,
+                        distance,
+                        contact,
+                    });
+                }
+            }
+        }
+        deepest
     }
 
     /// Whether there are no pillars.

@@ -6,7 +6,6 @@
 
 use crate::arrays::SolverArrays;
 use crate::engine::StepFailure;
-use crate::health::deepest_pillar_contact;
 use crate::mobility::Loads;
 use crate::resources::{
     Failure, Hydrodynamics, PeriodicBox, PlanarMotion, SolverConfig, StepDiagnostics,
@@ -49,12 +48,8 @@ pub fn mobility_solve(
         Some(mut hold) => {
             // A particle inside a pillar has no meaningful mobility: the step was too long
             // for the barrier to act (it is retried in substeps).
-            let pillars: Vec<_> = (0..hold.len())
-                .map(|p| (p, hold.centres()[p], hold.radii()[p]))
-                .collect();
-            let positions = loads.positions;
             if let Some(contact) =
-                deepest_pillar_contact("Hydrodynamics", positions, radii, &pillars, periodic_box.0)
+                hold.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
             {
                 failure.0 = Some(contact);
                 return;

@@ -425,6 +425,18 @@ impl Fcm {
         Ok(())
     }
 
+    /// Check `loads`, place the particles and set each one's force and torque source.
+    fn load_sources(&mut self, loads: &Loads<'_>) -> Result<(), MobilityError> {
+        check_loads(loads)?;
+        self.match_radii(loads.radii)?;
+        self.place(loads.positions);
+        for (p, s) in self.sources.iter_mut().enumerate() {
+            *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into())
+                .to_storage(self.order);
+        }
+        Ok(())
+    }
+
     /// Wrap positions into the box and evaluate every stencil there.
     fn place(&mut self, positions: &[Vec3]) {
         let lengths = self.grid.lengths;
@@ -587,18 +599,15 @@ impl Fcm {
         loads: &Loads<'_>,
         plane_z: Option<f64>,
     ) -> Result<FlowField, MobilityError> {
-        check_loads(loads)?;
-        self.match_radii(loads.radii)?;
-        self.place(loads.positions);
+        self.load_sources(loads)?;
+        // Add the stresslets of the last solve of these loads (zero without them).
         for p in 0..loads.len() {
-            let mut source = Source::force_torque(loads.forces[p].into(), loads.torques[p].into());
-            let stresslet = self.stresslet(p);
-            for (row, s) in source.dipole.iter_mut().zip(stresslet) {
+            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
+            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
                 for (d, s) in row.iter_mut().zip(s) {
                     *d += s;
                 }
             }
-            self.sources[p] = source.to_storage(self.order);
         }
         let cells = self.cells();
         let spacing = self.spacing();
@@ -670,17 +679,11 @@ impl Mobility for Fcm {
     }
 
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
-        check_loads(loads)?;
-        self.match_radii(loads.radii)?;
         self.stats = FcmSolveStats {
             stresslet_converged: true,
             ..FcmSolveStats::default()
         };
-        self.place(loads.positions);
-        for (p, s) in self.sources.iter_mut().enumerate() {
-            *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into())
-                .to_storage(self.order);
-        }
+        self.load_sources(loads)?;
         self.solve_sources();
         motion.reset(loads.len());
         for (p, m) in self.moments.iter().enumerate() {
