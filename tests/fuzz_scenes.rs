@@ -11,8 +11,8 @@
 //!
 //! By default a fixed number of cases ([`DEFAULT_CASES`], 15-30 s in release) run
 //! from a fixed seed, so a run is reproducible. `WORMSIM_FUZZ_SECONDS=60` runs for that
-//! long instead; `WORMSIM_FUZZ_SEED=n` picks another sequence. CI runs
-//! `WORMSIM_FUZZ_SECONDS=60 cargo test --release --test fuzz_scenes`. A failing input is
+//! long instead; `WORMSIM_FUZZ_SEED=n` picks another sequence (for a longer search:
+//! `WORMSIM_FUZZ_SECONDS=60 cargo test --release --test fuzz_scenes`). A failing input is
 //! written to `$CARGO_TARGET_TMPDIR/fuzz_failures/` and named in the failure message; once
 //! fixed, add it to the corpus.
 

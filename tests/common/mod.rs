@@ -3,8 +3,10 @@
 
 #![allow(dead_code)]
 
+pub mod python_env;
+
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use wormsim::scene::{self, ResolvedScene};
 use wormsim::{Simulation, Vec3};
 
@@ -64,41 +66,24 @@ pub fn free_swimmer_speed(
     (displacement.norm() / 33.0, displacement, worst)
 }
 
-/// The Python interpreter with pyarrow and polars: `$WORMSIM_PYTHON` if set, else a
-/// virtual environment made once under `target/py-venv` with the pinned packages of
-/// tests/python/requirements.txt.
+/// The Python interpreter with the pinned packages of tests/python/requirements.txt
+/// (pyarrow, polars): `$WORMSIM_PYTHON` if set, else the virtual environment
+/// `target/py-venv`, made once (see [`python_env`]) and reused while it is complete and
+/// its requirements are unchanged. Panics with a one-line reason if it cannot be made.
 pub fn python() -> PathBuf {
     if let Some(p) = std::env::var_os("WORMSIM_PYTHON") {
         return PathBuf::from(p);
     }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let venv = root.join("target/py-venv");
-    let interpreter = venv.join("bin/python");
-    let ready = Command::new(&interpreter)
-        .args(["-c", "import pyarrow, polars"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ready {
-        let made = Command::new("python3")
-            .arg("-m")
-            .arg("venv")
-            .arg(&venv)
-            .status();
-        assert!(
-            made.is_ok_and(|s| s.success()),
-            "python3 -m venv {} failed",
-            venv.display()
-        );
-        let installed = Command::new(&interpreter)
-            .args(["-m", "pip", "install", "--quiet", "-r"])
-            .arg(root.join("tests/python/requirements.txt"))
-            .status();
-        assert!(
-            installed.is_ok_and(|s| s.success()),
-            "installing pyarrow and polars into {} failed (set WORMSIM_PYTHON to an \
-             interpreter that has them)",
-            venv.display()
-        );
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("the target directory holds CARGO_TARGET_TMPDIR");
+    let requirements = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/requirements.txt");
+    match python_env::ensure(
+        &target.join("py-venv"),
+        &requirements,
+        OsStr::new("python3"),
+    ) {
+        Ok((interpreter, _)) => interpreter,
+        Err(reason) => panic!("{reason}"),
     }
-    interpreter
 }
