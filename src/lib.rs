@@ -38,10 +38,13 @@ pub mod output;
 pub mod render;
 pub mod resources;
 pub mod run;
+pub mod run_lock;
 pub mod scene;
 pub mod schedule;
 pub mod signals;
+pub mod slurm;
 pub mod snapshot;
+pub mod status;
 pub mod sweep;
 #[path = "../systems/mod.rs"]
 pub mod systems;

@@ -102,6 +102,15 @@ enum Command {
         /// Worker threads of each run (default: cores / jobs, at least 1).
         #[arg(long)]
         threads: Option<usize>,
+        #[command(flatten)]
+        slurm: SlurmArgs,
+    },
+    /// What each run of a sweep root (or one run directory) is doing: finished, running,
+    /// stopped (resumable), failed (with its error), interrupted or not started; read
+    /// from the directories alone.
+    Status {
+        /// A sweep root or a run directory.
+        out: PathBuf,
     },
     /// Per-run speed, heading, lattice locking and efficiency of a run or a sweep root;
     /// printed and written to OUT/analysis.parquet.
@@ -125,6 +134,54 @@ enum Command {
     },
 }
 
+/// `wormsim sweep --slurm` and the sbatch options it maps to (see docs/cluster.md).
+#[derive(clap::Args, Debug)]
+struct SlurmArgs {
+    /// Write a Slurm job array (one task per unfinished variant) instead of running here.
+    #[arg(long)]
+    slurm: bool,
+    /// Submit the array with sbatch and print its job id.
+    #[arg(long, requires = "slurm")]
+    submit: bool,
+    /// sbatch --partition.
+    #[arg(long, requires = "slurm")]
+    partition: Option<String>,
+    /// sbatch --time (e.g. 2:00:00).
+    #[arg(long, requires = "slurm")]
+    time: Option<String>,
+    /// sbatch --cpus-per-task, also each run's --threads (default 1).
+    #[arg(long, requires = "slurm")]
+    cpus_per_task: Option<usize>,
+    /// At most this many tasks at once (sbatch --array=..%K).
+    #[arg(long, requires = "slurm")]
+    array_limit: Option<usize>,
+    /// sbatch --account.
+    #[arg(long, requires = "slurm")]
+    account: Option<String>,
+    /// Seconds before the time limit at which a task checkpoints and requeues itself
+    /// (sbatch --signal=B:USR1@S; default 120).
+    #[arg(long, requires = "slurm")]
+    signal_seconds: Option<u32>,
+    /// Another sbatch option, passed through (e.g. --sbatch-arg=--mem=4G). Repeatable.
+    #[arg(long = "sbatch-arg", requires = "slurm", allow_hyphen_values = true)]
+    sbatch_args: Vec<String>,
+}
+
+impl SlurmArgs {
+    fn options(self) -> Option<wormsim::slurm::SlurmOptions> {
+        self.slurm.then(|| wormsim::slurm::SlurmOptions {
+            submit: self.submit,
+            partition: self.partition,
+            time: self.time,
+            cpus_per_task: self.cpus_per_task,
+            array_limit: self.array_limit,
+            account: self.account,
+            signal_seconds: self.signal_seconds,
+            extra: self.sbatch_args,
+        })
+    }
+}
+
 /// Exit code for bad input.
 const BAD_INPUT: u8 = 2;
 /// Exit code for a run that failed.
@@ -140,13 +197,16 @@ fn main() -> ExitCode {
             out,
             jobs,
             threads,
+            slurm,
         } => ExitCode::from(wormsim::sweep::sweep(&wormsim::sweep::SweepOptions {
             scene,
             set,
             out,
             jobs,
             threads,
+            slurm: slurm.options(),
         })),
+        Command::Status { out } => finish_report(wormsim::status::report(&out)),
         Command::Validate { full } => validate(full),
         Command::Analyze {
             out,
@@ -335,7 +395,7 @@ fn analyze(
 }
 
 /// Print an analysis command's text, or its error with exit code 2.
-fn finish_report(result: Result<String, wormsim::analysis::AnalysisError>) -> ExitCode {
+fn finish_report(result: Result<String, impl std::fmt::Display>) -> ExitCode {
     match result {
         Ok(text) => {
             emit(&text);

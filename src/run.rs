@@ -13,6 +13,7 @@ use crate::engine::{BuildError, Simulation, StepError};
 use crate::memory::{self, MemoryError};
 use crate::output::{self, OutputError, TABLES};
 use crate::resources::StepDiagnostics;
+use crate::run_lock::{self, LockError, RunLock};
 use crate::scene::{ResolvedScene, SceneError};
 use crate::signals::{Signal, Stop};
 use crate::snapshot::SnapshotMismatch;
@@ -69,6 +70,9 @@ pub enum RunError {
     /// A step failed.
     #[error("{0}")]
     Step(#[from] StepError),
+    /// Another process writes the directory, or it cannot be locked.
+    #[error("{0}")]
+    Locked(#[from] LockError),
 }
 
 impl RunError {
@@ -156,6 +160,8 @@ pub struct Run {
     pub totals: RunTotals,
     /// Set when the run continues from a checkpoint.
     pub resumed: Option<Resumed>,
+    /// This process's lock on the directory, held for the run's lifetime.
+    _lock: RunLock,
 }
 
 /// What [`start`] or [`resume`] found.
@@ -229,6 +235,31 @@ pub enum RunOutcome {
     },
 }
 
+/// The file a failed run leaves in its directory: the error, one line. A later start or
+/// resume removes it.
+pub const FAILURE_FILE: &str = "wormsim.failed";
+
+/// The error recorded by a run of `directory` that failed, if its last attempt did.
+pub fn recorded_failure(directory: &Path) -> Option<String> {
+    std::fs::read_to_string(directory.join(FAILURE_FILE))
+        .ok()
+        .map(|s| s.trim().to_string())
+}
+
+/// Create `directory` and take its lock, then forget an earlier attempt's failure.
+fn lock(directory: &Path) -> Result<RunLock, RunError> {
+    std::fs::create_dir_all(directory).map_err(|source| RunError::Unwritable {
+        path: directory.to_path_buf(),
+        source,
+    })?;
+    let lock = run_lock::acquire(directory)?;
+    let failure = directory.join(FAILURE_FILE);
+    match std::fs::remove_file(&failure) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io_error(&failure)(e)),
+        _ => Ok(lock),
+    }
+}
+
 /// Bytes written (and removed again) to prove the output location takes writes.
 const PROBE_BYTES: usize = 1 << 20;
 
@@ -299,10 +330,14 @@ pub fn start(
     existing: Existing,
     force: bool,
 ) -> Result<Start, RunError> {
+    if holds_run(directory) && existing == Existing::Refuse {
+        return Err(RunError::OutputExists(directory.to_path_buf()));
+    }
+    let lock = lock(directory)?;
     if holds_run(directory) {
         match existing {
             Existing::Refuse => return Err(RunError::OutputExists(directory.to_path_buf())),
-            Existing::Resume => return resume(directory, force, Some(&scene)),
+            Existing::Resume => return resume_locked(lock, directory, force, Some(&scene)),
             Existing::Overwrite => clear_run(directory)?,
         }
     }
@@ -316,6 +351,7 @@ pub fn start(
         directory: directory.to_path_buf(),
         totals,
         resumed: None,
+        _lock: lock,
     })))
 }
 
@@ -324,6 +360,19 @@ pub fn start(
 /// restored and the output continues with the next part of each table. `scene_file` is
 /// the scene a `run --resume` named, only to note whether it differs from the stored one.
 pub fn resume(
+    directory: &Path,
+    force: bool,
+    scene_file: Option<&ResolvedScene>,
+) -> Result<Start, RunError> {
+    if !checkpoint::path(directory).exists() {
+        return Err(RunError::NoCheckpoint(directory.to_path_buf()));
+    }
+    resume_locked(lock(directory)?, directory, force, scene_file)
+}
+
+/// [`resume`] with the directory's lock already held.
+fn resume_locked(
+    lock: RunLock,
     directory: &Path,
     force: bool,
     scene_file: Option<&ResolvedScene>,
@@ -354,6 +403,7 @@ pub fn resume(
         directory: directory.to_path_buf(),
         totals: saved.totals,
         resumed: Some(resumed),
+        _lock: lock,
     })))
 }
 
@@ -383,8 +433,22 @@ fn window_steps(scene: &ResolvedScene) -> u64 {
 /// Step `run` to the end of its scene, calling `on_step` after every step: a checkpoint
 /// whenever the output has just closed its parts, a clean stop (parts closed, checkpoint
 /// written) when `stop` asks, the output closed whatever happens and a final checkpoint
-/// at the end.
+/// at the end. A run that fails leaves its error in [`FAILURE_FILE`].
 pub fn run_to_end(
+    run: &mut Run,
+    stop: Stop,
+    on_step: impl FnMut(&Simulation),
+) -> Result<RunOutcome, RunError> {
+    let outcome = step_to_end(run, stop, on_step);
+    if let Err(e) = &outcome {
+        // Best effort: the run's own error is what the caller reports.
+        let _ = std::fs::write(run.directory.join(FAILURE_FILE), format!("{e}\n"));
+    }
+    outcome
+}
+
+/// [`run_to_end`] without recording a failure.
+fn step_to_end(
     run: &mut Run,
     stop: Stop,
     mut on_step: impl FnMut(&Simulation),

@@ -16,6 +16,8 @@ use crate::scene::locate::SourceMap;
 use crate::scene::overrides::{self, FieldPath, Override};
 use crate::scene::{self, schema::SweepSpec};
 use crate::signals::{Signal, Stop};
+use crate::slurm::{self, SlurmOptions, Task};
+use crate::status::PLAN_FILE;
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom};
 use std::os::unix::process::CommandExt;
@@ -45,6 +47,8 @@ pub struct SweepOptions {
     pub jobs: Option<usize>,
     /// Worker threads of each run (default: cores / jobs, at least 1).
     pub threads: Option<usize>,
+    /// Write (and optionally submit) a Slurm job array instead of running here.
+    pub slurm: Option<SlurmOptions>,
 }
 
 /// One swept field and its values (RON text).
@@ -79,6 +83,10 @@ struct Variant {
 /// A validated sweep.
 struct Plan {
     scene: PathBuf,
+    /// The scene file's text (before the variants' overrides).
+    scene_text: String,
+    /// The sweep's root directory.
+    root: PathBuf,
     variants: Vec<Variant>,
     jobs: usize,
     threads: usize,
@@ -87,8 +95,74 @@ struct Plan {
 /// Run the sweep; returns the exit code: 0 every variant finished, 1 one failed, 2 bad
 /// input, 130/143 stopped by a signal.
 pub fn sweep(options: &SweepOptions) -> u8 {
-    match plan(options) {
-        Ok(plan) => execute(&plan),
+    let planned = plan(options).and_then(|plan| write_plan_file(&plan).map(|()| plan));
+    let plan = match planned {
+        Ok(plan) => plan,
+        Err(message) => {
+            eprintln!("error: {message}");
+            return BAD_INPUT;
+        }
+    };
+    match &options.slurm {
+        Some(slurm) => submit_array(&plan, slurm),
+        None => execute(&plan),
+    }
+}
+
+/// List the variants in the root's [`PLAN_FILE`], for `wormsim status`.
+fn write_plan_file(plan: &Plan) -> Result<(), String> {
+    let path = plan.root.join(PLAN_FILE);
+    let mut text: String = plan.variants.iter().map(|v| format!("{}\n", v.label)).collect();
+    if text.is_empty() {
+        text.push('\n');
+    }
+    std::fs::create_dir_all(&plan.root)
+        .and_then(|()| std::fs::write(&path, text))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Write the Slurm job array of the unfinished variants (and submit it if asked).
+fn submit_array(plan: &Plan, options: &SlurmOptions) -> u8 {
+    let mut tasks = Vec::new();
+    for variant in &plan.variants {
+        if variant.state == State::Finished {
+            println!("{}: skipped (finished)", variant.label);
+            continue;
+        }
+        let directory = match std::path::absolute(&variant.directory) {
+            Ok(directory) => directory,
+            Err(e) => {
+                eprintln!("error: {}: {e}", variant.directory.display());
+                return BAD_INPUT;
+            }
+        };
+        tasks.push(Task {
+            label: variant.label.clone(),
+            directory,
+            arguments: variant.arguments.clone(),
+        });
+    }
+    if tasks.is_empty() {
+        println!("every variant is finished: nothing to submit");
+        return 0;
+    }
+    let root = std::path::absolute(&plan.root).unwrap_or_else(|_| plan.root.clone());
+    let name = plan
+        .scene
+        .file_name()
+        .map_or("scene.ron".into(), |n| n.to_string_lossy().to_string());
+    match slurm::prepare(options, &root, &name, &plan.scene_text, &tasks) {
+        Ok(submission) => {
+            for (i, task) in tasks.iter().enumerate() {
+                println!("array task {i}: {}", task.label);
+            }
+            println!("script: {}", submission.script.display());
+            match submission.job_id {
+                Some(id) => println!("submitted job {id} ({} tasks)", tasks.len()),
+                None => println!("submit it with: sbatch {}", submission.script.display()),
+            }
+            0
+        }
         Err(message) => {
             eprintln!("error: {message}");
             BAD_INPUT
@@ -291,8 +365,11 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
         .filter(|v| v.state != State::Finished)
         .count();
     let jobs = options.jobs.unwrap_or(cores).min(to_run).max(1);
+    let root = root.ok_or_else(|| "the sweep has no variants".to_string())?;
     Ok(Plan {
         scene: path.clone(),
+        scene_text: text,
+        root,
         variants,
         jobs,
         threads: options.threads.unwrap_or((cores / jobs).max(1)),

@@ -1,0 +1,241 @@
+//! Sweeps on a real Slurm: `.ci/slurm-up` starts a single-node cluster on this machine
+//! (installing Debian's slurm-wlm and munge when they are missing, which needs root), a
+//! 2 x 2 sweep is submitted with `wormsim sweep --slurm --submit`, the array runs, and
+//! the four variants read back as one polars frame. Then a long variant is requeued
+//! mid-run with `scontrol requeue`: its run checkpoints on the SIGTERM, the task starts
+//! again, resumes, and its output is bit-identical to an uninterrupted run. The daemons
+//! are stopped (by their pid files) when the test ends, pass or fail. If Slurm cannot be
+//! started the test fails with the reason; `WORMSIM_SLURM=skip` skips it, saying so.
+
+mod common;
+mod robust_support;
+
+use robust_support::{arg, assert_same_data, describe, fresh_dir, run, small_swimmer, write_scene};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+/// The longest the array may take to finish (the runs take seconds).
+const ARRAY_LIMIT: Duration = Duration::from_secs(300);
+
+/// A running test cluster, stopped when dropped.
+struct Cluster {
+    state: PathBuf,
+    conf: String,
+}
+
+impl Cluster {
+    /// Start the cluster, or `None` when the user skips the Slurm tests.
+    fn start() -> Option<Self> {
+        if std::env::var("WORMSIM_SLURM").is_ok_and(|v| v == "skip") {
+            eprintln!("skipped: WORMSIM_SLURM=skip");
+            return None;
+        }
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let state = Path::new(env!("CARGO_TARGET_TMPDIR")).join("slurm-state");
+        let output = Command::new(root.join(".ci/slurm-up"))
+            .arg(&state)
+            .output()
+            .expect("cannot run .ci/slurm-up");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        let conf = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("SLURM_CONF="))
+            .filter(|_| output.status.success())
+            .unwrap_or_else(|| {
+                // Stop whatever did start before failing.
+                let _ = Command::new(root.join(".ci/slurm-down")).arg(&state).status();
+                panic!(
+                    "cannot start the test Slurm cluster (set WORMSIM_SLURM=skip to skip \
+                     this test): {}",
+                    String::from_utf8_lossy(&output.stderr).trim()
+                )
+            })
+            .to_string();
+        Some(Self { state, conf })
+    }
+
+    /// A Slurm client command against this cluster.
+    fn command(&self, program: &str) -> Command {
+        let mut command = Command::new(program);
+        command.env("SLURM_CONF", &self.conf);
+        command
+    }
+
+    /// `wormsim ARGS` with this cluster's configuration.
+    fn wormsim(&self, dir: &Path, args: &[&str]) -> Output {
+        let output = robust_support::wormsim()
+            .current_dir(dir)
+            .env("SLURM_CONF", &self.conf)
+            .args(args)
+            .output()
+            .expect("cannot run wormsim");
+        assert!(output.status.success(), "{}", describe(&output));
+        output
+    }
+
+    /// The job id that `wormsim sweep --submit` printed.
+    fn submitted(output: &Output) -> String {
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("submitted job "))
+            .and_then(|rest| rest.split_whitespace().next())
+            .unwrap_or_else(|| panic!("no job id in: {stdout}"))
+            .to_string()
+    }
+
+    /// The states of the job's tasks still known to the controller.
+    fn states(&self, job: &str) -> Vec<String> {
+        let output = self
+            .command("squeue")
+            .args(["-h", "-j", job, "-o", "%T"])
+            .output()
+            .expect("squeue");
+        String::from_utf8_lossy(&output.stdout)
+            .lines()
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// Wait until no task of `job` is pending or running.
+    fn wait_done(&self, job: &str) {
+        let start = Instant::now();
+        while !self.states(job).is_empty() {
+            assert!(
+                start.elapsed() < ARRAY_LIMIT,
+                "job {job} still queued after {ARRAY_LIMIT:?}: {:?}",
+                self.states(job)
+            );
+            std::thread::sleep(Duration::from_millis(250));
+        }
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let down = Path::new(env!("CARGO_MANIFEST_DIR")).join(".ci/slurm-down");
+        let _ = Command::new(down).arg(&self.state).status();
+    }
+}
+
+#[test]
+fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
+    let Some(cluster) = Cluster::start() else {
+        return;
+    };
+    let dir = fresh_dir("slurm");
+    write_scene(&dir, "scene.ron", &small_swimmer(1.0));
+
+    // A 2 x 2 array; every variant finishes and reads back as one frame.
+    let fields = "worms.0.bending.WormNumber,worms.0.gait.amplitude_times_length";
+    let output = cluster.wormsim(
+        &dir,
+        &[
+            "sweep",
+            "scene.ron",
+            "--set",
+            "worms.0.bending.WormNumber=15.0,20.0",
+            "--set",
+            "worms.0.gait.amplitude_times_length=6.0,8.0",
+            "--out",
+            "grid",
+            "--slurm",
+            "--submit",
+        ],
+    );
+    let job = Cluster::submitted(&output);
+    cluster.wait_done(&job);
+    let status = cluster.wormsim(&dir, &["status", "grid"]);
+    let status = String::from_utf8_lossy(&status.stdout);
+    assert!(status.contains("4 runs: 4 finished"), "{status}");
+    let polars = Command::new(common::python())
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_sweep.py"))
+        .arg(dir.join("grid"))
+        .args(["--fields", fields, "--combinations", "4"])
+        .output()
+        .unwrap();
+    assert!(polars.status.success(), "{}", describe(&polars));
+    // Submitting again submits nothing: every variant is finished.
+    let again = cluster.wormsim(
+        &dir,
+        &[
+            "sweep",
+            "scene.ron",
+            "--set",
+            "worms.0.bending.WormNumber=15.0,20.0",
+            "--set",
+            "worms.0.gait.amplitude_times_length=6.0,8.0",
+            "--out",
+            "grid",
+            "--slurm",
+            "--submit",
+        ],
+    );
+    let again = String::from_utf8_lossy(&again.stdout);
+    assert!(again.contains("nothing to submit"), "{again}");
+
+    // A long variant, requeued once it has checkpointed: it resumes and ends identical to
+    // an uninterrupted run of the same scene.
+    write_scene(&dir, "long.ron", &small_swimmer(20.0));
+    let reference = dir.join("reference");
+    let local = run([
+        arg("run"),
+        dir.join("long.ron").as_os_str(),
+        arg("--out"),
+        reference.as_os_str(),
+    ]);
+    assert!(local.status.success(), "{}", describe(&local));
+    let output = cluster.wormsim(
+        &dir,
+        &[
+            "sweep",
+            "long.ron",
+            "--set",
+            "worms.0.bending.WormNumber=20.0",
+            "--out",
+            "requeue",
+            "--slurm",
+            "--submit",
+        ],
+    );
+    let job = Cluster::submitted(&output);
+    let variant = dir.join("requeue/worms.0.bending.WormNumber=20.0");
+    let start = Instant::now();
+    while !wormsim::checkpoint::path(&variant).exists() {
+        assert!(start.elapsed() < ARRAY_LIMIT, "the task never checkpointed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let task = format!("{job}_0");
+    let requeued = cluster
+        .command("scontrol")
+        .args(["requeue", &task])
+        .output()
+        .unwrap();
+    assert!(requeued.status.success(), "{}", describe(&requeued));
+    // Slurm holds a requeued job back for a while (BeginTime); release it now.
+    let start = Instant::now();
+    while cluster.states(&job) != ["PENDING"] {
+        assert!(start.elapsed() < ARRAY_LIMIT, "{:?}", cluster.states(&job));
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let released = cluster
+        .command("scontrol")
+        .args(["update", &format!("JobId={task}"), "StartTime=now"])
+        .output()
+        .unwrap();
+    assert!(released.status.success(), "{}", describe(&released));
+    cluster.wait_done(&job);
+
+    let logs: String = std::fs::read_dir(dir.join("requeue/slurm"))
+        .unwrap()
+        .flat_map(|submission| std::fs::read_dir(submission.unwrap().path()).unwrap())
+        .map(|f| f.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "out"))
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    assert!(logs.contains("wormsim exited 143"), "the run was not stopped cleanly: {logs}");
+    assert!(logs.contains("(restart 1)") && logs.contains("--resume"), "{logs}");
+    assert!(logs.trim_end().ends_with("wormsim exited 0"), "{logs}");
+    assert_same_data(&reference, &variant);
+}
