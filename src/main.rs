@@ -169,7 +169,7 @@ struct SlurmArgs {
 
 impl SlurmArgs {
     fn options(self) -> Option<wormsim::slurm::SlurmOptions> {
-        self.slurm.then(|| wormsim::slurm::SlurmOptions {
+        self.slurm.then_some(wormsim::slurm::SlurmOptions {
             submit: self.submit,
             partition: self.partition,
             time: self.time,

@@ -164,6 +164,11 @@ pub fn report(root: &Path) -> Result<String, String> {
         }
     }
     let counts: Vec<String> = counts.iter().map(|(w, n)| format!("{n} {w}")).collect();
-    lines.push(format!("{} runs: {}", statuses.len(), counts.join(", ")));
+    let plural = if statuses.len() == 1 { "" } else { "s" };
+    lines.push(format!(
+        "{} run{plural}: {}",
+        statuses.len(),
+        counts.join(", ")
+    ));
     Ok(lines.join("\n"))
 }

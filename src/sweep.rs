@@ -112,9 +112,17 @@ pub fn sweep(options: &SweepOptions) -> u8 {
 /// List the variants in the root's [`PLAN_FILE`], for `wormsim status`.
 fn write_plan_file(plan: &Plan) -> Result<(), String> {
     let path = plan.root.join(PLAN_FILE);
-    let mut text: String = plan.variants.iter().map(|v| format!("{}\n", v.label)).collect();
+    let mut text: String = plan
+        .variants
+        .iter()
+        .map(|v| format!("{}\n", v.label))
+        .collect();
     if text.is_empty() {
         text.push('\n');
+    }
+    if std::fs::read_to_string(&path).is_ok_and(|old| old == text) {
+        // Unchanged: a repeated start touches no file.
+        return Ok(());
     }
     std::fs::create_dir_all(&plan.root)
         .and_then(|()| std::fs::write(&path, text))

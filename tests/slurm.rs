@@ -44,7 +44,9 @@ impl Cluster {
             .filter(|_| output.status.success())
             .unwrap_or_else(|| {
                 // Stop whatever did start before failing.
-                let _ = Command::new(root.join(".ci/slurm-down")).arg(&state).status();
+                let _ = Command::new(root.join(".ci/slurm-down"))
+                    .arg(&state)
+                    .status();
                 panic!(
                     "cannot start the test Slurm cluster (set WORMSIM_SLURM=skip to skip \
                      this test): {}",
@@ -234,8 +236,14 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
         .filter(|p| p.extension().is_some_and(|e| e == "out"))
         .map(|p| std::fs::read_to_string(p).unwrap())
         .collect();
-    assert!(logs.contains("wormsim exited 143"), "the run was not stopped cleanly: {logs}");
-    assert!(logs.contains("(restart 1)") && logs.contains("--resume"), "{logs}");
+    assert!(
+        logs.contains("wormsim exited 143"),
+        "the run was not stopped cleanly: {logs}"
+    );
+    assert!(
+        logs.contains("(restart 1)") && logs.contains("--resume"),
+        "{logs}"
+    );
     assert!(logs.trim_end().ends_with("wormsim exited 0"), "{logs}");
     assert_same_data(&reference, &variant);
 }
