@@ -111,7 +111,13 @@ fn submit(script: &Path) -> Result<String, String> {
         .arg("--parsable")
         .arg(script)
         .output()
-        .map_err(|e| format!("cannot run sbatch ({e}); is Slurm installed here?"))?;
+        .map_err(|e| {
+            format!(
+                "cannot run sbatch ({e}): is Slurm installed here? The script is written; \
+                 submit it with `sbatch {}` where Slurm is",
+                script.display()
+            )
+        })?;
     if !output.status.success() {
         return Err(format!(
             "sbatch {} failed ({}): {}",

@@ -247,3 +247,56 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
     assert!(logs.trim_end().ends_with("wormsim exited 0"), "{logs}");
     assert_same_data(&reference, &variant);
 }
+
+#[test]
+fn bad_slurm_options_and_a_missing_sbatch_are_reported_without_writing_a_script() {
+    let dir = fresh_dir("slurm_options");
+    write_scene(&dir, "scene.ron", &small_swimmer(0.1));
+    let sweep = |extra: &[&str], path: Option<&str>| {
+        let mut command = robust_support::wormsim();
+        command.current_dir(&dir).args([
+            "sweep",
+            "scene.ron",
+            "--set",
+            "worms.0.bending.WormNumber=15.0,20.0",
+            "--out",
+            "grid",
+        ]);
+        command.args(extra);
+        if let Some(path) = path {
+            command.env("PATH", path);
+        }
+        command.output().unwrap()
+    };
+    for (extra, message) in [
+        (
+            &["--slurm", "--cpus-per-task", "0"][..],
+            "--cpus-per-task 0",
+        ),
+        (&["--slurm", "--array-limit", "0"][..], "--array-limit 0"),
+        (
+            &["--slurm", "--signal-seconds", "0"][..],
+            "--signal-seconds 0",
+        ),
+        (&["--submit"][..], "--slurm"),
+        (&["--slurm", "--cpus-per-task", "-1"][..], "-1"),
+    ] {
+        let output = sweep(extra, None);
+        assert_eq!(
+            output.status.code(),
+            Some(2),
+            "{extra:?}: {}",
+            describe(&output)
+        );
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains(message), "{extra:?}: {stderr}");
+    }
+    assert!(
+        !dir.join("grid/slurm").exists(),
+        "a refused sweep wrote a script"
+    );
+    let output = sweep(&["--slurm", "--submit"], Some("/nonexistent"));
+    assert_eq!(output.status.code(), Some(2), "{}", describe(&output));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("cannot run sbatch"), "{stderr}");
+}
