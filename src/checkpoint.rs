@@ -5,7 +5,9 @@
 //! edited since), the simulation's [`Snapshot`], the output's [`OutputCounters`] and the
 //! run's totals for its summary. It is written atomically: `checkpoint.ron.tmp`, fsync,
 //! rename over `checkpoint.ron`, fsync of the directory; so a kill at any moment leaves
-//! the previous checkpoint or the new one, never a torn file.
+//! the previous checkpoint or the new one, never a torn file. Its last line is a
+//! checksum of everything before it (FNV-1a, 64 bits), so an edited or damaged
+//! checkpoint is refused rather than trusted.
 
 use crate::engine::Simulation;
 use crate::output::OutputCounters;
@@ -21,7 +23,10 @@ use thiserror::Error;
 pub const FILE_NAME: &str = "checkpoint.ron";
 
 /// The layout version of the checkpoint file; bumped when fields change incompatibly.
-pub const FORMAT: u32 = 1;
+pub const FORMAT: u32 = 2;
+
+/// What the checksum line starts with (a RON comment, so the file stays RON).
+const CHECKSUM_PREFIX: &str = "// checksum fnv1a64 ";
 
 /// A run's state at a part boundary (or its end).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,6 +65,12 @@ pub enum CheckpointError {
     /// The file is not a checkpoint this version can read.
     #[error("{path}: not a readable checkpoint: {message}")]
     Parse { path: PathBuf, message: String },
+    /// The file's content does not match its checksum line.
+    #[error(
+        "{path}: the checkpoint is damaged or was edited ({message}); it cannot be trusted: \
+         start the run again with `wormsim run SCENE --out DIR --overwrite`"
+    )]
+    Corrupt { path: PathBuf, message: String },
     /// The checkpoint was written by another engine version or format.
     #[error(
         "{path}: written by wormsim {found} (checkpoint format {found_format}); this is \
@@ -138,6 +149,7 @@ pub fn write(directory: &Path, checkpoint: &Checkpoint) -> Result<(), Checkpoint
             path: final_path.clone(),
             message: e.to_string(),
         })?;
+    let text = format!("{text}\n{CHECKSUM_PREFIX}{:016x}\n", fnv1a64(text.as_bytes()));
     let mut file = std::fs::File::create(&temporary).map_err(io(&temporary))?;
     file.write_all(text.as_bytes()).map_err(io(&temporary))?;
     file.sync_all().map_err(io(&temporary))?;
@@ -157,12 +169,43 @@ pub fn read(directory: &Path) -> Result<Option<Checkpoint>, CheckpointError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(source) => return Err(CheckpointError::Io { path, source }),
     };
-    ron::from_str(&text)
+    let content = verified_content(&text).map_err(|message| CheckpointError::Corrupt {
+        path: path.clone(),
+        message,
+    })?;
+    ron::from_str(content)
         .map(Some)
         .map_err(|e| CheckpointError::Parse {
             path,
             message: e.to_string(),
         })
+}
+
+/// The checkpoint text before its checksum line, if the checksum matches it.
+fn verified_content(text: &str) -> Result<&str, String> {
+    let body = text.strip_suffix('\n').unwrap_or(text);
+    let (content, last_line) = body
+        .rsplit_once('\n')
+        .ok_or_else(|| "it has no checksum line".to_string())?;
+    let written = last_line
+        .strip_prefix(CHECKSUM_PREFIX)
+        .and_then(|hex| u64::from_str_radix(hex, 16).ok())
+        .ok_or_else(|| format!("its last line is not a checksum: {last_line:?}"))?;
+    let actual = fnv1a64(content.as_bytes());
+    if actual == written {
+        Ok(content)
+    } else {
+        Err(format!(
+            "checksum {actual:016x} of its content, {written:016x} written"
+        ))
+    }
+}
+
+/// The 64-bit FNV-1a hash of `bytes` (an integrity check against damage and edits).
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &byte| {
+        (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 /// Remove the checkpoint of `directory` (and a leftover temporary), if any.

@@ -32,9 +32,11 @@ pub mod checkpoint;
 pub mod components;
 pub mod engine;
 pub mod health;
+pub mod lock;
 pub mod memory;
 pub mod mobility;
 pub mod output;
+pub mod print;
 pub mod render;
 pub mod resources;
 pub mod run;
@@ -45,6 +47,7 @@ pub mod snapshot;
 pub mod sweep;
 #[path = "../systems/mod.rs"]
 pub mod systems;
+pub mod threads;
 pub mod validate;
 
 /// Every vector in the engine: 3-D, f64.

@@ -4,7 +4,8 @@
 //! `sweep` a scene over combinations of field values. Exit codes: 0 ok (also a resume of a finished run),
 //! 1 a failed run, 2 bad input (the scene, the options, an occupied, unwritable or
 //! too-small output location, an unusable checkpoint), 130 and 143 a run stopped by
-//! SIGINT or SIGTERM (128 + the signal's number) with its checkpoint written.
+//! SIGINT or SIGTERM (128 + the signal's number) with its checkpoint written, 3 the work is
+//! done (the run's data closed on disk) but standard output could not take the result.
 
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -190,7 +191,7 @@ fn load(path: &Path, set: &[String]) -> Result<ResolvedScene, ExitCode> {
     overrides
         .and_then(|o| overrides::load(path, &o))
         .map_err(|e| {
-            eprintln!("error: {e}");
+            wormsim::note!("error: {e}");
             ExitCode::from(BAD_INPUT)
         })
 }
@@ -278,8 +279,10 @@ fn describe(scene: &ResolvedScene) -> String {
         "memory: about {} for the scene's arrays and output buffers{available}",
         memory::mebibytes(memory::estimated_memory_bytes(scene))
     ));
-    if let (HydrodynamicsSpec::Fcm(settings), Some(edges)) =
-        (&scene.scene.hydrodynamics, scene.periodic_box)
+    // The FCM grid is only built (for its report) once the estimate says it fits.
+    let fits = memory::check_memory(scene, false).is_ok();
+    if let (HydrodynamicsSpec::Fcm(settings), Some(edges), true) =
+        (&scene.scene.hydrodynamics, scene.periodic_box, fits)
     {
         let radii: Vec<f64> = scene.worms.iter().map(|w| w.bead_radius).collect();
         match Fcm::new(settings, scene.viscosity, edges, &radii) {
@@ -291,25 +294,27 @@ fn describe(scene: &ResolvedScene) -> String {
     lines.join("\n")
 }
 
-/// Print a block of text to stdout; a reader that went away (`wormsim check .. | head`)
-/// is not an error.
-fn emit(text: &str) {
-    use std::io::Write;
-    if let Err(e) = writeln!(std::io::stdout().lock(), "{text}")
-        && e.kind() != std::io::ErrorKind::BrokenPipe
-    {
-        eprintln!("error: cannot write to standard output: {e}");
+/// Print a block of text to stdout, returning `success` if it was written (a reader
+/// that went away, `wormsim check .. | head`, is not an error) and
+/// [`OUTPUT_FAILED`](wormsim::print::OUTPUT_FAILED) with a message if it was not.
+fn emit(text: &str, success: ExitCode) -> ExitCode {
+    match wormsim::print::stdout_line(text) {
+        Ok(()) => success,
+        Err(e) => {
+            wormsim::note!("error: cannot write to standard output: {e}");
+            ExitCode::from(wormsim::print::OUTPUT_FAILED)
+        }
     }
 }
 
 fn validate(full: bool) -> ExitCode {
     let rows = wormsim::validate::run_validation(!full);
-    emit(&wormsim::validate::ValidationTable(&rows).to_string());
-    if rows.iter().all(|r| r.passed()) {
+    let code = if rows.iter().all(|r| r.passed()) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(RUN_FAILED)
-    }
+    };
+    emit(&wormsim::validate::ValidationTable(&rows).to_string(), code)
 }
 
 fn analyze(
@@ -321,7 +326,7 @@ fn analyze(
     use wormsim::analysis::{AnalyzeOptions, FreeSpeed};
     let free_speed = match (free_speed, free_run) {
         (Some(v0), _) if !(v0.is_finite() && v0 > 0.0) => {
-            eprintln!("error: --free-speed = {v0}: must be a positive number (V0/(f L))");
+            wormsim::note!("error: --free-speed = {v0}: must be a positive number (V0/(f L))");
             return ExitCode::from(BAD_INPUT);
         }
         (Some(v0), _) => Some(FreeSpeed::Given(v0)),
@@ -337,12 +342,9 @@ fn analyze(
 /// Print an analysis command's text, or its error with exit code 2.
 fn finish_report(result: Result<String, wormsim::analysis::AnalysisError>) -> ExitCode {
     match result {
-        Ok(text) => {
-            emit(&text);
-            ExitCode::SUCCESS
-        }
+        Ok(text) => emit(&text, ExitCode::SUCCESS),
         Err(e) => {
-            eprintln!("error: {e}");
+            wormsim::note!("error: {e}");
             ExitCode::from(BAD_INPUT)
         }
     }
@@ -353,9 +355,19 @@ fn check(path: &Path, set: &[String]) -> ExitCode {
         Ok(s) => s,
         Err(code) => return code,
     };
-    emit(&describe(&scene));
-    emit(&format!("resolved settings:\n{}", scene.settings_ron()));
-    ExitCode::SUCCESS
+    let code = match memory::check_memory(&scene, false) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            wormsim::note!("error: {e}");
+            ExitCode::from(BAD_INPUT)
+        }
+    };
+    let text = format!(
+        "{}\nresolved settings:\n{}",
+        describe(&scene),
+        scene.settings_ron()
+    );
+    emit(&text, code)
 }
 
 fn progress_bar(scene: &ResolvedScene, position: u64) -> ProgressBar {
@@ -373,8 +385,9 @@ fn progress_bar(scene: &ResolvedScene, position: u64) -> ProgressBar {
     bar
 }
 
-fn print_summary(scene: &ResolvedScene, summary: &RunSummary, out: &Path) {
-    println!(
+/// The closing summary of a finished run, as printed.
+fn summary_text(scene: &ResolvedScene, summary: &RunSummary, out: &Path) -> String {
+    let mut lines = vec![format!(
         "done: {} steps, t = {:.4}{} in {:.2} s",
         summary.steps,
         summary.time,
@@ -383,25 +396,24 @@ fn print_summary(scene: &ResolvedScene, summary: &RunSummary, out: &Path) {
             .map(|p| format!(" ({:.3} periods)", summary.time / p))
             .unwrap_or_default(),
         summary.wall.as_secs_f64()
-    );
-    for line in summary.speed_lines() {
-        println!("{line}");
-    }
-    println!(
+    )];
+    lines.extend(summary.speed_lines());
+    lines.push(format!(
         "constraints: max |g_j|/dL = {:.3e}; {:.2} iterations and {:.2} mobility solves per step",
         summary.max_residual_over_dl, summary.mean_iterations, summary.mean_mobility_solves
-    );
+    ));
     if summary.retried_steps > 0 {
-        println!(
+        lines.push(format!(
             "{} steps did not converge at the full dt and were retried in substeps (see the \
              substeps column of steps/)",
             summary.retried_steps
-        );
+        ));
     }
     if let Some(peak) = memory::peak_resident_bytes() {
-        println!("memory: peak resident {}", memory::mebibytes(peak));
+        lines.push(format!("memory: peak resident {}", memory::mebibytes(peak)));
     }
-    println!("output: {}", out.display());
+    lines.push(format!("output: {}", out.display()));
+    lines.join("\n")
 }
 
 /// Size rayon's global pool, if asked.
@@ -409,15 +421,15 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
     let Some(n) = threads else {
         return Ok(());
     };
-    if n == 0 {
-        eprintln!("error: --threads = 0: must be at least 1");
+    if let Err(message) = wormsim::threads::check(n) {
+        wormsim::note!("error: {message}");
         return Err(ExitCode::from(BAD_INPUT));
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build_global()
         .map_err(|e| {
-            eprintln!("error: --threads = {n}: {e}");
+            wormsim::note!("error: --threads = {n}: {e}");
             ExitCode::from(BAD_INPUT)
         })
 }
@@ -435,7 +447,7 @@ fn run_scene(
         Err(code) => return code,
     };
     if !scene.scene.sweep.is_empty() {
-        eprintln!(
+        wormsim::note!(
             "note: `wormsim run` ignores the scene's sweep block and runs the scene as \
              written; use `wormsim sweep` to run its variants"
         );
@@ -448,7 +460,7 @@ fn run_scene(
 }
 
 fn report(e: &RunError) -> ExitCode {
-    eprintln!("error: {e}");
+    wormsim::note!("error: {e}");
     ExitCode::from(if e.is_bad_input() {
         BAD_INPUT
     } else {
@@ -460,20 +472,20 @@ fn note_resume(run: &Run) {
     let Some(resumed) = &run.resumed else {
         return;
     };
-    eprintln!(
+    wormsim::note!(
         "resuming {} at step {} of {}",
         run.directory.display(),
         resumed.step,
         run.scene.steps
     );
     if !resumed.discarded.is_empty() {
-        eprintln!(
+        wormsim::note!(
             "removed {} file(s) written after the checkpoint",
             resumed.discarded.len()
         );
     }
     if resumed.scene_file_differs {
-        eprintln!(
+        wormsim::note!(
             "note: the scene file differs from the scene this run started with; \
              continuing with the stored scene"
         );
@@ -485,19 +497,19 @@ fn execute(started: Result<Start, RunError>, out: &Path) -> ExitCode {
     let mut run = match started {
         Ok(Start::Ready(run)) => run,
         Ok(Start::Finished(saved)) => {
-            println!(
+            let text = format!(
                 "{}: the run is finished (step {}, t = {:.4}); nothing to resume",
                 out.display(),
                 saved.snapshot.step,
                 saved.snapshot.time
             );
-            return ExitCode::SUCCESS;
+            return emit(&text, ExitCode::SUCCESS);
         }
         Err(e) => return report(&e),
     };
     note_resume(&run);
     let stop = Stop::on_signals().unwrap_or_else(|e| {
-        eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not checkpoint");
+        wormsim::note!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not checkpoint");
         Stop::never()
     });
     let bar = progress_bar(&run.scene, run.simulation.clock().step);
@@ -514,12 +526,12 @@ fn execute(started: Result<Start, RunError>, out: &Path) -> ExitCode {
     });
     bar.finish_and_clear();
     match result {
+        // The output is closed and the final checkpoint written before this prints.
         Ok(RunOutcome::Finished(summary)) => {
-            print_summary(&run.scene, &summary, out);
-            ExitCode::SUCCESS
+            emit(&summary_text(&run.scene, &summary, out), ExitCode::SUCCESS)
         }
         Ok(RunOutcome::Stopped { signal, step, time }) => {
-            eprintln!(
+            wormsim::note!(
                 "stopped by {} after step {step} (t = {time:.6}): every part is closed and \
                  the checkpoint written; continue with `wormsim resume {}`",
                 signal.name(),
@@ -530,7 +542,7 @@ fn execute(started: Result<Start, RunError>, out: &Path) -> ExitCode {
         Err(e) => {
             let code = report(&e);
             if !e.is_bad_input() {
-                eprintln!("output up to the failure is in {}", out.display());
+                wormsim::note!("output up to the failure is in {}", out.display());
             }
             code
         }

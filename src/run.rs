@@ -10,6 +10,7 @@
 use crate::Vec3;
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
 use crate::engine::{BuildError, Simulation, StepError};
+use crate::lock::{DirectoryLock, LockError};
 use crate::memory::{self, MemoryError};
 use crate::output::{self, OutputError, TABLES};
 use crate::resources::StepDiagnostics;
@@ -57,6 +58,22 @@ pub enum RunError {
     /// The scene stored in the checkpoint no longer resolves.
     #[error("the scene stored in the checkpoint: {0}")]
     CheckpointScene(SceneError),
+    /// Another process is writing the run, or the run directory cannot be locked.
+    #[error("{0}")]
+    Lock(#[from] LockError),
+    /// The run's parts do not match what its checkpoint counts.
+    #[error(
+        "{}: the run's files do not match its checkpoint, so it cannot be continued \
+         safely; nothing was changed:\n  {}\nrestore those files, or start the run again \
+         with `wormsim run SCENE --out {} --overwrite`",
+        directory.display(),
+        problems.join("\n  "),
+        directory.display()
+    )]
+    Inconsistent {
+        directory: PathBuf,
+        problems: Vec<String>,
+    },
     /// The checkpoint's state does not fit its own scene.
     #[error("the checkpoint does not fit its scene: {0}")]
     Snapshot(#[from] SnapshotMismatch),
@@ -156,6 +173,8 @@ pub struct Run {
     pub totals: RunTotals,
     /// Set when the run continues from a checkpoint.
     pub resumed: Option<Resumed>,
+    /// The lock on the run directory, held while the run writes.
+    pub lock: DirectoryLock,
 }
 
 /// What [`start`] or [`resume`] found.
@@ -299,10 +318,15 @@ pub fn start(
     existing: Existing,
     force: bool,
 ) -> Result<Start, RunError> {
+    std::fs::create_dir_all(directory).map_err(|source| RunError::Unwritable {
+        path: directory.to_path_buf(),
+        source,
+    })?;
+    let lock = DirectoryLock::acquire(directory)?;
     if holds_run(directory) {
         match existing {
             Existing::Refuse => return Err(RunError::OutputExists(directory.to_path_buf())),
-            Existing::Resume => return resume(directory, force, Some(&scene)),
+            Existing::Resume => return resume_locked(directory, lock, force, Some(&scene)),
             Existing::Overwrite => clear_run(directory)?,
         }
     }
@@ -316,22 +340,57 @@ pub fn start(
         directory: directory.to_path_buf(),
         totals,
         resumed: None,
+        lock,
     })))
 }
 
-/// Continue the run in `directory` from its checkpoint: the scene is resolved from the
-/// text stored there, files written after the checkpoint are removed, the simulation is
-/// restored and the output continues with the next part of each table. `scene_file` is
-/// the scene a `run --resume` named, only to note whether it differs from the stored one.
+/// Continue the run in `directory` from its checkpoint: the checkpoint's checksum and
+/// every part it counts are verified ([`output::verify`]) before anything is written,
+/// the scene is resolved from the text stored there, files provably written after the
+/// checkpoint are removed, the simulation is restored and the output continues with the
+/// next part of each table. `scene_file` is the scene a `run --resume` named, only to
+/// note whether it differs from the stored one.
 pub fn resume(
     directory: &Path,
+    force: bool,
+    scene_file: Option<&ResolvedScene>,
+) -> Result<Start, RunError> {
+    if !directory.is_dir() {
+        return Err(RunError::NoCheckpoint(directory.to_path_buf()));
+    }
+    let lock = DirectoryLock::acquire(directory)?;
+    resume_locked(directory, lock, force, scene_file)
+}
+
+fn resume_locked(
+    directory: &Path,
+    lock: DirectoryLock,
     force: bool,
     scene_file: Option<&ResolvedScene>,
 ) -> Result<Start, RunError> {
     let saved = checkpoint::read(directory)
         .map_err(RunError::CheckpointRead)?
         .ok_or_else(|| RunError::NoCheckpoint(directory.to_path_buf()))?;
+    let inconsistent = |problems| RunError::Inconsistent {
+        directory: directory.to_path_buf(),
+        problems,
+    };
+    let removable = output::verify::verify(
+        directory,
+        &saved.output,
+        &saved.scene_text,
+        saved.snapshot.step,
+    )
+    .map_err(inconsistent)?;
     if saved.finished {
+        if !removable.is_empty() {
+            return Err(inconsistent(
+                removable
+                    .iter()
+                    .map(|p| format!("{}: not counted by a finished run", p.display()))
+                    .collect(),
+            ));
+        }
         return Ok(Start::Finished(Box::new(saved)));
     }
     saved
@@ -341,11 +400,13 @@ pub fn resume(
     preflight(directory, &scene, force)?;
     let mut simulation = Simulation::new(&scene)?;
     simulation.restore(&saved.snapshot)?;
-    let discarded = output::discard_after(directory, &saved.output)?;
+    for path in &removable {
+        std::fs::remove_file(path).map_err(io_error(path))?;
+    }
     simulation.attach_resumed_output(directory, &scene, &saved.output)?;
     let resumed = Resumed {
         step: saved.snapshot.step,
-        discarded,
+        discarded: removable,
         scene_file_differs: scene_file.is_some_and(|s| s.source_text != saved.scene_text),
     };
     Ok(Start::Ready(Box::new(Run {
@@ -354,6 +415,7 @@ pub fn resume(
         directory: directory.to_path_buf(),
         totals: saved.totals,
         resumed: Some(resumed),
+        lock,
     })))
 }
 

@@ -9,6 +9,9 @@
 //! go at once, each with `--threads` workers, its output in `wormsim.log` in its
 //! directory. SIGINT and SIGTERM are passed on to the runs (which checkpoint and stop)
 //! and the sweep exits 130 or 143 once they have; a second signal ends the sweep at once.
+//! A sweep that dies without passing a signal on (SIGKILL) still stops its runs: each
+//! gets SIGTERM from the kernel when its parent dies (`PR_SET_PDEATHSIG`), and a run
+//! holds its directory's lock while it writes, so a rerun never adds a second writer.
 
 use crate::checkpoint;
 use crate::run::{self, printed_speeds};
@@ -90,7 +93,7 @@ pub fn sweep(options: &SweepOptions) -> u8 {
     match plan(options) {
         Ok(plan) => execute(&plan),
         Err(message) => {
-            eprintln!("error: {message}");
+            crate::note!("error: {message}");
             BAD_INPUT
         }
     }
@@ -234,8 +237,11 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
         .map_err(|e| format!("{}: cannot read the scene: {e}", path.display()))?;
     let base = scene::parse(&text, path).map_err(|e| e.to_string())?;
     let axes = axes(options, &text, &base.scene.sweep)?;
-    if options.jobs == Some(0) || options.threads == Some(0) {
-        return Err("--jobs and --threads must be at least 1".into());
+    if options.jobs == Some(0) {
+        return Err("--jobs = 0: must be at least 1".into());
+    }
+    if let Some(threads) = options.threads {
+        crate::threads::check(threads)?;
     }
     let mut variants = Vec::new();
     let mut problems = Vec::new();
@@ -251,6 +257,13 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
             .map(|(a, v)| format!("{}={}", a.field.dotted(), directory_value(v)))
             .collect();
         let label = label.join("/");
+        if variants.iter().any(|v: &Variant| v.label == label) {
+            problems.push(format!(
+                "variant {label} appears more than once (a value is repeated); give each \
+                 value once"
+            ));
+            continue;
+        }
         let mut arguments: Vec<String> = chosen
             .iter()
             .map(|(a, v)| format!("{}={v}", a.field))
@@ -285,7 +298,7 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
     if !problems.is_empty() {
         return Err(problems.join("\nerror: "));
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = crate::threads::cores();
     let to_run = variants
         .iter()
         .filter(|v| v.state != State::Finished)
@@ -332,6 +345,23 @@ fn spawn(plan: &Plan, index: usize) -> Result<Running, String> {
         .arg(&variant.directory)
         .arg("--threads")
         .arg(plan.threads.to_string());
+    let sweep_pid = std::process::id();
+    // SAFETY: the closure runs in the forked child before exec and calls only prctl(2)
+    // and getppid(2), which are async-signal-safe, and allocates nothing.
+    unsafe {
+        command.pre_exec(move || {
+            // The run gets SIGTERM (a clean stop with a checkpoint) when the sweep dies,
+            // however it dies, so no run outlives its sweep.
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // A sweep that died before the prctl would never send it.
+            if u32::try_from(libc::getppid()) != Ok(sweep_pid) {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
     match variant.state {
         State::Unfinished => command.arg("--resume"),
         State::Uncheckpointed => command.arg("--overwrite"),
@@ -418,15 +448,16 @@ fn forward(child: &Child, signal: Signal) {
 /// Run the plan's unfinished variants, `jobs` at once.
 fn execute(plan: &Plan) -> u8 {
     let total = plan.variants.len();
+    // Progress lines that cannot be printed are dropped: the runs' logs keep the record.
     let say = |index: usize, what: &str| {
-        println!(
+        let _ = crate::print::stdout_line(&format!(
             "[{}/{total}] {}: {what}",
             index + 1,
             plan.variants[index].label
-        );
+        ));
     };
     let stop = Stop::on_signals().unwrap_or_else(|e| {
-        eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not reach the runs");
+        crate::note!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not reach the runs");
         Stop::never()
     });
     let mut queue = Vec::new();
@@ -485,14 +516,14 @@ fn execute(plan: &Plan) -> u8 {
         std::thread::sleep(Duration::from_millis(50));
     }
     if let Some(signal) = stopped {
-        eprintln!(
+        crate::note!(
             "stopped by {}: start the same sweep again to resume the unfinished variants",
             signal.name()
         );
         return signal.exit_code();
     }
     if failed > 0 {
-        eprintln!("{failed} of {total} variants failed");
+        crate::note!("{failed} of {total} variants failed");
         return FAILED;
     }
     0

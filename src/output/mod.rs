@@ -3,12 +3,14 @@
 //! Every file carries the scene text, the engine version and the resolved settings in its
 //! key-value metadata. The [`Recorder`] resource owns the writers; the `Output` stage
 //! appends a steps row every step and a frame every `frame_every` steps. Its
-//! [`OutputCounters`] (frames written, next part of each table) go into every checkpoint,
-//! so a resumed run continues the numbering after the last closed part.
+//! [`OutputCounters`] (frames written, the closed parts of each table) go into every
+//! checkpoint, so a resumed run verifies the parts it continues ([`verify`]) and continues
+//! the numbering after the last closed part.
 
 pub mod flow;
 pub mod part;
 pub mod tables;
+pub mod verify;
 
 use crate::Vec3;
 use crate::components::{
@@ -20,10 +22,10 @@ use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::FlowOutputSpec;
 use bevy_ecs::prelude::*;
-pub use part::{OutputError, PartWriter};
+pub use part::{OutputError, PartRecord, PartWriter};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use tables::{Cell, Rows};
 
 /// The tables a run may write, each a directory of the run directory.
@@ -34,32 +36,20 @@ pub const TABLES: [&str; 6] = ["beads", "worms", "steps", "pillars", "spheres", 
 pub struct OutputCounters {
     /// Frames written so far (the next frame's number).
     pub frames_written: u64,
-    /// Per table, the number of the next part to open (tables absent have none yet).
-    pub next_parts: BTreeMap<String, usize>,
+    /// Per table, its closed parts in order (tables absent have none yet).
+    pub parts: BTreeMap<String, Vec<PartRecord>>,
 }
 
 impl OutputCounters {
+    /// The closed parts of `table`.
+    pub fn parts(&self, table: &str) -> &[PartRecord] {
+        self.parts.get(table).map_or(&[], Vec::as_slice)
+    }
+
     /// The next part of `table`.
     pub fn next_part(&self, table: &str) -> usize {
-        self.next_parts.get(table).copied().unwrap_or(0)
+        self.parts(table).len()
     }
-}
-
-/// Remove from the run directory `directory` everything `counters` does not cover:
-/// unfinished `.tmp` parts and closed parts numbered at or after each table's next part.
-/// Returns the paths removed.
-pub fn discard_after(
-    directory: &Path,
-    counters: &OutputCounters,
-) -> Result<Vec<PathBuf>, OutputError> {
-    let mut removed = Vec::new();
-    for table in TABLES {
-        removed.extend(part::discard_from(
-            &directory.join(table),
-            counters.next_part(table),
-        )?);
-    }
-    Ok(removed)
 }
 
 /// One table: its name, its writer and its row buffer.
@@ -77,10 +67,10 @@ impl Table {
         metadata: &[(String, String)],
         counters: &OutputCounters,
     ) -> Result<Self, OutputError> {
-        let first_part = counters.next_part(name);
+        let closed = counters.parts(name).to_vec();
         Ok(Self {
             name,
-            writer: PartWriter::create(directory.join(name), schema.clone(), metadata, first_part)?,
+            writer: PartWriter::create(directory.join(name), schema.clone(), metadata, closed)?,
             rows: Rows::new(schema),
         })
     }
@@ -130,7 +120,8 @@ impl Recorder {
     }
 
     /// Writers that continue a run of `scene` under `directory` from `counters`: the next
-    /// frame is numbered `counters.frames_written`, each table's next part is its count.
+    /// frame is numbered `counters.frames_written`, each table continues after its closed
+    /// parts.
     pub fn resume(
         directory: &Path,
         scene: &ResolvedScene,
@@ -211,13 +202,13 @@ impl Recorder {
 
     /// The counters a resumed recorder needs to continue from here.
     pub fn counters(&self) -> OutputCounters {
-        let next_parts = self
+        let parts = self
             .tables()
-            .map(|t| (t.name.to_string(), t.writer.next_part()))
+            .map(|t| (t.name.to_string(), t.writer.closed().to_vec()))
             .collect();
         OutputCounters {
             frames_written: self.frames_written,
-            next_parts,
+            parts,
         }
     }
 }

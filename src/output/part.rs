@@ -3,14 +3,17 @@
 //! closed it is finished, synced and renamed to `part-NNNNN.parquet` (the directory
 //! synced after the rename), so a reader globbing `*.parquet` only ever sees complete
 //! files and a killed run, or a machine that lost power, keeps every closed part. A
-//! resumed run first clears what its checkpoint does not cover ([`discard_from`]).
+//! resumed run first clears what its checkpoint does not cover (see `verify`). Each
+//! closed part leaves a [`PartRecord`] (rows, first and last step) that the checkpoint
+//! keeps, so a resume can verify the parts it continues.
 
-use arrow_array::RecordBatch;
+use arrow_array::{Array, RecordBatch, UInt64Array};
 use arrow_schema::SchemaRef;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -36,6 +39,51 @@ pub enum OutputError {
     /// The flow field of a frame could not be sampled.
     #[error("flow output: {0}")]
     Flow(String),
+    /// A batch without the `step` column every table carries.
+    #[error("{path}: a batch has no u64 `step` column")]
+    NoStepColumn { path: String },
+}
+
+/// What one closed part holds, as the checkpoint records it: its row count and the step
+/// numbers of its first and last rows (every table has a `step` column).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PartRecord {
+    /// Rows in the part.
+    pub rows: u64,
+    /// The `step` of its first row.
+    pub first_step: u64,
+    /// The `step` of its last row.
+    pub last_step: u64,
+}
+
+impl PartRecord {
+    /// The record of `batch` alone; `None` if it has no rows or no u64 `step` column.
+    pub(super) fn of(batch: &RecordBatch) -> Option<Self> {
+        let steps = step_column(batch)?;
+        let rows = steps.len();
+        (rows > 0).then(|| Self {
+            rows: rows as u64,
+            first_step: steps.value(0),
+            last_step: steps.value(rows - 1),
+        })
+    }
+
+    /// This part followed by the rows of `next`.
+    pub(super) fn extended(self, next: Self) -> Self {
+        Self {
+            rows: self.rows + next.rows,
+            first_step: self.first_step,
+            last_step: next.last_step,
+        }
+    }
+}
+
+/// The `step` column of `batch`, if it has one of type u64.
+pub fn step_column(batch: &RecordBatch) -> Option<&UInt64Array> {
+    batch
+        .column_by_name("step")?
+        .as_any()
+        .downcast_ref::<UInt64Array>()
 }
 
 /// The open part of a table.
@@ -44,6 +92,8 @@ struct OpenPart {
     writer: Mutex<ArrowWriter<File>>,
     temporary: PathBuf,
     finished: PathBuf,
+    /// What was written so far (`None` before the first row).
+    record: Option<PartRecord>,
 }
 
 /// A table written as numbered Parquet parts in one directory.
@@ -51,7 +101,8 @@ pub struct PartWriter {
     directory: PathBuf,
     schema: SchemaRef,
     metadata: Vec<KeyValue>,
-    next_part: usize,
+    /// The closed parts, in order: part `k` is `closed[k]`.
+    closed: Vec<PartRecord>,
     open: Option<OpenPart>,
 }
 
@@ -63,12 +114,13 @@ fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
 }
 
 impl PartWriter {
-    /// A table in `directory` (created if missing), parts numbered from `first_part`.
+    /// A table in `directory` (created if missing) that already holds the closed parts
+    /// `closed` (none for a new run); the next part is numbered `closed.len()`.
     pub fn create(
         directory: PathBuf,
         schema: SchemaRef,
         metadata: &[(String, String)],
-        first_part: usize,
+        closed: Vec<PartRecord>,
     ) -> Result<Self, OutputError> {
         std::fs::create_dir_all(&directory).map_err(io_error(&directory))?;
         Ok(Self {
@@ -78,7 +130,7 @@ impl PartWriter {
                 .iter()
                 .map(|(k, v)| KeyValue::new(k.clone(), v.clone()))
                 .collect(),
-            next_part: first_part,
+            closed,
             open: None,
         })
     }
@@ -89,17 +141,27 @@ impl PartWriter {
             self.open = Some(self.open_part()?);
         }
         if let Some(open) = self.open.as_mut() {
+            let path = || open.temporary.display().to_string();
+            let Some(added) = PartRecord::of(batch) else {
+                return Err(OutputError::NoStepColumn { path: path() });
+            };
             let writer = open.writer.get_mut().unwrap_or_else(|p| p.into_inner());
-            writer.write(batch).map_err(|source| OutputError::Parquet {
-                path: open.temporary.display().to_string(),
-                source,
-            })?;
+            writer
+                .write(batch)
+                .map_err(|source| OutputError::Parquet {
+                    path: path(),
+                    source,
+                })?;
+            open.record = Some(match open.record {
+                Some(record) => record.extended(added),
+                None => added,
+            });
         }
         Ok(())
     }
 
     fn open_part(&mut self) -> Result<OpenPart, OutputError> {
-        let name = part_name(self.next_part);
+        let name = part_name(self.closed.len());
         let finished = self.directory.join(&name);
         let temporary = self.directory.join(format!("{name}.tmp"));
         let file = File::create(&temporary).map_err(io_error(&temporary))?;
@@ -114,11 +176,11 @@ impl PartWriter {
                 source,
             },
         )?;
-        self.next_part += 1;
         Ok(OpenPart {
             writer: Mutex::new(writer),
             temporary,
             finished,
+            record: None,
         })
     }
 
@@ -131,6 +193,7 @@ impl PartWriter {
             writer,
             temporary,
             finished,
+            record,
         } = open;
         let writer = writer.into_inner().unwrap_or_else(|p| p.into_inner());
         let file = writer.into_inner().map_err(|source| OutputError::Parquet {
@@ -142,51 +205,29 @@ impl PartWriter {
         // Make the rename durable before a checkpoint can count this part as closed.
         File::open(&self.directory)
             .and_then(|d| d.sync_all())
-            .map_err(io_error(&self.directory))
+            .map_err(io_error(&self.directory))?;
+        // A part is only opened to take rows, so it always has a record.
+        self.closed.extend(record);
+        Ok(())
     }
 
-    /// Number of the next part to be opened.
-    pub fn next_part(&self) -> usize {
-        self.next_part
+    /// The closed parts so far.
+    pub fn closed(&self) -> &[PartRecord] {
+        &self.closed
     }
 }
 
 /// The file name of part `number`.
-fn part_name(number: usize) -> String {
+pub fn part_name(number: usize) -> String {
     format!("part-{number:05}.parquet")
 }
 
 /// The number of a closed part from its file name, if it is one.
-fn part_number(name: &str) -> Option<usize> {
+pub fn part_number(name: &str) -> Option<usize> {
     name.strip_prefix("part-")?
         .strip_suffix(".parquet")?
         .parse()
         .ok()
-}
-
-/// Remove from the table directory `directory` every unfinished part (`*.parquet.tmp`)
-/// and every closed part numbered `first` or later, returning the paths removed. A
-/// missing directory holds nothing to remove.
-pub fn discard_from(directory: &Path, first: usize) -> Result<Vec<PathBuf>, OutputError> {
-    let entries = match std::fs::read_dir(directory) {
-        Ok(entries) => entries,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(io_error(directory)(e)),
-    };
-    let mut removed = Vec::new();
-    for entry in entries {
-        let path = entry.map_err(io_error(directory))?.path();
-        let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
-            continue;
-        };
-        let stale = name.ends_with(".parquet.tmp") || part_number(name).is_some_and(|n| n >= first);
-        if stale {
-            std::fs::remove_file(&path).map_err(io_error(&path))?;
-            removed.push(path);
-        }
-    }
-    removed.sort();
-    Ok(removed)
 }
 
 #[cfg(test)]
@@ -198,32 +239,5 @@ mod tests {
         assert_eq!(part_number(&part_name(42)), Some(42));
         assert_eq!(part_number("part-00042.parquet.tmp"), None);
         assert_eq!(part_number("notes.txt"), None);
-    }
-
-    /// Unfinished parts and parts from `first` on go; earlier parts and other files stay.
-    #[test]
-    fn discard_from_keeps_the_parts_before_first() {
-        let directory =
-            std::env::temp_dir().join(format!("wormsim-discard-{}", std::process::id()));
-        std::fs::create_dir_all(&directory).unwrap();
-        for name in [
-            "part-00000.parquet",
-            "part-00001.parquet",
-            "part-00002.parquet",
-            "part-00003.parquet.tmp",
-            "notes.txt",
-        ] {
-            std::fs::write(directory.join(name), b"x").unwrap();
-        }
-        let removed = discard_from(&directory, 2).unwrap();
-        let names: Vec<_> = removed
-            .iter()
-            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
-            .collect();
-        assert_eq!(names, ["part-00002.parquet", "part-00003.parquet.tmp"]);
-        assert!(directory.join("part-00001.parquet").exists());
-        assert!(directory.join("notes.txt").exists());
-        std::fs::remove_dir_all(&directory).unwrap();
-        assert!(discard_from(&directory, 0).unwrap().is_empty());
     }
 }

@@ -181,6 +181,7 @@ impl Override {
         if value.is_empty() {
             return Err(format!("no value after `{field}=`"));
         }
+        check_one_value(value)?;
         Ok(Self {
             field,
             value: value.to_string(),
@@ -199,6 +200,36 @@ impl Override {
             None => self.value.clone(),
         }
     }
+}
+
+/// Refuse a `--set` value that is not exactly one RON value: the value is spliced into
+/// the scene text, so trailing text (`2.0), beads: (3`) or a line comment (`2.0 // x`,
+/// which would swallow the rest of its line in the scene) could set other fields.
+fn check_one_value(value: &str) -> Result<(), String> {
+    if let Err(e) = ron::from_str::<ron::Value>(value) {
+        return Err(format!(
+            "`{value}` is not one RON value ({}); a --set sets one field to one value",
+            e.code
+        ));
+    }
+    let (mut in_string, mut escaped) = (false, false);
+    let mut previous = ' ';
+    for c in value.chars() {
+        if in_string {
+            match c {
+                _ if escaped => escaped = false,
+                '\\' => escaped = true,
+                '"' => in_string = false,
+                _ => {}
+            }
+        } else if c == '"' {
+            in_string = true;
+        } else if previous == '/' && (c == '/' || c == '*') {
+            return Err(format!("`{value}` holds a comment; give the value alone"));
+        }
+        previous = c;
+    }
+    Ok(())
 }
 
 /// Why overrides could not be applied, or the scene they make does not load.
@@ -411,6 +442,33 @@ mod tests {
         ));
         assert!(Override::parse("=3").is_err());
         assert!(Override::parse("time.duration=").is_err());
+    }
+
+    /// A value is one RON value: a variant, a struct, a list or a string with commas and
+    /// comment-like text inside it pass; anything that would reach past the field fails.
+    #[test]
+    fn a_value_is_exactly_one_ron_value() {
+        for good in [
+            "time.duration=Periods(2.0)",
+            "worms[0].placement=(head: (1.0, 2.0, 0.0), heading_degrees: 5.0)",
+            "pillars=[At(center: (5.0, 0.0, 0.0), radius: 1.5)]",
+            "name=\"a, b // c\"",
+            "worms[0].gait.frequency=inf",
+        ] {
+            assert!(Override::parse(good).is_ok(), "{good}");
+        }
+        for bad in [
+            "worms[0].gait.frequency=2.0), bending: WormNumber(5.0",
+            "worms[0].gait.frequency=2.0, phase: 1.0",
+            "worms[0].gait.frequency=2.0 // rest of the line",
+            "worms[0].gait.frequency=2.0 /* x */",
+            "time.duration=Periods(2.0) Periods(3.0)",
+        ] {
+            assert!(
+                matches!(Override::parse(bad), Err(OverrideError::Malformed { .. })),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

@@ -250,6 +250,20 @@ impl Checker<'_> {
         ok
     }
 
+    /// Require a number derived from `field` (`what`, e.g. "dt") to be finite and greater
+    /// than zero; returns it if so.
+    fn derived(&mut self, field: &str, what: &str, value: f64) -> Option<f64> {
+        let ok = is_positive(value);
+        if !ok {
+            self.fail(
+                field,
+                format!("{what} = {}", Number(value)),
+                "must come out as a finite number greater than zero",
+            );
+        }
+        ok.then_some(value)
+    }
+
     /// Require a finite number.
     fn finite(&mut self, field: &str, value: f64) -> bool {
         let ok = value.is_finite();
@@ -289,6 +303,10 @@ pub const MAX_PARTICLES: usize = 10_000;
 /// Time steps in a run at most (10^9 steps of a millisecond each take eleven days).
 pub const MAX_STEPS: u64 = 1_000_000_000;
 
+/// Halvings of a step at most: a step retried as 2^16 = 65536 substeps has failed, and
+/// the substep count 2^k must fit its integer.
+pub const MAX_HALVINGS: u32 = 16;
+
 /// Broyden iterations per step at most: each one keeps a pair of update vectors, and a
 /// step that has not converged after this many will not.
 pub const MAX_ITERATIONS: usize = 10_000;
@@ -316,7 +334,7 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         GaitSpec::Wave(wave) => Some(wave.frequency),
         _ => None,
     });
-    let period = frequency.filter(|f| is_positive(*f)).map(|f| 1.0 / f);
+    let period = frequency.map(|f| 1.0 / f).filter(|p| is_positive(*p));
 
     let lay_out = check_particle_count(&mut check, scene);
     let worms: Vec<ResolvedWorm> = scene
@@ -541,6 +559,17 @@ fn check_barrier_solver_output(
             "Broyden keeps every update of a step; a step this far from converging has failed",
         );
     }
+    if scene.solver.max_halvings > MAX_HALVINGS {
+        check.fail(
+            "solver.max_halvings",
+            scene.solver.max_halvings,
+            format!(
+                "must be at most {MAX_HALVINGS} (a step is retried as up to 2^k substeps; \
+                 2^{MAX_HALVINGS} = {} substeps)",
+                1u32 << MAX_HALVINGS
+            ),
+        );
+    }
     check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
     if scene.worms.is_empty() && scene.spheres.is_empty() {
         check.fail(
@@ -636,7 +665,7 @@ fn resolve_time(
             if !check.at_least("time.step", n, 1) {
                 None
             } else if let Some(period) = period {
-                Some(period / n as f64)
+                check.derived("time.step", "dt", period / n as f64)
             } else {
                 check.fail(
                     "time.step",
@@ -653,7 +682,7 @@ fn resolve_time(
             if !check.positive("time.duration", p) {
                 None
             } else if let Some(period) = period {
-                Some(p * period)
+                check.derived("time.duration", "the duration", p * period)
             } else {
                 check.fail(
                     "time.duration",
@@ -820,7 +849,9 @@ fn resolve_worm(
                 &field("gait.wavelengths_per_body"),
                 wave.wavelengths_per_body,
             );
-            check.positive(&field("gait.frequency"), wave.frequency);
+            if check.positive(&field("gait.frequency"), wave.frequency) {
+                check.derived(&field("gait.frequency"), "the period 1/f", 1.0 / wave.frequency);
+            }
             check.finite(&field("gait.phase"), wave.phase);
             Gait::Wave {
                 amplitude: wave.amplitude_times_length / length,

@@ -343,7 +343,8 @@ pub struct SolverSpec {
     /// to [`MAX_ITERATIONS`](super::resolve::MAX_ITERATIONS). Default: 100.
     pub max_iterations: usize,
     /// How many times a step that does not converge may be halved (into 2, 4, ... 2^k
-    /// substeps) before the run fails. Default: 4.
+    /// substeps) before the run fails, at most
+    /// [`MAX_HALVINGS`](super::resolve::MAX_HALVINGS). Default: 4.
     pub max_halvings: u32,
     /// The time integrator. Default: `Bdf2`.
     pub scheme: SchemeSpec,
