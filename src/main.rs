@@ -118,6 +118,10 @@ enum Command {
         /// Whole periods at the end of each run to average over (default: the second half).
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
         periods: Option<u32>,
+        /// Analyse runs with missing frames or steps, with a warning and the counts in
+        /// the table's missing_frames and missing_steps columns, instead of refusing them.
+        #[arg(long)]
+        allow_gaps: bool,
     },
     /// Draw each run's outline, trajectory and speed (and a sweep's speed plots) as PNGs.
     Render {
@@ -154,7 +158,8 @@ fn main() -> ExitCode {
             free_speed,
             free_run,
             periods,
-        } => analyze(&out, free_speed, free_run, periods),
+            allow_gaps,
+        } => analyze(&out, free_speed, free_run, periods, allow_gaps),
         Command::Render { out } => {
             finish_report(wormsim::render::render(&out).map(|written| written.join("\n")))
         }
@@ -280,14 +285,16 @@ fn describe(scene: &ResolvedScene) -> String {
         memory::mebibytes(memory::estimated_memory_bytes(scene))
     ));
     // The FCM grid is only built (for its report) once the estimate says it fits.
-    let fits = memory::check_memory(scene, false).is_ok();
-    if let (HydrodynamicsSpec::Fcm(settings), Some(edges), true) =
-        (&scene.scene.hydrodynamics, scene.periodic_box, fits)
+    if let (HydrodynamicsSpec::Fcm(settings), Some(edges)) =
+        (&scene.scene.hydrodynamics, scene.periodic_box)
     {
         let radii: Vec<f64> = scene.worms.iter().map(|w| w.bead_radius).collect();
-        match Fcm::new(settings, scene.viscosity, edges, &radii) {
-            Ok(fcm) => lines.push(fcm.report().to_string().trim_end().to_string()),
-            Err(e) => lines.push(format!("FCM: {e}")),
+        match memory::check_memory(scene, false) {
+            Err(_) => lines.push("FCM: grid not built (it does not fit in memory)".into()),
+            Ok(()) => match Fcm::new(settings, scene.viscosity, edges, &radii) {
+                Ok(fcm) => lines.push(fcm.report().to_string().trim_end().to_string()),
+                Err(e) => lines.push(format!("FCM: {e}")),
+            },
         }
     }
     lines.push(format!("output: {}", scene.output_directory.display()));
@@ -322,6 +329,7 @@ fn analyze(
     free_speed: Option<f64>,
     free_run: Option<PathBuf>,
     periods: Option<u32>,
+    allow_gaps: bool,
 ) -> ExitCode {
     use wormsim::analysis::{AnalyzeOptions, FreeSpeed};
     let free_speed = match (free_speed, free_run) {
@@ -335,8 +343,13 @@ fn analyze(
     let options = AnalyzeOptions {
         free_speed,
         periods,
+        allow_gaps,
     };
-    finish_report(wormsim::analysis::analyze_and_write(out, &options))
+    let printed = wormsim::analysis::analyze_and_write(out, &options).map(|printed| {
+        printed.notes.iter().for_each(|note| wormsim::note!("{note}"));
+        printed.text
+    });
+    finish_report(printed)
 }
 
 /// Print an analysis command's text, or its error with exit code 2.

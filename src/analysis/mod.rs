@@ -4,8 +4,11 @@
 //! settings are read by [`tables`] and [`settings`], the pillar lattice is inferred by
 //! [`lattice`], the metrics of MODEL.md section 5 (speed V/(f L), heading, locking on
 //! V = sqrt(2) q f, efficiency E = eta L V^2 / D) are computed by [`metrics`], and
-//! [`report`] prints them and writes `analysis.parquet`.
+//! [`report`] prints them and writes `analysis.parquet`. [`completeness`] refuses a run
+//! with gaps in its frames or steps (unless allowed, then it warns and counts them in
+//! the table) and notes a run that did not reach its end.
 
+pub mod completeness;
 pub mod data;
 pub mod lattice;
 pub mod metrics;
@@ -46,11 +49,24 @@ pub enum FreeSpeed {
     Run(PathBuf),
 }
 
-/// Analyse `out`, print the table and write `out/analysis.parquet`; the text printed.
-pub fn analyze_and_write(out: &Path, options: &AnalyzeOptions) -> Result<String, AnalysisError> {
+/// What `analyze` prints: the table, and notes about runs that are unfinished or have
+/// gaps (for standard error).
+#[derive(Debug, Clone)]
+pub struct Printed {
+    /// The table.
+    pub text: String,
+    /// One line per note or warning.
+    pub notes: Vec<String>,
+}
+
+/// Analyse `out`, write `out/analysis.parquet` and return what to print.
+pub fn analyze_and_write(out: &Path, options: &AnalyzeOptions) -> Result<Printed, AnalysisError> {
     let rows = analyze(out, options)?;
     report::write_parquet(&rows, out)?;
-    report::format_table(&rows, out)
+    Ok(Printed {
+        text: report::format_table(&rows, out)?,
+        notes: rows.iter().flat_map(report::Row::notes).collect(),
+    })
 }
 
 /// Options of `wormsim analyze`.
@@ -60,6 +76,27 @@ pub struct AnalyzeOptions {
     pub free_speed: Option<FreeSpeed>,
     /// Whole periods at the end of each run to average over (default: the second half).
     pub periods: Option<u32>,
+    /// Analyse runs with missing frames or steps (with a warning) instead of refusing.
+    pub allow_gaps: bool,
+}
+
+/// The completeness of the run in `dir`, refusing gaps unless `allow_gaps`.
+pub fn checked_completeness(
+    dir: &Path,
+    allow_gaps: bool,
+) -> Result<completeness::Completeness, AnalysisError> {
+    let whole = completeness::of_run(dir)?;
+    if whole.has_gaps() && !allow_gaps {
+        return Err(AnalysisError::new(
+            dir,
+            format!(
+                "the output is incomplete: {}; its numbers would not be the run's (pass \
+                 --allow-gaps to analyse it anyway)",
+                whole.gaps()
+            ),
+        ));
+    }
+    Ok(whole)
 }
 
 /// Analyse every run under `out`, returning the rows sorted by their swept fields.
@@ -69,14 +106,16 @@ pub fn analyze(out: &Path, options: &AnalyzeOptions) -> Result<Vec<report::Row>,
         Some(FreeSpeed::Given(v0)) => Some(*v0),
         Some(FreeSpeed::Run(dir)) => {
             let run = runs::RunDir::single(dir)?;
+            checked_completeness(&run.path, options.allow_gaps)?;
             Some(metrics::analyze_run(&run.path, options.periods)?.speed_over_fl)
         }
     };
     let mut rows = runs::find_runs(out)?
         .into_iter()
         .map(|run| {
+            let whole = checked_completeness(&run.path, options.allow_gaps)?;
             let metrics = metrics::analyze_run(&run.path, options.periods)?;
-            Ok(report::Row::new(out, run, metrics, free_speed_over_fl))
+            Ok(report::Row::new(out, run, metrics, whole, free_speed_over_fl))
         })
         .collect::<Result<Vec<_>, AnalysisError>>()?;
     rows.sort_by(|a, b| runs::compare_fields(&a.fields, &b.fields));

@@ -4,6 +4,7 @@
 //! in the run tables); a null (no lattice, no V0) prints as `-`.
 
 use super::AnalysisError;
+use super::completeness::Completeness;
 use super::metrics::Metrics;
 use super::runs::{FieldValue, RunDir};
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array};
@@ -25,6 +26,8 @@ pub struct Row {
     pub fields: Vec<(String, FieldValue)>,
     /// Its metrics.
     pub metrics: Metrics,
+    /// Whether its output is whole and the run finished.
+    pub completeness: Completeness,
     /// V/V0, when V0 is known.
     pub speed_over_free: Option<f64>,
 }
@@ -35,6 +38,7 @@ impl Row {
         root: &Path,
         run: RunDir,
         metrics: Metrics,
+        completeness: Completeness,
         free_speed_over_fl: Option<f64>,
     ) -> Self {
         let relative = run.path.strip_prefix(root).unwrap_or(&run.path);
@@ -47,7 +51,29 @@ impl Row {
             fields: run.fields,
             speed_over_free: free_speed_over_fl.map(|v0| metrics.speed_over_fl / v0),
             metrics,
+            completeness,
         }
+    }
+
+    /// What is printed about this run besides its numbers: a warning for gaps (when
+    /// they were allowed), a note when the run is unfinished.
+    pub fn notes(&self) -> Vec<String> {
+        let mut notes = Vec::new();
+        if self.completeness.has_gaps() {
+            notes.push(format!(
+                "warning: run {}: {}; its numbers are from the frames present",
+                self.run,
+                self.completeness.gaps()
+            ));
+        }
+        if !self.completeness.finished {
+            notes.push(format!(
+                "note: run {} is unfinished (its checkpoint does not say it reached its last \
+                 step): its numbers cover the part written so far",
+                self.run
+            ));
+        }
+        notes
     }
 }
 
@@ -96,6 +122,19 @@ fn number(name: &str, unit: &'static str, values: Vec<Option<f64>>) -> Column {
     }
 }
 
+/// A count column from the rows' completeness (saturating at u32::MAX).
+fn count(name: &str, rows: &[Row], f: fn(&Completeness) -> u64) -> Column {
+    Column {
+        name: name.into(),
+        unit: "1",
+        cells: Cells::Count(
+            rows.iter()
+                .map(|r| u32::try_from(f(&r.completeness)).unwrap_or(u32::MAX))
+                .collect(),
+        ),
+    }
+}
+
 /// The swept fields' names in order of first appearance.
 fn field_names(rows: &[Row]) -> Vec<String> {
     let mut names: Vec<String> = Vec::new();
@@ -137,8 +176,11 @@ fn field_column(rows: &[Row], name: &str) -> Column {
 }
 
 /// The metric columns' names (a swept field may not reuse one).
-const METRIC_COLUMNS: [&str; 14] = [
+const METRIC_COLUMNS: [&str; 17] = [
     "run",
+    "finished",
+    "missing_frames",
+    "missing_steps",
     "periods",
     "t_start",
     "t_end",
@@ -212,6 +254,13 @@ fn columns(rows: &[Row], root: &Path) -> Result<Vec<Column>, AnalysisError> {
             m(|x| Some(x.dissipation)),
         ),
         number("efficiency", "1", m(|x| Some(x.efficiency))),
+        Column {
+            name: "finished".into(),
+            unit: "1",
+            cells: Cells::Flag(rows.iter().map(|r| Some(r.completeness.finished)).collect()),
+        },
+        count("missing_frames", rows, |c| c.missing_frames),
+        count("missing_steps", rows, |c| c.missing_steps),
     ]);
     Ok(out)
 }

@@ -20,17 +20,29 @@ use std::path::{Path, PathBuf};
 pub const RENDER_DIR: &str = "render";
 
 /// Draw every run under `out` (and the sweep's plots when it has swept fields); the
-/// paths written.
+/// paths written, then a note for each unfinished run. A run with missing frames or
+/// steps is refused (see [`crate::analysis::completeness`]).
 pub fn render(out: &Path) -> Result<Vec<String>, AnalysisError> {
     let found = find_runs(out)?;
     let mut written = Vec::new();
+    let mut notes = Vec::new();
     for run in &found {
+        if !crate::analysis::checked_completeness(&run.path, false)?.finished {
+            notes.push(format!(
+                "note: {} is unfinished: its plots show the part written so far",
+                run.path.display()
+            ));
+        }
         written.extend(runs::render_run(&run.path)?);
     }
     if found.iter().any(|r| !r.fields.is_empty()) {
         written.extend(sweep::render_sweep(out)?);
     }
-    Ok(written.iter().map(|p| p.display().to_string()).collect())
+    Ok(written
+        .iter()
+        .map(|p| p.display().to_string())
+        .chain(notes)
+        .collect())
 }
 
 /// Save `canvas` as `dir/render/name`, creating the folder.

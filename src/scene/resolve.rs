@@ -352,12 +352,22 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     }
     check_flow(&mut check, scene);
 
-    let time = resolve_time(
-        &mut check,
-        &scene.time,
-        &scene.output.frame_interval,
-        period,
-    );
+    // A beating worm whose frequency failed its check has no period, and the settings
+    // counted in periods are not at fault for that.
+    let time = if frequency.is_some() && period.is_none() {
+        ResolvedTime {
+            dt: None,
+            steps: 1,
+            frame_every: 1,
+        }
+    } else {
+        resolve_time(
+            &mut check,
+            &scene.time,
+            &scene.output.frame_interval,
+            period,
+        )
+    };
     let stable_dt_estimate = stable_dt(&worms, viscosity, scene.solver.scheme);
     if viscosity_ok && let Some(dt) = time.dt {
         check_stability(
