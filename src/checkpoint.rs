@@ -149,7 +149,10 @@ pub fn write(directory: &Path, checkpoint: &Checkpoint) -> Result<(), Checkpoint
             path: final_path.clone(),
             message: e.to_string(),
         })?;
-    let text = format!("{text}\n{CHECKSUM_PREFIX}{:016x}\n", fnv1a64(text.as_bytes()));
+    let text = format!(
+        "{text}\n{CHECKSUM_PREFIX}{:016x}\n",
+        fnv1a64(text.as_bytes())
+    );
     let mut file = std::fs::File::create(&temporary).map_err(io(&temporary))?;
     file.write_all(text.as_bytes()).map_err(io(&temporary))?;
     file.sync_all().map_err(io(&temporary))?;

@@ -346,7 +346,10 @@ fn analyze(
         allow_gaps,
     };
     let printed = wormsim::analysis::analyze_and_write(out, &options).map(|printed| {
-        printed.notes.iter().for_each(|note| wormsim::note!("{note}"));
+        printed
+            .notes
+            .iter()
+            .for_each(|note| wormsim::note!("{note}"));
         printed.text
     });
     finish_report(printed)

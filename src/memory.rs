@@ -77,23 +77,22 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
                 .chain(scene.spheres.iter().map(|s| s.radius))
                 .chain(scene.pillars.iter().map(|p| p.radius))
                 .fold(f64::INFINITY, f64::min);
+            // Saturating: a huge box must give a huge estimate, not a wrapped small one.
             let cells = planned_cells(settings, edges, a_min).map(|c| c as u64);
+            let grid_points = cells.iter().fold(1u64, |n, &c| n.saturating_mul(c));
             let flow_nodes = match scene.flow.as_ref().map(|f| &f.region) {
-                Some(FlowRegionSpec::Grid) => cells.iter().product::<u64>(),
-                Some(FlowRegionSpec::PlaneZ(_)) => cells[0] * cells[1],
+                Some(FlowRegionSpec::Grid) => grid_points,
+                Some(FlowRegionSpec::PlaneZ(_)) => cells[0].saturating_mul(cells[1]),
                 None => 0,
             };
-            (
-                cells.iter().product::<u64>() * BYTES_PER_FCM_CELL,
-                flow_nodes,
-            )
+            (grid_points.saturating_mul(BYTES_PER_FCM_CELL), flow_nodes)
         }
         _ => (0, 0),
     };
     // Held pillars: M_pp and its inverse, 6P x 6P each.
     let pillar_block = 2 * (6 * scene.pillars.len() as u64).pow(2) * 8;
     // A flow frame: the sampled field and its buffered rows.
-    let flow = flow_nodes * 8 * (6 + tables::flow_schema().fields().len() as u64);
+    let flow = flow_nodes.saturating_mul(8 * (6 + tables::flow_schema().fields().len() as u64));
     let broyden = 2 * 3 * links * 8 * scene.scene.solver.max_iterations as u64;
     // A part holds frames_per_part frames, or the whole run if that is shorter.
     let frames = (scene.frames_per_part as u64).min(scene.steps / scene.frame_every + 1);
@@ -116,7 +115,9 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             (frames * scene.frame_every).min(scene.steps),
             tables::step_schema().fields().len(),
         );
-    arrays + jacobians + broyden + output + hydrodynamics + pillar_block + flow
+    [arrays, jacobians, broyden, output, hydrodynamics, pillar_block, flow]
+        .into_iter()
+        .fold(0, u64::saturating_add)
 }
 
 /// The value in bytes of a `Key:   123 kB` line of a /proc file.

@@ -457,7 +457,9 @@ fn execute(plan: &Plan) -> u8 {
         ));
     };
     let stop = Stop::on_signals().unwrap_or_else(|e| {
-        crate::note!("warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not reach the runs");
+        crate::note!(
+            "warning: cannot handle SIGINT/SIGTERM ({e}); a signal will not reach the runs"
+        );
         Stop::never()
     });
     let mut queue = Vec::new();

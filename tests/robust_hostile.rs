@@ -76,6 +76,8 @@ const CASES: &[Case] = &[
     Case { name: "render: a worms part deleted", fixture: Fixture::Finished, tamper: |r| remove(r, "worms", 5), args: &["render", "RUN"], code: 2, says: &["50 frame(s) missing"], then: nothing },
     // numbers in range before anything is built
     Case { name: "FCM grid beyond memory", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(10000.0, 10000.0, 10000.0)"], code: 2, says: &["FCM: grid not built", "the run needs about"], then: nothing },
+    Case { name: "FCM grid whose size overflows", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(1e12, 1e12, 1e12)"], code: 2, says: &["FCM: grid not built", "the run needs about"], then: nothing },
+    Case { name: "FCM grid of a 1e300 box: run", fixture: Fixture::None, tamper: nothing, args: &["run", "FCM", "--out", "RUN", "--set", "periodic_box=(1e300, 1e300, 1e300)"], code: 2, says: &["the run needs about"], then: nothing },
     Case { name: "threads beyond the cap: run", fixture: Fixture::None, tamper: nothing, args: &["run", "SCENE", "--out", "RUN", "--threads", "99999999999"], code: 2, says: &["--threads = 99999999999: must be between 1 and"], then: nothing },
     Case { name: "threads beyond the cap: resume", fixture: Fixture::Stopped, tamper: nothing, args: &["resume", "RUN", "--threads", "99999999999"], code: 2, says: &["--threads = 99999999999"], then: nothing },
     Case { name: "threads beyond the cap: sweep", fixture: Fixture::None, tamper: nothing, args: &["sweep", "SCENE", "--out", "RUN", "--set", "worms[0].bending.WormNumber=15.0,20.0", "--threads", "99999999999"], code: 2, says: &["--threads = 99999999999"], then: nothing },
@@ -110,7 +112,11 @@ fn every_hostile_input_gets_a_clear_answer() {
         let text = describe(&output);
         let mut problems = Vec::new();
         if output.status.code() != Some(case.code) {
-            problems.push(format!("exit code {:?}, expected {}", output.status.code(), case.code));
+            problems.push(format!(
+                "exit code {:?}, expected {}",
+                output.status.code(),
+                case.code
+            ));
         }
         for words in case.says {
             if !text.contains(words) {
@@ -123,10 +129,15 @@ fn every_hostile_input_gets_a_clear_answer() {
         if case.code != 0 && listing(&run_dir) != before {
             problems.push("the refusal changed the run directory".into());
         }
-        if problems.is_empty() {
-            if let Err(e) = std::panic::catch_unwind(|| (case.then)(&run_dir)) {
-                problems.push(format!("the check afterwards failed: {e:?}"));
-            }
+        if problems.is_empty()
+            && let Err(e) = std::panic::catch_unwind(|| (case.then)(&run_dir))
+        {
+            let message = e
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .or_else(|| e.downcast_ref::<&str>().copied())
+                .unwrap_or("a panic");
+            problems.push(format!("the check afterwards failed: {message}"));
         }
         if !problems.is_empty() {
             failures.push(format!("{}: {}\n{text}", case.name, problems.join("; ")));
@@ -228,7 +239,9 @@ fn listing(dir: &Path) -> BTreeMap<PathBuf, (u64, SystemTime)> {
 }
 
 fn part(run_dir: &Path, table: &str, number: usize) -> PathBuf {
-    run_dir.join(table).join(format!("part-{number:05}.parquet"))
+    run_dir
+        .join(table)
+        .join(format!("part-{number:05}.parquet"))
 }
 
 fn nothing(_: &Path) {}
@@ -240,7 +253,10 @@ fn remove(run_dir: &Path, table: &str, number: usize) {
 /// Cut a part to half its length.
 fn truncate(run_dir: &Path, table: &str, number: usize) {
     let path = part(run_dir, table, number);
-    let file = std::fs::OpenOptions::new().write(true).open(&path).expect("open a part");
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .open(&path)
+        .expect("open a part");
     let length = file.metadata().expect("metadata").len();
     file.set_len(length / 2).expect("truncate a part");
 }
@@ -251,8 +267,11 @@ fn copy_part(run_dir: &Path, table: &str, from: usize, to: usize) {
 
 /// Put the other scene's part in place of this run's.
 fn foreign_part(run_dir: &Path, table: &str, number: usize) {
-    std::fs::copy(part(finished().1, table, number), part(run_dir, table, number))
-        .expect("copy a foreign part");
+    std::fs::copy(
+        part(finished().1, table, number),
+        part(run_dir, table, number),
+    )
+    .expect("copy a foreign part");
 }
 
 fn foreign_checkpoint(run_dir: &Path) {
@@ -287,7 +306,9 @@ fn stray_tmp_part(run_dir: &Path) {
 
 fn no_tmp_parts(run_dir: &Path) {
     assert!(temporary_files(run_dir).is_empty());
-    let saved = checkpoint::read(run_dir).expect("read").expect("a checkpoint");
+    let saved = checkpoint::read(run_dir)
+        .expect("read")
+        .expect("a checkpoint");
     assert!(saved.finished);
 }
 
@@ -298,7 +319,9 @@ fn no_analysis(run_dir: &Path) {
 /// A column of the run's `analysis.parquet`.
 fn analysis_column<T: Clone + 'static>(run_dir: &Path, name: &str) -> T {
     let batches = read_part(&run_dir.join("analysis.parquet"));
-    let column = batches[0].column_by_name(name).unwrap_or_else(|| panic!("no {name}"));
+    let column = batches[0]
+        .column_by_name(name)
+        .unwrap_or_else(|| panic!("no {name}"));
     column
         .as_any()
         .downcast_ref::<T>()
@@ -307,14 +330,23 @@ fn analysis_column<T: Clone + 'static>(run_dir: &Path, name: &str) -> T {
 }
 
 fn analysis_counts_50_missing_frames(run_dir: &Path) {
-    assert_eq!(analysis_column::<UInt32Array>(run_dir, "missing_frames").value(0), 50);
-    assert_eq!(analysis_column::<UInt32Array>(run_dir, "missing_steps").value(0), 0);
+    assert_eq!(
+        analysis_column::<UInt32Array>(run_dir, "missing_frames").value(0),
+        50
+    );
+    assert_eq!(
+        analysis_column::<UInt32Array>(run_dir, "missing_steps").value(0),
+        0
+    );
     assert!(analysis_column::<BooleanArray>(run_dir, "finished").value(0));
 }
 
 fn analysis_says_unfinished(run_dir: &Path) {
     assert!(!analysis_column::<BooleanArray>(run_dir, "finished").value(0));
-    assert_eq!(analysis_column::<UInt32Array>(run_dir, "missing_frames").value(0), 0);
+    assert_eq!(
+        analysis_column::<UInt32Array>(run_dir, "missing_frames").value(0),
+        0
+    );
 }
 
 /// Wait until `dir` can be locked (no process holds it); false if `limit` passes first.
@@ -341,12 +373,21 @@ fn a_run_being_written_gets_no_second_writer() {
     let writer = format!("pid {}", child.id());
     for args in [
         vec![arg("resume"), out.as_os_str()],
-        vec![arg("run"), scene.as_os_str(), arg("--out"), out.as_os_str(), arg("--overwrite")],
+        vec![
+            arg("run"),
+            scene.as_os_str(),
+            arg("--out"),
+            out.as_os_str(),
+            arg("--overwrite"),
+        ],
     ] {
         let output = wormsim().args(&args).output().expect("run wormsim");
         assert_eq!(output.status.code(), Some(2), "{}", describe(&output));
         let text = describe(&output);
-        assert!(text.contains("another wormsim process") && text.contains(&writer), "{text}");
+        assert!(
+            text.contains("another wormsim process") && text.contains(&writer),
+            "{text}"
+        );
         assert!(out.join("beads/part-00000.parquet").exists(), "{text}");
     }
     signal(&child, libc::SIGTERM);
@@ -362,14 +403,29 @@ fn the_runs_of_a_killed_sweep_stop() {
     let scene = write_scene(&dir, "scene.ron", &small_swimmer(400.0));
     let root = dir.join("sweep");
     let mut sweep = wormsim()
-        .args([arg("sweep"), scene.as_os_str(), arg("--out"), root.as_os_str()])
-        .args(["--set", "worms[0].bending.WormNumber=15.0,20.0", "--jobs", "2", "--threads", "1"])
+        .args([
+            arg("sweep"),
+            scene.as_os_str(),
+            arg("--out"),
+            root.as_os_str(),
+        ])
+        .args([
+            "--set",
+            "worms[0].bending.WormNumber=15.0,20.0",
+            "--jobs",
+            "2",
+            "--threads",
+            "1",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("start the sweep");
-    let variants = ["worms.0.bending.WormNumber=15.0", "worms.0.bending.WormNumber=20.0"]
-        .map(|label| root.join(label));
+    let variants = [
+        "worms.0.bending.WormNumber=15.0",
+        "worms.0.bending.WormNumber=20.0",
+    ]
+    .map(|label| root.join(label));
     for variant in &variants {
         wait_for(&checkpoint::path(variant), &mut sweep, HUNG);
     }
@@ -383,7 +439,9 @@ fn the_runs_of_a_killed_sweep_stop() {
             "{}: its run outlived the sweep",
             variant.display()
         );
-        let saved = checkpoint::read(variant).expect("read").expect("a checkpoint");
+        let saved = checkpoint::read(variant)
+            .expect("read")
+            .expect("a checkpoint");
         assert!(!saved.finished, "{}", variant.display());
         assert!(temporary_files(variant).is_empty(), "{}", variant.display());
     }
@@ -407,7 +465,10 @@ fn a_full_standard_output_ends_the_run_cleanly_after_its_data() {
         .expect("run wormsim");
     let text = describe(&output);
     assert_eq!(output.status.code(), Some(3), "{text}");
-    assert!(text.contains("cannot write to standard output") && !text.contains("panicked"), "{text}");
+    assert!(
+        text.contains("cannot write to standard output") && !text.contains("panicked"),
+        "{text}"
+    );
     let saved = checkpoint::read(&out).expect("read").expect("a checkpoint");
     assert!(saved.finished, "{text}");
     assert_eq!(column_max(&read_table(&out.join("steps")), "step"), 150);

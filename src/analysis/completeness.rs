@@ -51,7 +51,10 @@ fn distinct(dir: &Path, column: &str) -> Result<BTreeSet<u64>, AnalysisError> {
 /// How many of `expected` are not in `present`.
 fn missing(present: &BTreeSet<u64>, expected: std::ops::Range<u64>) -> u64 {
     let held = present.range(expected.clone()).count() as u64;
-    expected.end.saturating_sub(expected.start).saturating_sub(held)
+    expected
+        .end
+        .saturating_sub(expected.start)
+        .saturating_sub(held)
 }
 
 /// Look at the run in `dir`.

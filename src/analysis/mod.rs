@@ -115,7 +115,13 @@ pub fn analyze(out: &Path, options: &AnalyzeOptions) -> Result<Vec<report::Row>,
         .map(|run| {
             let whole = checked_completeness(&run.path, options.allow_gaps)?;
             let metrics = metrics::analyze_run(&run.path, options.periods)?;
-            Ok(report::Row::new(out, run, metrics, whole, free_speed_over_fl))
+            Ok(report::Row::new(
+                out,
+                run,
+                metrics,
+                whole,
+                free_speed_over_fl,
+            ))
         })
         .collect::<Result<Vec<_>, AnalysisError>>()?;
     rows.sort_by(|a, b| runs::compare_fields(&a.fields, &b.fields));

@@ -146,12 +146,10 @@ impl PartWriter {
                 return Err(OutputError::NoStepColumn { path: path() });
             };
             let writer = open.writer.get_mut().unwrap_or_else(|p| p.into_inner());
-            writer
-                .write(batch)
-                .map_err(|source| OutputError::Parquet {
-                    path: path(),
-                    source,
-                })?;
+            writer.write(batch).map_err(|source| OutputError::Parquet {
+                path: path(),
+                source,
+            })?;
             open.record = Some(match open.record {
                 Some(record) => record.extended(added),
                 None => added,

@@ -59,7 +59,8 @@ fn read_part(path: &Path) -> Result<PartContents, String> {
 
 /// How a part's content differs from its record, if it does.
 fn mismatch(found: Option<PartRecord>, expected: &PartRecord) -> Option<String> {
-    let describe = |r: &PartRecord| format!("{} rows, steps {}..={}", r.rows, r.first_step, r.last_step);
+    let describe =
+        |r: &PartRecord| format!("{} rows, steps {}..={}", r.rows, r.first_step, r.last_step);
     match found {
         Some(found) if found == *expected => None,
         Some(found) => Some(format!(

@@ -860,7 +860,11 @@ fn resolve_worm(
                 wave.wavelengths_per_body,
             );
             if check.positive(&field("gait.frequency"), wave.frequency) {
-                check.derived(&field("gait.frequency"), "the period 1/f", 1.0 / wave.frequency);
+                check.derived(
+                    &field("gait.frequency"),
+                    "the period 1/f",
+                    1.0 / wave.frequency,
+                );
             }
             check.finite(&field("gait.phase"), wave.phase);
             Gait::Wave {
