@@ -115,9 +115,17 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             (frames * scene.frame_every).min(scene.steps),
             tables::step_schema().fields().len(),
         );
-    [arrays, jacobians, broyden, output, hydrodynamics, pillar_block, flow]
-        .into_iter()
-        .fold(0, u64::saturating_add)
+    [
+        arrays,
+        jacobians,
+        broyden,
+        output,
+        hydrodynamics,
+        pillar_block,
+        flow,
+    ]
+    .into_iter()
+    .fold(0, u64::saturating_add)
 }
 
 /// The value in bytes of a `Key:   123 kB` line of a /proc file.

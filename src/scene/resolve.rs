@@ -346,6 +346,15 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         })
         .collect();
     let spheres = resolve_spheres(&mut check, &scene.spheres, &worms);
+    if box_ok && let Some(edges) = periodic_box {
+        let smallest_radius = worms
+            .iter()
+            .map(|w| w.bead_radius)
+            .chain(spheres.iter().map(|s| s.radius))
+            .chain(pillars.iter().map(|p| p.radius))
+            .fold(f64::INFINITY, f64::min);
+        check_box_scale(&mut check, edges, smallest_radius);
+    }
     if box_ok {
         check_geometry(&mut check, &worms, &pillars, periodic_box);
         check_spheres(&mut check, &spheres, &worms, &pillars, periodic_box);
@@ -426,6 +435,27 @@ fn check_box(check: &mut Checker<'_>, periodic_box: Option<[f64; 3]>) -> bool {
         }
     }
     ok
+}
+
+/// Box edges over the smallest particle radius at most: a grid resolving the particles
+/// across a wider box has more cells per axis than its integers can count.
+pub const MAX_BOX_OVER_RADIUS: f64 = 1e6;
+
+/// Refuse box edges more than [`MAX_BOX_OVER_RADIUS`] times the smallest radius.
+fn check_box_scale(check: &mut Checker<'_>, edges: [f64; 3], smallest_radius: f64) {
+    for (axis, edge) in edges.iter().enumerate() {
+        if edge / smallest_radius > MAX_BOX_OVER_RADIUS {
+            check.fail(
+                &format!("periodic_box[{axis}]"),
+                Number(*edge),
+                format!(
+                    "must be at most {MAX_BOX_OVER_RADIUS:e} times the smallest particle \
+                     radius ({})",
+                    Number(smallest_radius)
+                ),
+            );
+        }
+    }
 }
 
 /// The periodic box: the scene's, or the one its lattice defines (which a box given
