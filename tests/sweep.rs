@@ -244,14 +244,12 @@ fn sweep_runs_skips_resumes_and_reads_back_as_one_frame() {
         String::from_utf8_lossy(&output.stderr)
     );
 
-    // A run whose checkpoint is not marked finished is resumed (and ends at once).
-    let checkpoint = variant.join(wormsim::checkpoint::FILE_NAME);
-    let text = std::fs::read_to_string(&checkpoint).unwrap();
-    std::fs::write(
-        &checkpoint,
-        text.replace("finished: true", "finished: false"),
-    )
-    .unwrap();
+    // A run whose checkpoint is not marked finished is resumed (and ends at once). The
+    // checkpoint is rewritten through the library, which gives it a valid checksum (a
+    // hand edit is refused as damaged).
+    let mut saved = wormsim::checkpoint::read(&variant).unwrap().unwrap();
+    saved.finished = false;
+    wormsim::checkpoint::write(&variant, &saved).unwrap();
     let (code, out, err) = wormsim(&dir, &args);
     assert_eq!(code, 0, "{out}{err}");
     assert_eq!(count(&out, "skipped (finished)"), 3, "{out}");
