@@ -35,6 +35,7 @@ pub mod health;
 pub mod memory;
 pub mod mobility;
 pub mod output;
+pub mod print;
 pub mod render;
 pub mod resources;
 pub mod run;
@@ -48,6 +49,7 @@ pub mod status;
 pub mod sweep;
 #[path = "../systems/mod.rs"]
 pub mod systems;
+pub mod threads;
 pub mod validate;
 
 /// Every vector in the engine: 3-D, f64.

@@ -58,6 +58,19 @@ pub enum RunError {
     /// The scene stored in the checkpoint no longer resolves.
     #[error("the scene stored in the checkpoint: {0}")]
     CheckpointScene(SceneError),
+    /// The run's parts do not match what its checkpoint counts.
+    #[error(
+        "{}: the run's files do not match its checkpoint, so it cannot be continued \
+         safely; nothing was changed:\n  {}\nrestore those files, or start the run again \
+         with `wormsim run SCENE --out {} --overwrite`",
+        directory.display(),
+        problems.join("\n  "),
+        directory.display()
+    )]
+    Inconsistent {
+        directory: PathBuf,
+        problems: Vec<String>,
+    },
     /// The checkpoint's state does not fit its own scene.
     #[error("the checkpoint does not fit its scene: {0}")]
     Snapshot(#[from] SnapshotMismatch),
@@ -355,10 +368,12 @@ pub fn start(
     })))
 }
 
-/// Continue the run in `directory` from its checkpoint: the scene is resolved from the
-/// text stored there, files written after the checkpoint are removed, the simulation is
-/// restored and the output continues with the next part of each table. `scene_file` is
-/// the scene a `run --resume` named, only to note whether it differs from the stored one.
+/// Continue the run in `directory` from its checkpoint: the checkpoint's checksum and
+/// every part it counts are verified ([`output::verify`]) before anything is written,
+/// the scene is resolved from the text stored there, files provably written after the
+/// checkpoint are removed, the simulation is restored and the output continues with the
+/// next part of each table. `scene_file` is the scene a `run --resume` named, only to
+/// note whether it differs from the stored one.
 pub fn resume(
     directory: &Path,
     force: bool,
@@ -380,7 +395,26 @@ fn resume_locked(
     let saved = checkpoint::read(directory)
         .map_err(RunError::CheckpointRead)?
         .ok_or_else(|| RunError::NoCheckpoint(directory.to_path_buf()))?;
+    let inconsistent = |problems| RunError::Inconsistent {
+        directory: directory.to_path_buf(),
+        problems,
+    };
+    let removable = output::verify::verify(
+        directory,
+        &saved.output,
+        &saved.scene_text,
+        saved.snapshot.step,
+    )
+    .map_err(inconsistent)?;
     if saved.finished {
+        if !removable.is_empty() {
+            return Err(inconsistent(
+                removable
+                    .iter()
+                    .map(|p| format!("{}: not counted by a finished run", p.display()))
+                    .collect(),
+            ));
+        }
         return Ok(Start::Finished(Box::new(saved)));
     }
     saved
@@ -390,11 +424,13 @@ fn resume_locked(
     preflight(directory, &scene, force)?;
     let mut simulation = Simulation::new(&scene)?;
     simulation.restore(&saved.snapshot)?;
-    let discarded = output::discard_after(directory, &saved.output)?;
+    for path in &removable {
+        std::fs::remove_file(path).map_err(io_error(path))?;
+    }
     simulation.attach_resumed_output(directory, &scene, &saved.output)?;
     let resumed = Resumed {
         step: saved.snapshot.step,
-        discarded,
+        discarded: removable,
         scene_file_differs: scene_file.is_some_and(|s| s.source_text != saved.scene_text),
     };
     Ok(Start::Ready(Box::new(Run {

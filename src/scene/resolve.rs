@@ -250,6 +250,20 @@ impl Checker<'_> {
         ok
     }
 
+    /// Require a number derived from `field` (`what`, e.g. "dt") to be finite and greater
+    /// than zero; returns it if so.
+    fn derived(&mut self, field: &str, what: &str, value: f64) -> Option<f64> {
+        let ok = is_positive(value);
+        if !ok {
+            self.fail(
+                field,
+                format!("{what} = {}", Number(value)),
+                "must come out as a finite number greater than zero",
+            );
+        }
+        ok.then_some(value)
+    }
+
     /// Require a finite number.
     fn finite(&mut self, field: &str, value: f64) -> bool {
         let ok = value.is_finite();
@@ -289,6 +303,10 @@ pub const MAX_PARTICLES: usize = 10_000;
 /// Time steps in a run at most (10^9 steps of a millisecond each take eleven days).
 pub const MAX_STEPS: u64 = 1_000_000_000;
 
+/// Halvings of a step at most: a step retried as 2^16 = 65536 substeps has failed, and
+/// the substep count 2^k must fit its integer.
+pub const MAX_HALVINGS: u32 = 16;
+
 /// Broyden iterations per step at most: each one keeps a pair of update vectors, and a
 /// step that has not converged after this many will not.
 pub const MAX_ITERATIONS: usize = 10_000;
@@ -316,7 +334,7 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         GaitSpec::Wave(wave) => Some(wave.frequency),
         _ => None,
     });
-    let period = frequency.filter(|f| is_positive(*f)).map(|f| 1.0 / f);
+    let period = frequency.map(|f| 1.0 / f).filter(|p| is_positive(*p));
 
     let lay_out = check_particle_count(&mut check, scene);
     let worms: Vec<ResolvedWorm> = scene
@@ -328,18 +346,37 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         })
         .collect();
     let spheres = resolve_spheres(&mut check, &scene.spheres, &worms);
+    if box_ok && let Some(edges) = periodic_box {
+        let smallest_radius = worms
+            .iter()
+            .map(|w| w.bead_radius)
+            .chain(spheres.iter().map(|s| s.radius))
+            .chain(pillars.iter().map(|p| p.radius))
+            .fold(f64::INFINITY, f64::min);
+        check_box_scale(&mut check, edges, smallest_radius);
+    }
     if box_ok {
         check_geometry(&mut check, &worms, &pillars, periodic_box);
         check_spheres(&mut check, &spheres, &worms, &pillars, periodic_box);
     }
     check_flow(&mut check, scene);
 
-    let time = resolve_time(
-        &mut check,
-        &scene.time,
-        &scene.output.frame_interval,
-        period,
-    );
+    // A beating worm whose frequency failed its check has no period, and the settings
+    // counted in periods are not at fault for that.
+    let time = if frequency.is_some() && period.is_none() {
+        ResolvedTime {
+            dt: None,
+            steps: 1,
+            frame_every: 1,
+        }
+    } else {
+        resolve_time(
+            &mut check,
+            &scene.time,
+            &scene.output.frame_interval,
+            period,
+        )
+    };
     let stable_dt_estimate = stable_dt(&worms, viscosity, scene.solver.scheme);
     if viscosity_ok && let Some(dt) = time.dt {
         check_stability(
@@ -398,6 +435,27 @@ fn check_box(check: &mut Checker<'_>, periodic_box: Option<[f64; 3]>) -> bool {
         }
     }
     ok
+}
+
+/// Box edges over the smallest particle radius at most: a grid resolving the particles
+/// across a wider box has more cells per axis than its integers can count.
+pub const MAX_BOX_OVER_RADIUS: f64 = 1e6;
+
+/// Refuse box edges more than [`MAX_BOX_OVER_RADIUS`] times the smallest radius.
+fn check_box_scale(check: &mut Checker<'_>, edges: [f64; 3], smallest_radius: f64) {
+    for (axis, edge) in edges.iter().enumerate() {
+        if edge / smallest_radius > MAX_BOX_OVER_RADIUS {
+            check.fail(
+                &format!("periodic_box[{axis}]"),
+                Number(*edge),
+                format!(
+                    "must be at most {MAX_BOX_OVER_RADIUS:e} times the smallest particle \
+                     radius ({})",
+                    Number(smallest_radius)
+                ),
+            );
+        }
+    }
 }
 
 /// The periodic box: the scene's, or the one its lattice defines (which a box given
@@ -541,6 +599,17 @@ fn check_barrier_solver_output(
             "Broyden keeps every update of a step; a step this far from converging has failed",
         );
     }
+    if scene.solver.max_halvings > MAX_HALVINGS {
+        check.fail(
+            "solver.max_halvings",
+            scene.solver.max_halvings,
+            format!(
+                "must be at most {MAX_HALVINGS} (a step is retried as up to 2^k substeps; \
+                 2^{MAX_HALVINGS} = {} substeps)",
+                1u32 << MAX_HALVINGS
+            ),
+        );
+    }
     check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
     if scene.worms.is_empty() && scene.spheres.is_empty() {
         check.fail(
@@ -636,7 +705,7 @@ fn resolve_time(
             if !check.at_least("time.step", n, 1) {
                 None
             } else if let Some(period) = period {
-                Some(period / n as f64)
+                check.derived("time.step", "dt", period / n as f64)
             } else {
                 check.fail(
                     "time.step",
@@ -653,7 +722,7 @@ fn resolve_time(
             if !check.positive("time.duration", p) {
                 None
             } else if let Some(period) = period {
-                Some(p * period)
+                check.derived("time.duration", "the duration", p * period)
             } else {
                 check.fail(
                     "time.duration",
@@ -820,7 +889,13 @@ fn resolve_worm(
                 &field("gait.wavelengths_per_body"),
                 wave.wavelengths_per_body,
             );
-            check.positive(&field("gait.frequency"), wave.frequency);
+            if check.positive(&field("gait.frequency"), wave.frequency) {
+                check.derived(
+                    &field("gait.frequency"),
+                    "the period 1/f",
+                    1.0 / wave.frequency,
+                );
+            }
             check.finite(&field("gait.phase"), wave.phase);
             Gait::Wave {
                 amplitude: wave.amplitude_times_length / length,
