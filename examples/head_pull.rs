@@ -8,18 +8,25 @@
 
 use bevy_ecs::prelude::*;
 use std::path::Path;
-use wormsim::components::{Beads, Force, WormIndex};
-use wormsim::{Simulation, StepSet, Vec3};
+use wormsim::arrays::SolverArrays;
+use wormsim::components::{Beads, ParticleIndex, WormIndex};
+use wormsim::{Simulation, StepSystems, Vec3};
 
 /// A constant force on the worm's head bead (bead 0).
 #[derive(Component, Debug, Clone, Copy)]
 pub struct HeadPull(pub Vec3);
 
-/// The `External` stage system: add each worm's `HeadPull` to its head bead's force.
-pub fn pull_heads(worms: Query<(&HeadPull, &Beads)>, mut forces: Query<&mut Force>) {
-    for (pull, beads) in &worms {
-        if let Some(mut force) = beads.0.first().and_then(|&head| forces.get_mut(head).ok()) {
-            force.0 += pull.0;
+/// The `External` stage system: add each worm's `HeadPull` to its head bead's applied
+/// force (the bead's `ParticleIndex` is its place in the solver's arrays).
+pub fn pull_heads(
+    worms: Query<(&HeadPull, &Beads)>,
+    beads: Query<&ParticleIndex>,
+    mut arrays: ResMut<SolverArrays>,
+) {
+    let load = arrays.load_point();
+    for (pull, worm_beads) in &worms {
+        if let Some(head) = worm_beads.0.first().and_then(|&head| beads.get(head).ok()) {
+            load.forces[head.0] += pull.0;
         }
     }
 }
@@ -35,7 +42,7 @@ pub fn add_head_pull(
     for entity in entities {
         world.entity_mut(entity).insert(HeadPull(force));
     }
-    simulation.add_systems(StepSet::External, pull_heads)?;
+    simulation.add_systems(StepSystems::External, pull_heads)?;
     Ok(())
 }
 

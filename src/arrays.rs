@@ -1,9 +1,12 @@
 //! The contiguous arrays the constraint iteration runs on (DESIGN.md, "hot loops run on
-//! contiguous arrays"). Gathered from the bead components once per step, worked on by
-//! every Broyden iteration (loads, mobility solve, tentative kinematics, residuals) and
-//! scattered back when the step is accepted. Beads are ordered worm by worm, head first,
+//! contiguous arrays"). `Prepare` gathers them from the components once per step (bead
+//! configuration, and each worm's gait, K_b and dL into its layout), every Broyden
+//! iteration works on them (loads, mobility solve, tentative kinematics, residuals) and
+//! `Commit` scatters the accepted step back. Beads are ordered worm by worm, head first,
 //! then the passive spheres; links likewise, so worm w's links are `layout.links` and its
-//! beads `layout.beads`.
+//! beads `layout.beads`. The load stages read the configuration the scheme evaluates its
+//! loads at through [`SolverArrays::load_positions`] and [`SolverArrays::load_tangents`]
+//! and add to [`SolverArrays::applied_forces`] and [`SolverArrays::applied_torques`].
 
 use crate::Vec3;
 use crate::components::Gait;
@@ -35,6 +38,30 @@ impl WormLayout {
     }
 }
 
+/// The configuration the load stages evaluate at and the loads they add to (see
+/// [`SolverArrays::load_point`]); every slice is in particle order.
+pub struct LoadPoint<'a> {
+    /// Worm layouts (each worm's beads, links, dL, K_b and gait).
+    pub worms: &'a [WormLayout],
+    /// Bead and sphere centres.
+    pub positions: &'a [Vec3],
+    /// Bead tangents.
+    pub tangents: &'a [Vec3],
+    /// Radii.
+    pub radii: &'a [f64],
+    /// The time of the configuration.
+    pub time: f64,
+    /// Applied forces to add to.
+    pub forces: &'a mut [Vec3],
+    /// Applied torques to add to.
+    pub torques: &'a mut [Vec3],
+}
+
+/// The iterate's copy when the loads are evaluated at the iterate, else the accepted one.
+pub fn pick<'a>(at_iterate: bool, accepted: &'a [Vec3], iterate: &'a [Vec3]) -> &'a [Vec3] {
+    if at_iterate { iterate } else { accepted }
+}
+
 /// What the multistep schemes remember of the last accepted step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct History {
@@ -44,10 +71,6 @@ pub struct History {
     pub rotations: Vec<Vec3>,
     /// The motion (V, Omega) the last step used.
     pub motion: Motion,
-    /// External forces of the last step (for extrapolating explicit loads).
-    pub external_forces: Vec<Vec3>,
-    /// External torques of the last step.
-    pub external_torques: Vec<Vec3>,
 }
 
 /// The solver's working state for one step.
@@ -65,16 +88,20 @@ pub struct SolverArrays {
     pub tangents: Vec<Vec3>,
     /// Bead radii.
     pub radii: Vec<f64>,
-    /// External forces (barrier, user) gathered from `Force`.
-    pub external_forces: Vec<Vec3>,
-    /// External torques (user) gathered from `Torque`.
-    pub external_torques: Vec<Vec3>,
-    /// Bending and drive torques tau^E + tau^D of the configuration the scheme evaluates
-    /// them at (t^n for the explicit schemes, the iterate for the implicit one).
-    pub internal_torques: Vec<Vec3>,
-    /// Total force of the current iterate: external plus F^C(lambda).
+    /// Every force but the constraints' at the load configuration: barrier F^B, the
+    /// spheres' constant loads and user forces (filled by the load stages).
+    pub applied_forces: Vec<Vec3>,
+    /// Every torque but the constraints': bending tau^E, drive tau^D, constant and user
+    /// torques (filled by the load stages).
+    pub applied_torques: Vec<Vec3>,
+    /// The time the load stages evaluate at: t^n (explicit schemes) or t^{n+1} (`Bdf2`).
+    pub load_time: f64,
+    /// Whether the loads are evaluated at the iterate (`Bdf2`) rather than at the
+    /// accepted configuration (explicit schemes).
+    pub loads_at_iterate: bool,
+    /// Total force of the current iterate: applied plus F^C(lambda).
     pub forces: Vec<Vec3>,
-    /// Total torque of the current iterate: external, internal and tau^C(lambda).
+    /// Total torque of the current iterate: applied plus tau^C(lambda).
     pub torques: Vec<Vec3>,
     /// Motion of the current iterate.
     pub motion: Motion,
@@ -121,9 +148,8 @@ impl SolverArrays {
         arrays.positions = zeros.clone();
         arrays.tangents = zeros.clone();
         arrays.radii = vec![0.0; bead];
-        arrays.external_forces = zeros.clone();
-        arrays.external_torques = zeros.clone();
-        arrays.internal_torques = zeros.clone();
+        arrays.applied_forces = zeros.clone();
+        arrays.applied_torques = zeros.clone();
         arrays.forces = zeros.clone();
         arrays.torques = zeros.clone();
         arrays.trial_positions = zeros.clone();
@@ -149,6 +175,42 @@ impl SolverArrays {
             gait: Gait::Passive,
         };
         Self::new(&[(layout, vec![Entity::PLACEHOLDER; beads])], &[])
+    }
+
+    /// Bead and sphere centres where the load stages evaluate, and where the mobility is
+    /// solved: the iterate's tentative Y^{n+1} under `Bdf2`, the accepted Y^n under the
+    /// explicit schemes.
+    pub fn load_positions(&self) -> &[Vec3] {
+        pick(
+            self.loads_at_iterate,
+            &self.positions,
+            &self.trial_positions,
+        )
+    }
+
+    /// What a load stage reads and fills: the configuration the loads are evaluated at
+    /// and the applied-load accumulators (a user force in `StepSystems::External` adds
+    /// to `forces[p]` for the particle with `ParticleIndex(p)`).
+    pub fn load_point(&mut self) -> LoadPoint<'_> {
+        LoadPoint {
+            worms: &self.worms,
+            positions: pick(
+                self.loads_at_iterate,
+                &self.positions,
+                &self.trial_positions,
+            ),
+            tangents: pick(self.loads_at_iterate, &self.tangents, &self.trial_tangents),
+            radii: &self.radii,
+            time: self.load_time,
+            forces: &mut self.applied_forces,
+            torques: &mut self.applied_torques,
+        }
+    }
+
+    /// Zero the applied loads before the load stages fill them.
+    pub fn clear_applied_loads(&mut self) {
+        self.applied_forces.fill(Vec3::zeros());
+        self.applied_torques.fill(Vec3::zeros());
     }
 
     /// Number of links (multiplier vectors) over all worms.

@@ -1,6 +1,6 @@
 //! The ECS components of beads, worms and pillars (DESIGN.md, "Data model"). Beads and
-//! pillars are particles: they carry a position, a radius and, for beads, a tangent,
-//! loads and motion. Worms carry what is shared along the chain: gait, stiffness, link
+//! pillars are particles: they carry a position, a radius and, for beads, a tangent and
+//! motion. Worms carry what is shared along the chain: gait, stiffness, link
 //! length, the ordered bead list and the constraint multipliers with their history.
 
 use crate::Vec3;
@@ -17,16 +17,6 @@ pub struct Tangent(pub Vec3);
 /// Particle radius (a for beads, R for pillars).
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct Radius(pub f64);
-
-/// External force on a bead this step, everything but constraints and drag
-/// (barrier, user forces). Cleared in `Prepare`, summed by the force stages.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
-pub struct Force(pub Vec3);
-
-/// External torque on a bead this step (elastic, drive, user torques). Cleared in
-/// `Prepare`, summed by the torque stages.
-#[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
-pub struct Torque(pub Vec3);
 
 /// Velocity V of the last accepted step.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
@@ -79,7 +69,8 @@ pub struct Sphere {
     pub sphere_index: usize,
 }
 
-/// A constant external force and torque, added to `Force` and `Torque` every step.
+/// A constant external force and torque, added to the applied loads at every load
+/// evaluation.
 #[derive(Component, Debug, Clone, Copy, PartialEq)]
 pub struct ConstantLoad {
     /// The force.
@@ -90,7 +81,7 @@ pub struct ConstantLoad {
 
 /// The force a pillar's support exerts to hold it still, and its torque: the force the
 /// pillar exerts on the fluid less the barrier reactions it receives from beads and
-/// spheres (which its `Force` collects).
+/// spheres.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Holding {
     /// Holding force.

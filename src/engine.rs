@@ -13,7 +13,8 @@ use crate::resources::*;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
 use crate::schedule::{
-    ConstraintIteration, StepSchedule, StepSet, iteration_schedule, step_schedule,
+    ConstraintIteration, StepSchedule, StepSystems, iteration_schedule, load_stage_schedule,
+    step_schedule,
 };
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::hydro::fcm::Fcm;
@@ -27,76 +28,7 @@ use bevy_ecs::schedule::ScheduleLabel;
 use bevy_ecs::system::ScheduleSystem;
 use thiserror::Error;
 
-/// What stopped a step, as recorded by the stage that failed.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum StepFailure {
-    /// The mobility solve failed.
-    #[error("stage Hydrodynamics: {0}")]
-    Hydrodynamics(MobilityError),
-    /// Broyden's method did not bring the constraints below tolerance.
-    #[error(
-        "stage Constraint: Broyden's method did not converge in {iterations} iterations \
-         (max |g_j|/dL = {max_residual_over_dl:.3e}); the time step is probably too large"
-    )]
-    NotConverged {
-        /// Iterations allowed.
-        iterations: usize,
-        /// The last residual.
-        max_residual_over_dl: f64,
-    },
-    /// Writing the output failed.
-    #[error("stage Output: {0}")]
-    Output(String),
-    /// The initial Jacobian of a worm was not positive definite.
-    #[error("stage Constraint: the initial Jacobian of worm {worm} is not positive definite")]
-    Jacobian {
-        /// Worm index.
-        worm: usize,
-    },
-    /// The converged iterate holds a non-finite bead position or tangent.
-    #[error("stage Commit: the new {what} is not finite ({value})")]
-    NonFinite {
-        /// The bead, in particle order.
-        particle: usize,
-        /// "position" or "tangent".
-        what: &'static str,
-        /// The offending vector.
-        value: String,
-    },
-    /// A bead or sphere centre came closer to a pillar centre than contact: it entered
-    /// the pillar.
-    #[error(
-        "stage {stage}: a particle entered pillar {pillar} (centre distance {distance:.6} < \
-         a + R = {contact:.6})"
-    )]
-    PillarContact {
-        /// The stage that found it.
-        stage: &'static str,
-        /// The bead, in particle order.
-        particle: usize,
-        /// The pillar's index.
-        pillar: usize,
-        /// Distance between the centres.
-        distance: f64,
-        /// a + R.
-        contact: f64,
-    },
-}
-
-/// A step failed: when, and why.
-#[derive(Debug, Clone, PartialEq, Error)]
-#[error("step {step} (t = {time:.6}){location} failed: {failure}")]
-pub struct StepError {
-    /// The step being attempted (1-based count of steps after it).
-    pub step: u64,
-    /// Time at the start of the failed step.
-    pub time: f64,
-    /// What failed.
-    pub failure: StepFailure,
-    /// Where, as ", worm W bead B" when a particle is known (", worm W link J" for
-    /// the worst constraint of a solve that did not converge).
-    pub location: String,
-}
+pub use crate::failure::{StepError, StepFailure};
 
 /// Why a simulation could not be built.
 #[derive(Debug, Error)]
@@ -205,8 +137,6 @@ impl Simulation {
                             Position(worm.positions[n]),
                             Tangent(worm.tangents[n]),
                             Radius(worm.bead_radius),
-                            Force::default(),
-                            Torque::default(),
                             Velocity::default(),
                             AngularVelocity::default(),
                             BeadOf {
@@ -242,8 +172,6 @@ impl Simulation {
                         Position(Vec3::from(sphere.center)),
                         Tangent(Vec3::x()),
                         Radius(sphere.radius),
-                        Force::default(),
-                        Torque::default(),
                         Velocity::default(),
                         AngularVelocity::default(),
                         ConstantLoad {
@@ -297,8 +225,8 @@ impl Simulation {
         let barrier =
             BarrierBodies::from_world(&mut world, scene.scene.barrier.range, scene.periodic_box);
         world.insert_resource(barrier);
-        world.add_schedule(step_schedule());
-        world.add_schedule(iteration_schedule());
+        world.add_schedule(step_schedule(solver.scheme));
+        world.add_schedule(iteration_schedule(solver.scheme));
         let mut simulation = Self { world };
         simulation.initialize_schedule(ConstraintIteration)?;
         simulation.initialize_schedule(StepSchedule)?;
@@ -314,17 +242,25 @@ impl Simulation {
         })
     }
 
-    /// Add systems to a stage of the step schedule (the extension point). The schedule is
-    /// rebuilt at once, so a conflict with another system of the stage is reported here.
+    /// Add systems to a stage of the step (the extension point). A load stage's systems
+    /// go where the scheme evaluates its loads: into the constraint iteration under
+    /// `Bdf2` (they run at every iterate), into the step otherwise (once per step). The
+    /// schedule is rebuilt at once, so a conflict with another system of the stage is
+    /// reported here.
     pub fn add_systems<M>(
         &mut self,
-        set: StepSet,
+        set: StepSystems,
         systems: impl IntoScheduleConfigs<ScheduleSystem, M>,
     ) -> Result<&mut Self, BuildError> {
-        self.world.schedule_scope(StepSchedule, |_, schedule| {
+        let label = if set.is_load_stage() {
+            load_stage_schedule(self.world.resource::<SolverConfig>().scheme)
+        } else {
+            StepSchedule.intern()
+        };
+        self.world.schedule_scope(label, |_, schedule| {
             schedule.add_systems(systems.in_set(set));
         });
-        self.initialize_schedule(StepSchedule)?;
+        self.initialize_schedule(label)?;
         Ok(self)
     }
 

@@ -6,7 +6,7 @@
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::resources::{Failure, PeriodicBox};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;

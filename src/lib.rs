@@ -31,6 +31,7 @@ pub mod arrays;
 pub mod checkpoint;
 pub mod components;
 pub mod engine;
+pub mod failure;
 pub mod health;
 pub mod memory;
 pub mod mobility;
@@ -51,4 +52,6 @@ pub mod validate;
 pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use engine::Simulation;
+#[allow(deprecated)]
 pub use schedule::StepSet;
+pub use schedule::StepSystems;

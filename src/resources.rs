@@ -125,19 +125,9 @@ pub fn whole_step_completed(clock: Res<SimClock>) -> bool {
     clock.substep == 0
 }
 
-/// Whether the scheme is implicit (a run condition).
-pub fn implicit_scheme(config: Res<SolverConfig>) -> bool {
-    config.scheme.is_implicit()
-}
-
-/// Whether the scheme is explicit (a run condition).
-pub fn explicit_scheme(config: Res<SolverConfig>) -> bool {
-    !config.scheme.is_implicit()
-}
-
 /// Set by a stage that cannot go on; the step loop stops the run and reports it.
 #[derive(Resource, Debug, Default)]
-pub struct Failure(pub Option<crate::engine::StepFailure>);
+pub struct Failure(pub Option<crate::failure::StepFailure>);
 
 /// Whether no stage has failed this step (a run condition for the later stages).
 pub fn no_failure(failure: Res<Failure>) -> bool {

@@ -28,10 +28,6 @@ pub struct HistoryState {
     pub velocities: Vec<[f64; 3]>,
     /// Omega of the last step.
     pub angular_velocities: Vec<[f64; 3]>,
-    /// External forces of the last step.
-    pub external_forces: Vec<[f64; 3]>,
-    /// External torques of the last step.
-    pub external_torques: Vec<[f64; 3]>,
 }
 
 /// The implicit scheme's reusable inverse Jacobian (see
@@ -125,8 +121,6 @@ impl Simulation {
                 rotations: plain(&h.rotations),
                 velocities: plain(&h.motion.velocities),
                 angular_velocities: plain(&h.motion.angular_velocities),
-                external_forces: plain(&h.external_forces),
-                external_torques: plain(&h.external_torques),
             }),
             multipliers: plain(&arrays.multipliers),
             multiplier_history,
@@ -222,8 +216,6 @@ impl Simulation {
                 velocities: vectors(&h.velocities),
                 angular_velocities: vectors(&h.angular_velocities),
             },
-            external_forces: vectors(&h.external_forces),
-            external_torques: vectors(&h.external_torques),
         });
         let worms = {
             let mut arrays = world.resource_mut::<SolverArrays>();

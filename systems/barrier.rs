@@ -4,15 +4,14 @@
 //! and everything else. With a periodic box the nearest image is used. F_ref is the
 //! bead's worm's (or the sphere's) against a pillar; between two moving bodies the
 //! larger of the two, so that every pair force is equal and opposite. Pillars receive
-//! the reactions, which their holding forces carry. The explicit schemes evaluate it
-//! once per step in `Barrier`; `Bdf2` evaluates it at every iterate, with the other
-//! loads of the new time level, so a step cannot overrun the barrier's stiffness.
+//! the reactions, which their holding forces carry. `Barrier` evaluates it at the load
+//! configuration: once per step for the explicit schemes, at every iterate under `Bdf2`
+//! (with the other loads of the new time level, so a step cannot overrun the barrier's
+//! stiffness).
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
-use crate::components::{
-    BarrierStrength, BeadOf, Fixed, Force, ParticleIndex, Position, Radius, Sphere,
-};
+use crate::components::{BarrierStrength, BeadOf, Fixed, ParticleIndex, Position, Radius, Sphere};
 use crate::scene::resolve::separation;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
@@ -59,8 +58,8 @@ fn pair_force_ref(n: Kind, m: Kind) -> Option<f64> {
 
 /// Every body the barrier acts between: the moving particles in the solver's particle
 /// order (beads, then spheres), then the pillars, which never move. Built once per run
-/// from the components; evaluated at the accepted configuration by the explicit
-/// schemes' `Barrier` stage and at every iterate by the implicit scheme.
+/// from the components; evaluated by the `Barrier` stage, and per worm by the implicit
+/// scheme's Jacobian model.
 #[derive(Resource, Debug, Clone)]
 pub struct BarrierBodies {
     kinds: Vec<Kind>,
@@ -176,18 +175,8 @@ impl BarrierBodies {
     }
 }
 
-/// `Barrier` (explicit schemes): add F^B of the accepted configuration to every bead's
-/// and sphere's `Force`.
-pub fn barrier_forces(
-    mut bodies: ResMut<BarrierBodies>,
-    arrays: Res<SolverArrays>,
-    mut forces: Query<&mut Force>,
-) {
-    let mut totals = vec![Vec3::zeros(); arrays.positions.len()];
-    bodies.add_forces(&arrays.positions, &arrays.radii, &mut totals);
-    for (entity, total) in arrays.entities.iter().zip(totals) {
-        if let Ok(mut force) = forces.get_mut(*entity) {
-            force.0 += total;
-        }
-    }
+/// `Barrier`: add F^B of the load configuration to the applied forces.
+pub fn barrier_forces(mut bodies: ResMut<BarrierBodies>, mut arrays: ResMut<SolverArrays>) {
+    let load = arrays.load_point();
+    bodies.add_forces(load.positions, load.radii, load.forces);
 }

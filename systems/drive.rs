@@ -1,10 +1,10 @@
 //! The `Drive` stage: the muscles as a preferred curvature (MODEL.md section 2, "Gait").
 //! Link j carries the moment -K_b kappa(s_j, t) z at its midpoint s_j = (j + 1/2) dL, and
-//! its jump gives tau^D_n = K_b (kappa_{n-1} - kappa_n) z.
+//! its jump gives tau^D_n = K_b (kappa_{n-1} - kappa_n) z, at the load time (t^n for the
+//! explicit schemes, t^{n+1} under `Bdf2`) with each worm's gait as `Prepare` gathered it.
 
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
-use crate::resources::SimClock;
 use crate::systems::elastic::apply_link_moment;
 use bevy_ecs::prelude::*;
 
@@ -20,14 +20,10 @@ pub fn add_drive_torques(worm: &WormLayout, time: f64, torques: &mut [Vec3]) {
     }
 }
 
-/// The explicit schemes' `Drive` system: tau^D at the current time t^n.
-pub fn drive_torques(clock: Res<SimClock>, mut arrays: ResMut<SolverArrays>) {
-    let SolverArrays {
-        worms,
-        internal_torques,
-        ..
-    } = &mut *arrays;
-    for worm in worms.iter() {
-        add_drive_torques(worm, clock.time, internal_torques);
+/// The `Drive` system: tau^D at the load time into the applied torques.
+pub fn drive_torques(mut arrays: ResMut<SolverArrays>) {
+    let load = arrays.load_point();
+    for worm in load.worms {
+        add_drive_torques(worm, load.time, load.torques);
     }
 }

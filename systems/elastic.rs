@@ -1,6 +1,8 @@
 //! The `Elastic` stage: bending moments of every link and their torque jumps on the
 //! beads (MODEL.md section 2, "Link moment", bending part; the seed's eq. 8).
-//! M_j = K_b t_j x t_{j+1} / dL on link j, and tau^E_n = M_n - M_{n-1} with free ends.
+//! M_j = K_b t_j x t_{j+1} / dL on link j, and tau^E_n = M_n - M_{n-1} with free ends,
+//! evaluated at the load configuration (t^n for the explicit schemes, every iterate's
+//! tangents under `Bdf2`).
 
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
@@ -20,15 +22,10 @@ pub fn add_bending_torques(worm: &WormLayout, tangents: &[Vec3], torques: &mut [
     }
 }
 
-/// The explicit schemes' `Elastic` system: tau^E of the accepted configuration t^n.
+/// The `Elastic` system: tau^E at the load configuration into the applied torques.
 pub fn elastic_torques(mut arrays: ResMut<SolverArrays>) {
-    let SolverArrays {
-        worms,
-        tangents,
-        internal_torques,
-        ..
-    } = &mut *arrays;
-    for worm in worms.iter() {
-        add_bending_torques(worm, tangents, internal_torques);
+    let load = arrays.load_point();
+    for worm in load.worms {
+        add_bending_torques(worm, load.tangents, load.torques);
     }
 }

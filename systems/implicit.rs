@@ -9,15 +9,18 @@
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
 //! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
-//! worm. The barrier is evaluated at every iterate too (it is the stiffest load near a
-//! pillar); user loads are explicit, extrapolated as 2 F^n - F^{n-1}. Passive
-//! spheres add their (Y / a, theta) to the unknowns with the same R_Y and R_theta; their
-//! block of the initial Jacobian is the identity (a sphere's own velocity hardly depends
-//! on its position).
+//! worm. Every load stage (elastic, drive, barrier, user loads in `External`) runs at
+//! every iterate, inside the constraint iteration, at the iterate's configuration and
+//! t^{n+1}, so a stiff user force is as implicit as the barrier. The Jacobian model
+//! holds the engine's own loads (bending, drive, constraints, barrier), not user loads.
+//! Passive spheres add their (Y / a, theta) to the unknowns with the same R_Y and
+//! R_theta; their block of the initial Jacobian is the identity (a sphere's own
+//! velocity hardly depends on its position). This module packs and unpacks the
+//! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
 use crate::scene::schema::InitialJacobianSpec;
 use crate::systems::barrier::BarrierBodies;
@@ -45,10 +48,6 @@ pub struct ImplicitStep {
     pub target_positions: Vec<Vec3>,
     /// theta* per bead.
     pub target_rotations: Vec<Vec3>,
-    /// Extrapolated external forces.
-    pub external_forces: Vec<Vec3>,
-    /// Extrapolated external torques.
-    pub external_torques: Vec<Vec3>,
     /// Start of each worm's block in the unknown vector.
     pub offsets: Vec<usize>,
     /// Multiplier scale per worm: lambda = lambda_scale * unknown.
@@ -153,17 +152,12 @@ fn local(worm: &WormLayout) -> WormLayout {
     }
 }
 
-/// Loads (F, T) of one worm's iterate: extrapolated external, internal at `time`, and
-/// constraint loads with the iterate's tangents.
-fn worm_loads(
-    worm: &WormLayout,
-    iterate: &WormIterate,
-    external_forces: &[Vec3],
-    external_torques: &[Vec3],
-    time: f64,
-) -> (Vec<Vec3>, Vec<Vec3>) {
-    let mut forces = external_forces.to_vec();
-    let mut torques = external_torques.to_vec();
+/// The Jacobian model's loads (F, T) of one worm's iterate: bending and drive at `time`
+/// and the constraint loads with the iterate's tangents.
+fn worm_loads(worm: &WormLayout, iterate: &WormIterate, time: f64) -> (Vec<Vec3>, Vec<Vec3>) {
+    let beads = worm.beads.len();
+    let mut forces = vec![Vec3::zeros(); beads];
+    let mut torques = vec![Vec3::zeros(); beads];
     let worm = local(worm);
     add_bending_torques(&worm, &iterate.tangents, &mut torques);
     add_drive_torques(&worm, time, &mut torques);
@@ -256,8 +250,6 @@ struct WormModel<'a> {
     tangents_now: &'a [Vec3],
     target_positions: &'a [Vec3],
     target_rotations: &'a [Vec3],
-    external_forces: &'a [Vec3],
-    external_torques: &'a [Vec3],
     mobility: DMatrix<f64>,
     radii: &'a [f64],
     barrier: &'a BarrierBodies,
@@ -270,13 +262,7 @@ impl WormModel<'_> {
     fn residual(&self, x: &[f64]) -> DVector<f64> {
         let beads = self.worm.beads.len();
         let iterate = unpack(x, self.worm, self.tangents_now, self.multiplier_scale);
-        let (mut forces, torques) = worm_loads(
-            self.worm,
-            &iterate,
-            self.external_forces,
-            self.external_torques,
-            self.step.time,
-        );
+        let (mut forces, torques) = worm_loads(self.worm, &iterate, self.step.time);
         self.barrier.add_forces_within(
             self.worm.beads.clone(),
             &iterate.positions,
@@ -325,7 +311,8 @@ impl WormModel<'_> {
 }
 
 /// `Constraint` (implicit): fix this step's targets, start the unknowns from
-/// extrapolation and build (or reuse) Broyden's initial inverse Jacobian.
+/// extrapolation, build (or reuse) Broyden's initial inverse Jacobian, and move the
+/// load stages to the iterate at t^{n+1}.
 #[allow(clippy::too_many_arguments)]
 pub fn start_implicit_solve(
     config: Res<SolverConfig>,
@@ -333,7 +320,7 @@ pub fn start_implicit_solve(
     mut cache: ResMut<JacobianCache>,
     clock: Res<SimClock>,
     fluid: Res<Fluid>,
-    arrays: Res<SolverArrays>,
+    mut arrays: ResMut<SolverArrays>,
     mut step: ResMut<ImplicitStep>,
     mut progress: ResMut<ConstraintProgress>,
     mut failure: ResMut<Failure>,
@@ -348,8 +335,6 @@ pub fn start_implicit_solve(
         time: clock.time + dt,
         target_positions: arrays.positions.clone(),
         target_rotations: vec![Vec3::zeros(); count],
-        external_forces: arrays.external_forces.clone(),
-        external_torques: arrays.external_torques.clone(),
         offsets: Vec::new(),
         multiplier_scales: Vec::new(),
         sphere_offset: 0,
@@ -358,8 +343,6 @@ pub fn start_implicit_solve(
         for p in 0..count {
             targets.target_positions[p] += (arrays.positions[p] - h.positions[p]) / 3.0;
             targets.target_rotations[p] = h.rotations[p] / 3.0;
-            targets.external_forces[p] = 2.0 * arrays.external_forces[p] - h.external_forces[p];
-            targets.external_torques[p] = 2.0 * arrays.external_torques[p] - h.external_torques[p];
         }
     }
     let drag = LocalDrag::new(fluid.viscosity);
@@ -417,8 +400,6 @@ pub fn start_implicit_solve(
                     tangents_now: &arrays.tangents[range.clone()],
                     target_positions: &targets.target_positions[range.clone()],
                     target_rotations: &targets.target_rotations[range.clone()],
-                    external_forces: &targets.external_forces[range.clone()],
-                    external_torques: &targets.external_torques[range.clone()],
                     mobility: worm_mobility(
                         config.initial_jacobian,
                         fluid.viscosity,
@@ -457,6 +438,8 @@ pub fn start_implicit_solve(
         }
     }
     cache.age += 1;
+    arrays.loads_at_iterate = true;
+    arrays.load_time = targets.time;
     *progress = ConstraintProgress {
         unknowns,
         broyden: cache.inverses.clone().map(Broyden::from_inverses),
@@ -465,12 +448,11 @@ pub fn start_implicit_solve(
     *step = targets;
 }
 
-/// Implicit iteration stage 1: the iterate from the unknowns; its total loads, the
-/// barrier's at the iterate's positions included.
-pub fn apply_implicit_loads(
+/// `Iterate`: the iterate's configuration (Y^{n+1}, theta^{n+1}, t^{n+1}) and
+/// multipliers from the unknowns, where the load stages then evaluate.
+pub fn unpack_iterate(
     step: Res<ImplicitStep>,
     progress: Res<ConstraintProgress>,
-    mut barrier: ResMut<BarrierBodies>,
     mut arrays: ResMut<SolverArrays>,
 ) {
     let arrays = &mut *arrays;
@@ -484,19 +466,10 @@ pub fn apply_implicit_loads(
             &arrays.tangents[range.clone()],
             step.multiplier_scales[w],
         );
-        let (forces, torques) = worm_loads(
-            worm,
-            &iterate,
-            &step.external_forces[range.clone()],
-            &step.external_torques[range.clone()],
-            step.time,
-        );
         arrays.trial_positions[range.clone()].copy_from_slice(&iterate.positions);
         arrays.trial_rotations[range.clone()].copy_from_slice(&iterate.rotations);
-        arrays.trial_tangents[range.clone()].copy_from_slice(&iterate.tangents);
+        arrays.trial_tangents[range].copy_from_slice(&iterate.tangents);
         arrays.multipliers[worm.links.clone()].copy_from_slice(&iterate.multipliers);
-        arrays.forces[range.clone()].copy_from_slice(&forces);
-        arrays.torques[range].copy_from_slice(&torques);
     }
     let x = progress.unknowns.as_slice();
     for (k, p) in arrays.spheres.clone().enumerate() {
@@ -504,13 +477,10 @@ pub fn apply_implicit_loads(
         arrays.trial_positions[p] = arrays.radii[p] * read(x, at);
         arrays.trial_rotations[p] = read(x, at + 3);
         arrays.trial_tangents[p] = rotate(arrays.tangents[p], arrays.trial_rotations[p]);
-        arrays.forces[p] = step.external_forces[p];
-        arrays.torques[p] = step.external_torques[p];
     }
-    barrier.add_forces(&arrays.trial_positions, &arrays.radii, &mut arrays.forces);
 }
 
-/// Implicit iteration stages 3 and 4: the residuals of the iterate; accept, or update.
+/// `Residual`: the residuals of the iterate; accept, or update.
 #[allow(clippy::too_many_arguments)]
 pub fn implicit_residual_and_update(
     config: Res<SolverConfig>,

@@ -1,15 +1,19 @@
-//! The physics stages of one time step, one module each (MODEL.md sections 2-4):
-//! elastic moments and drive, steric barrier, inextensibility constraints and their
-//! Broyden solve, the hydrodynamics backends, the time integrator and the passive
-//! spheres' loads.
+//! The physics stages of one time step, one module each (MODEL.md sections 2-4), in the
+//! order they run: gathering the components (`prepare`), the passive spheres' constant
+//! loads, elastic moments and drive, steric barrier, the inextensibility constraints
+//! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`),
+//! the hydrodynamics backends, the time integrator and `commit`.
 
 pub mod barrier;
 pub mod broyden;
+pub mod commit;
 pub mod constraint;
 pub mod drive;
 pub mod elastic;
+pub mod explicit;
 pub mod hydro;
 pub mod implicit;
 pub mod integrate;
+pub mod prepare;
 pub mod solve;
 pub mod spheres;

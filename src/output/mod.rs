@@ -15,7 +15,7 @@ use crate::components::{
     AngularVelocity, BeadOf, Beads, Fixed, Holding, Position, Radius, Sphere, Tangent, Velocity,
     WormIndex,
 };
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::FlowOutputSpec;

@@ -10,7 +10,7 @@
 
 use crate::Vec3;
 use crate::components::{Fixed, Holding};
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, assemble_mobility};
 use crate::resources::StepDiagnostics;
 use crate::scene::resolve::separation;

@@ -5,7 +5,7 @@
 //! motion when the scene asks for it.
 
 use crate::arrays::SolverArrays;
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::mobility::Loads;
 use crate::resources::{
     Failure, Hydrodynamics, PeriodicBox, PlanarMotion, SolverConfig, StepDiagnostics,
