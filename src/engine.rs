@@ -7,20 +7,18 @@ use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::arrays::WormLayout;
 use crate::components::*;
+use crate::hydrodynamics::build_backend;
 use crate::mobility::{Mobility, MobilityError};
 use crate::output::{OutputCounters, OutputError, Recorder, record_frame};
 use crate::resources::*;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
+use crate::scene::schema::InitialJacobianSpec;
 use crate::schedule::{
     ConstraintIteration, StepSchedule, StepSystems, iteration_schedule, load_stage_schedule,
     step_schedule,
 };
 use crate::systems::barrier::BarrierBodies;
-use crate::systems::hydro::fcm::Fcm;
-use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use crate::systems::hydro::pillars::PillarHold;
-use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
 use crate::systems::solve::ConstraintProgress;
 use bevy_ecs::prelude::*;
@@ -50,29 +48,7 @@ pub struct Simulation {
 impl Simulation {
     /// Build the world for `scene` with its hydrodynamics backend.
     pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
-        let backend: Box<dyn Mobility> = match &scene.scene.hydrodynamics {
-            HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
-            HydrodynamicsSpec::Rpy => {
-                Box::new(Rpy::new(scene.viscosity).with_nearest_image(scene.periodic_box))
-            }
-            HydrodynamicsSpec::FcmUnbounded => Box::new(FcmUnbounded::new(scene.viscosity)),
-            HydrodynamicsSpec::Fcm(settings) => {
-                let edges = scene
-                    .periodic_box
-                    .ok_or_else(|| BuildError::Hydrodynamics("Fcm needs a periodic_box".into()))?;
-                let radii: Vec<f64> = scene
-                    .worms
-                    .iter()
-                    .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
-                    .chain(scene.spheres.iter().map(|s| s.radius))
-                    .chain(scene.pillars.iter().map(|p| p.radius))
-                    .collect();
-                Box::new(
-                    Fcm::new(settings, scene.viscosity, edges, &radii)
-                        .map_err(|e| BuildError::Hydrodynamics(e.to_string()))?,
-                )
-            }
-        };
+        let backend = build_backend(scene).map_err(BuildError::Hydrodynamics)?;
         Self::with_backend(scene, backend)
     }
 
@@ -95,20 +71,15 @@ impl Simulation {
             max_iterations: solver.max_iterations,
             max_halvings: solver.max_halvings,
             scheme: solver.scheme,
-            initial_jacobian: match (solver.broyden.initial_jacobian, &scene.scene.hydrodynamics) {
-                (InitialJacobianSpec::Auto, HydrodynamicsSpec::LocalDrag) => {
-                    InitialJacobianSpec::LocalDrag
-                }
-                (InitialJacobianSpec::Auto, _) => InitialJacobianSpec::Rpy,
-                (chosen, _) => chosen,
+            initial_jacobian: match solver.broyden.initial_jacobian {
+                InitialJacobianSpec::Auto => backend.default_jacobian_model(),
+                chosen => chosen,
             },
             extrapolate: solver.broyden.extrapolate,
-            jacobian_reuse_steps: solver.broyden.jacobian_reuse_steps.unwrap_or(
-                match scene.scene.hydrodynamics {
-                    HydrodynamicsSpec::Fcm(_) => 1,
-                    _ => 20,
-                },
-            ),
+            jacobian_reuse_steps: solver
+                .broyden
+                .jacobian_reuse_steps
+                .unwrap_or_else(|| backend.default_jacobian_reuse_steps()),
         });
         world.insert_resource(Hydrodynamics(backend));
         world.insert_resource(StepDiagnostics::default());

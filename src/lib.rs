@@ -33,6 +33,7 @@ pub mod components;
 pub mod engine;
 pub mod failure;
 pub mod health;
+pub mod hydrodynamics;
 pub mod memory;
 pub mod mobility;
 pub mod output;

@@ -11,13 +11,11 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use wormsim::memory;
 use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
 use wormsim::scene::ResolvedScene;
 use wormsim::scene::overrides::{self, Override};
-use wormsim::scene::schema::HydrodynamicsSpec;
 use wormsim::signals::Stop;
-use wormsim::systems::hydro::fcm::Fcm;
+use wormsim::{hydrodynamics, memory};
 
 #[derive(Parser)]
 #[command(
@@ -278,14 +276,9 @@ fn describe(scene: &ResolvedScene) -> String {
         "memory: about {} for the scene's arrays and output buffers{available}",
         memory::mebibytes(memory::estimated_memory_bytes(scene))
     ));
-    if let (HydrodynamicsSpec::Fcm(settings), Some(edges)) =
-        (&scene.scene.hydrodynamics, scene.periodic_box)
-    {
-        let radii: Vec<f64> = scene.worms.iter().map(|w| w.bead_radius).collect();
-        match Fcm::new(settings, scene.viscosity, edges, &radii) {
-            Ok(fcm) => lines.push(fcm.report().to_string().trim_end().to_string()),
-            Err(e) => lines.push(format!("FCM: {e}")),
-        }
+    match hydrodynamics::build_backend(scene) {
+        Ok(backend) => lines.extend(backend.report()),
+        Err(e) => lines.push(format!("hydrodynamics: {e}")),
     }
     lines.push(format!("output: {}", scene.output_directory.display()));
     lines.join("\n")

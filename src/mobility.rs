@@ -6,6 +6,7 @@
 //! per iteration, so this is the hot path of a run.
 
 use crate::Vec3;
+pub use crate::scene::schema::InitialJacobianSpec;
 pub use crate::systems::hydro::fcm::FlowField;
 use nalgebra::DMatrix;
 use thiserror::Error;
@@ -96,6 +97,19 @@ pub enum MobilityError {
     /// The backend has no grid to sample a flow field on.
     #[error("the {backend} backend has no grid to sample the flow on (flow output needs Fcm)")]
     NoFlowField { backend: &'static str },
+    /// A backend's own iterative solve stopped at its iteration limit above tolerance.
+    #[error(
+        "the {backend} {solve} solve did not converge in {iterations} iterations (relative \
+         residual {residual:.3e} > tolerance {tolerance:.1e}); raise its iteration limit or \
+         tolerance in the scene's hydrodynamics settings"
+    )]
+    NotConverged {
+        backend: &'static str,
+        solve: &'static str,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
     /// The loads' slices disagree in length.
     #[error("mobility solve got {positions} positions but {other} {what}")]
     LengthMismatch {
@@ -105,10 +119,41 @@ pub enum MobilityError {
     },
 }
 
-/// A hydrodynamic mobility: (F, T) -> (V, Omega) for a set of particles.
+/// Work a backend's own iterative solves took (FCM's stresslet conjugate gradients),
+/// summed over the solves since it was last taken; zero for direct backends.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SolveStats {
+    /// Inner iterations (stresslet conjugate-gradient steps).
+    pub iterations: usize,
+}
+
+/// A hydrodynamic mobility: (F, T) -> (V, Omega) for a set of particles. Besides the
+/// solve, a backend answers for its own defaults (the Jacobian model and how long an
+/// inverted Jacobian is reused), its `wormsim check` report and its solve statistics.
 pub trait Mobility: Send + Sync {
     /// Short name used in reports and errors ("LocalDrag", "Rpy", "Fcm").
     fn name(&self) -> &'static str;
+
+    /// The mobility the `Auto` initial Jacobian models each worm with.
+    fn default_jacobian_model(&self) -> InitialJacobianSpec {
+        InitialJacobianSpec::Rpy
+    }
+
+    /// Steps an inverted initial Jacobian may serve when the scene does not say.
+    fn default_jacobian_reuse_steps(&self) -> usize {
+        20
+    }
+
+    /// What the backend resolved its settings to, for `wormsim check` (none for
+    /// backends without settings).
+    fn report(&self) -> Option<String> {
+        None
+    }
+
+    /// The inner-solve work since the last call (for the `steps/` table).
+    fn take_solve_stats(&mut self) -> SolveStats {
+        SolveStats::default()
+    }
 
     /// Solve the mobility problem, overwriting `motion` (resized to the particle count).
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError>;

@@ -103,6 +103,9 @@ pub struct StepDiagnostics {
     /// the particles put into the fluid: D = sum_p F_p . V_p + T_p . Omega_p, which is
     /// >= 0 because the mobility is positive definite (MODEL.md section 5, efficiency).
     pub dissipation: f64,
+    /// Inner iterations of the backend's own solves (FCM stresslet conjugate-gradient
+    /// steps) over the step's mobility solves; 0 for direct backends.
+    pub hydrodynamics_iterations: usize,
     /// Wall-clock time of the whole step.
     pub wall: Duration,
     /// When the step began.

@@ -360,6 +360,7 @@ pub fn write_output(world: &mut World) {
         Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
         Cell::F64(diagnostics.dissipation),
+        Cell::U32(diagnostics.hydrodynamics_iterations as u32),
     ]);
     // Steps rows between far-apart frames are written in batches, not held to the frame.
     let result = if clock.step.is_multiple_of(recorder.frame_every) {

@@ -148,6 +148,7 @@ pub fn step_schema() -> SchemaRef {
         ("residual_history", Kind::F64List, "1"),
         ("wall_seconds", Kind::F64, "s"),
         ("dissipation", Kind::F64, "force*length/time"),
+        ("hydrodynamics_iterations", Kind::U32, "1"),
     ])
 }
 

@@ -3,7 +3,7 @@
 //! backend, the physics of the constraint solver's initial Jacobian, and the control case
 //! for Purcell's point that isotropic local drag cannot propel a swimmer.
 
-use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
+use crate::mobility::{InitialJacobianSpec, Loads, Mobility, MobilityError, Motion, check_loads};
 use std::f64::consts::PI;
 
 /// Isotropic single-particle drag in a fluid of viscosity `viscosity`.
@@ -32,6 +32,10 @@ impl LocalDrag {
 impl Mobility for LocalDrag {
     fn name(&self) -> &'static str {
         "LocalDrag"
+    }
+
+    fn default_jacobian_model(&self) -> InitialJacobianSpec {
+        InitialJacobianSpec::LocalDrag
     }
 
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {

@@ -2,21 +2,20 @@
 //! current iterate's total loads, at the accepted positions for the explicit schemes and
 //! at the iterate's positions for the implicit one, through whichever backend the scene
 //! chose, with the pillars held still when the scene has any, and projected onto planar
-//! motion when the scene asks for it.
+//! motion when the scene asks for it. The backend's inner-solve work goes to the step's
+//! diagnostics; an inner solve that missed its tolerance (FCM's stresslets) fails the
+//! step with the backend's error.
 
-use crate::arrays::SolverArrays;
+use crate::arrays::{SolverArrays, pick};
 use crate::failure::StepFailure;
 use crate::mobility::Loads;
-use crate::resources::{
-    Failure, Hydrodynamics, PeriodicBox, PlanarMotion, SolverConfig, StepDiagnostics,
-};
+use crate::resources::{Failure, Hydrodynamics, PeriodicBox, PlanarMotion, StepDiagnostics};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// Solve (F, T) -> (V, Omega) for every bead and sphere.
 #[allow(clippy::too_many_arguments)]
 pub fn mobility_solve(
-    config: Res<SolverConfig>,
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
     hold: Option<ResMut<PillarHold>>,
@@ -28,6 +27,7 @@ pub fn mobility_solve(
     let SolverArrays {
         positions,
         trial_positions,
+        loads_at_iterate,
         radii,
         forces,
         torques,
@@ -35,11 +35,7 @@ pub fn mobility_solve(
         ..
     } = &mut *arrays;
     let loads = Loads {
-        positions: if config.scheme.is_implicit() {
-            trial_positions
-        } else {
-            positions
-        },
+        positions: pick(*loads_at_iterate, positions, trial_positions),
         radii,
         forces,
         torques,
@@ -58,6 +54,7 @@ pub fn mobility_solve(
         }
         None => backend.0.apply(&loads, motion).map(|()| 1),
     };
+    diagnostics.hydrodynamics_iterations += backend.0.take_solve_stats().iterations;
     match solved {
         Ok(solves) => diagnostics.mobility_solves += solves,
         Err(error) => failure.0 = Some(StepFailure::Hydrodynamics(error)),

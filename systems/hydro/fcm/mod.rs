@@ -24,7 +24,7 @@ pub use settings::{FcmError, FcmSettings};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
-use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
+use crate::mobility::{Loads, Mobility, MobilityError, Motion, SolveStats, check_loads};
 use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
@@ -199,6 +199,8 @@ pub struct Fcm {
     cg: Pcg,
     cg_products: Vec<f64>,
     stats: FcmSolveStats,
+    /// Stresslet iterations since `take_solve_stats` last took them.
+    pending: SolveStats,
 }
 
 /// The grid cells (x, y, z) `Fcm::new` would choose, without building anything: for
@@ -269,6 +271,7 @@ impl Fcm {
             cg: Pcg::default(),
             cg_products: Vec::new(),
             stats: FcmSolveStats::default(),
+            pending: SolveStats::default(),
             grid,
             order,
         };
@@ -670,6 +673,19 @@ impl Mobility for Fcm {
         "Fcm"
     }
 
+    /// Each step's positions change the grid mobility enough that a fresh Jacobian pays.
+    fn default_jacobian_reuse_steps(&self) -> usize {
+        1
+    }
+
+    fn report(&self) -> Option<String> {
+        Some(Fcm::report(self).to_string().trim_end().to_string())
+    }
+
+    fn take_solve_stats(&mut self) -> SolveStats {
+        std::mem::take(&mut self.pending)
+    }
+
     fn flow_field(
         &mut self,
         loads: &Loads<'_>,
@@ -692,6 +708,16 @@ impl Mobility for Fcm {
         }
         if self.settings.stresslets {
             self.solve_stresslets(motion);
+            self.pending.iterations += self.stats.stresslet_iterations;
+            if !self.stats.stresslet_converged {
+                return Err(MobilityError::NotConverged {
+                    backend: "Fcm",
+                    solve: "stresslet",
+                    iterations: self.stats.stresslet_iterations,
+                    residual: self.stats.stresslet_residual,
+                    tolerance: self.settings.stresslet_tolerance,
+                });
+            }
         }
         Ok(())
     }

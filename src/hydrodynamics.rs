@@ -1,0 +1,45 @@
+//! The one seam between a scene and its hydrodynamics backend: the scene's particles in
+//! the engine's particle order (every worm's beads head first, then the passive
+//! spheres, then the held pillars) and the backend the scene's `hydrodynamics` names,
+//! built for exactly those particles. `Simulation::new` and `wormsim check` both build
+//! through here, so the report `check` prints is the backend the run solves with.
+//! A new scene-selectable backend is its own file, its schema variant and one arm here.
+
+use crate::mobility::Mobility;
+use crate::scene::ResolvedScene;
+use crate::scene::schema::HydrodynamicsSpec;
+use crate::systems::hydro::fcm::Fcm;
+use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
+use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
+
+/// Every particle's radius in particle order: beads, spheres, pillars.
+pub fn particle_radii(scene: &ResolvedScene) -> Vec<f64> {
+    scene
+        .worms
+        .iter()
+        .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
+        .chain(scene.spheres.iter().map(|s| s.radius))
+        .chain(scene.pillars.iter().map(|p| p.radius))
+        .collect()
+}
+
+/// The backend `scene.hydrodynamics` names, for the scene's particles; the error says
+/// what the scene lacks.
+pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String> {
+    Ok(match &scene.scene.hydrodynamics {
+        HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
+        HydrodynamicsSpec::Rpy => {
+            Box::new(Rpy::new(scene.viscosity).with_nearest_image(scene.periodic_box))
+        }
+        HydrodynamicsSpec::FcmUnbounded => Box::new(FcmUnbounded::new(scene.viscosity)),
+        HydrodynamicsSpec::Fcm(settings) => {
+            let edges = scene
+                .periodic_box
+                .ok_or_else(|| "Fcm needs a periodic_box".to_string())?;
+            Box::new(
+                Fcm::new(settings, scene.viscosity, edges, &particle_radii(scene))
+                    .map_err(|e| e.to_string())?,
+            )
+        }
+    })
+}
