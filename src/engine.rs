@@ -20,6 +20,7 @@ use crate::schedule::{
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::hydro::pillars::PillarHold;
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
+use crate::systems::prepare::gather_configuration;
 use crate::systems::solve::ConstraintProgress;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
@@ -38,6 +39,20 @@ pub enum BuildError {
     /// same data in no defined order).
     #[error("schedule: {0}")]
     Schedule(String),
+}
+
+/// The accepted state of the beads and spheres in particle order (worms' beads head
+/// first, then spheres), as their components hold it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParticleState {
+    /// Y.
+    pub positions: Vec<Vec3>,
+    /// t.
+    pub tangents: Vec<Vec3>,
+    /// V of the last accepted step.
+    pub velocities: Vec<Vec3>,
+    /// Omega of the last accepted step.
+    pub angular_velocities: Vec<Vec3>,
 }
 
 /// A scene's world and its schedules.
@@ -176,23 +191,10 @@ impl Simulation {
                 scene.pillars.iter().map(|p| p.radius).collect(),
             ));
         }
-        let mut arrays = SolverArrays::new(&layouts, &spheres);
-        let initial = scene
-            .worms
-            .iter()
-            .flat_map(|w| (0..w.beads).map(move |n| (w.positions[n], w.tangents[n], w.bead_radius)))
-            .chain(
-                scene
-                    .spheres
-                    .iter()
-                    .map(|s| (Vec3::from(s.center), Vec3::x(), s.radius)),
-            );
-        for (p, (position, tangent, radius)) in initial.enumerate() {
-            arrays.positions[p] = position;
-            arrays.tangents[p] = tangent;
-            arrays.radii[p] = radius;
-        }
-        world.insert_resource(arrays);
+        world.insert_resource(SolverArrays::new(&layouts, &spheres));
+        world
+            .run_system_cached(gather_configuration)
+            .map_err(|e| BuildError::Schedule(e.to_string()))?;
         let barrier =
             BarrierBodies::from_world(&mut world, scene.scene.barrier.range, scene.periodic_box);
         world.insert_resource(barrier);
@@ -422,20 +424,43 @@ impl Simulation {
 
     /// Bead positions of every worm, head first, worms in output order.
     pub fn worm_positions(&self) -> Vec<Vec<Vec3>> {
-        self.per_worm(|arrays, p| arrays.positions[p])
+        self.per_worm(&self.particles().positions)
     }
 
     /// Bead tangents of every worm, head first, worms in output order.
     pub fn worm_tangents(&self) -> Vec<Vec<Vec3>> {
-        self.per_worm(|arrays, p| arrays.tangents[p])
+        self.per_worm(&self.particles().tangents)
     }
 
-    fn per_worm(&self, read: impl Fn(&SolverArrays, usize) -> Vec3) -> Vec<Vec<Vec3>> {
+    fn per_worm(&self, values: &[Vec3]) -> Vec<Vec<Vec3>> {
         let arrays = self.world.resource::<SolverArrays>();
         arrays
             .worms
             .iter()
-            .map(|w| w.beads.clone().map(|p| read(arrays, p)).collect())
+            .map(|w| values[w.beads.clone()].to_vec())
             .collect()
+    }
+
+    /// The accepted state of every bead and sphere, read from its components, in
+    /// particle order.
+    pub fn particles(&self) -> ParticleState {
+        let arrays = self.world.resource::<SolverArrays>();
+        let mut state = ParticleState::default();
+        for &entity in &arrays.entities {
+            let read = |v: Option<Vec3>| v.unwrap_or_else(Vec3::zeros);
+            state
+                .positions
+                .push(read(self.world.get::<Position>(entity).map(|c| c.0)));
+            state
+                .tangents
+                .push(read(self.world.get::<Tangent>(entity).map(|c| c.0)));
+            state
+                .velocities
+                .push(read(self.world.get::<Velocity>(entity).map(|c| c.0)));
+            state
+                .angular_velocities
+                .push(read(self.world.get::<AngularVelocity>(entity).map(|c| c.0)));
+        }
+        state
     }
 }

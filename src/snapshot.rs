@@ -108,14 +108,15 @@ impl Simulation {
                     .unwrap_or_default()
             })
             .collect();
+        let particles = self.particles();
         Snapshot {
             time: clock.time,
             dt: clock.dt,
             step: clock.step,
-            positions: plain(&arrays.positions),
-            tangents: plain(&arrays.tangents),
-            velocities: plain(&arrays.motion.velocities),
-            angular_velocities: plain(&arrays.motion.angular_velocities),
+            positions: plain(&particles.positions),
+            tangents: plain(&particles.tangents),
+            velocities: plain(&particles.velocities),
+            angular_velocities: plain(&particles.angular_velocities),
             history: arrays.history.as_ref().map(|h| HistoryState {
                 positions: plain(&h.positions),
                 rotations: plain(&h.rotations),
@@ -219,10 +220,7 @@ impl Simulation {
         });
         let worms = {
             let mut arrays = world.resource_mut::<SolverArrays>();
-            arrays.positions = vectors(&snapshot.positions);
-            arrays.tangents = vectors(&snapshot.tangents);
             arrays.multipliers = vectors(&snapshot.multipliers);
-            arrays.motion = motion.clone();
             arrays.history = history;
             arrays.worms.clone()
         };

@@ -1,6 +1,8 @@
 //! The `Commit` stage (MODEL.md section 4): accept the converged iterate, scatter the
-//! new configuration, motion and multipliers to the components, record the multistep
-//! history, advance the clock, and measure the step's viscous dissipation rate.
+//! new configuration, motion and multipliers to the components (the one home of the
+//! accepted state: the arrays' copy is gathered again by the next `Prepare`), record
+//! the multistep history, advance the clock, and measure the step's viscous dissipation
+//! rate.
 
 use crate::Vec3;
 use crate::arrays::{History, SolverArrays};
@@ -44,9 +46,6 @@ pub fn commit_step(
     }
     let SolverArrays {
         positions,
-        tangents,
-        trial_positions,
-        trial_tangents,
         trial_rotations,
         motion,
         forces,
@@ -59,8 +58,6 @@ pub fn commit_step(
         rotations: trial_rotations.clone(),
         motion: motion.clone(),
     });
-    positions.copy_from_slice(trial_positions);
-    tangents.copy_from_slice(trial_tangents);
     clock.substep += 1;
     if clock.substep >= clock.substeps {
         clock.substep = 0;

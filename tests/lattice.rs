@@ -55,7 +55,7 @@ fn run_checked(simulation: &mut Simulation, steps: u64, steps_per_period: u64) -
         worst_residual = worst_residual.max(diagnostics.max_residual_over_dl);
         worst_slip = worst_slip.max(diagnostics.pillar_slip);
         let arrays = simulation.world().resource::<SolverArrays>();
-        for (y, a) in arrays.positions.iter().zip(&arrays.radii) {
+        for (y, a) in simulation.particles().positions.iter().zip(&arrays.radii) {
             for (centre, radius) in &pillars {
                 let gap = separation(*y, *centre, periodic_box).norm() / (a + radius);
                 closest = closest.min(gap);

@@ -46,10 +46,11 @@ fn internal_loads_are_force_free_and_torque_free() {
     let mut simulation = Simulation::new(&resolved).unwrap();
     run(&mut simulation, 200);
     let live = simulation.world().resource::<SolverArrays>();
+    let committed = simulation.particles();
     let worm = &live.worms[0];
     // Elastic and drive torques of the committed configuration are pure couples.
-    let mut internal = vec![Vec3::zeros(); live.positions.len()];
-    add_bending_torques(worm, &live.tangents, &mut internal);
+    let mut internal = vec![Vec3::zeros(); committed.positions.len()];
+    add_bending_torques(worm, &committed.tangents, &mut internal);
     add_drive_torques(worm, simulation.clock().time, &mut internal);
     let sum: Vec3 = internal.iter().sum();
     let scale = internal.iter().map(|t| t.norm()).fold(0.0, f64::max);
@@ -58,11 +59,11 @@ fn internal_loads_are_force_free_and_torque_free() {
         "sum of tau^E + tau^D = {sum} (scale {scale})"
     );
     // Constraint loads of the accepted multipliers on the accepted configuration.
-    let mut forces = vec![Vec3::zeros(); live.positions.len()];
-    let mut torques = vec![Vec3::zeros(); live.positions.len()];
+    let mut forces = vec![Vec3::zeros(); committed.positions.len()];
+    let mut torques = vec![Vec3::zeros(); committed.positions.len()];
     add_constraint_loads(
         &live.worms,
-        &live.tangents,
+        &committed.tangents,
         &live.multipliers,
         &mut forces,
         &mut torques,
@@ -77,11 +78,16 @@ fn internal_loads_are_force_free_and_torque_free() {
         force.norm() < 1e-12 * scale,
         "sum F^C = {force} (|lambda| up to {scale})"
     );
-    let torque: Vec3 = (0..live.positions.len())
-        .map(|n| torques[n] + live.positions[n].cross(&forces[n]))
+    let torque: Vec3 = (0..committed.positions.len())
+        .map(|n| torques[n] + committed.positions[n].cross(&forces[n]))
         .sum();
     let mut residuals = vec![Vec3::zeros(); live.link_count()];
-    link_residuals(&live.worms, &live.positions, &live.tangents, &mut residuals);
+    link_residuals(
+        &live.worms,
+        &committed.positions,
+        &committed.tangents,
+        &mut residuals,
+    );
     let expected: Vec3 = residuals
         .iter()
         .zip(&live.multipliers)
@@ -118,11 +124,12 @@ fn every_accepted_step_meets_the_constraint_tolerance() {
         );
         // Independently recompute the residual from the committed state.
         let arrays = simulation.world().resource::<SolverArrays>();
+        let committed = simulation.particles();
         let mut residuals = vec![Vec3::zeros(); arrays.link_count()];
         link_residuals(
             &arrays.worms,
-            &arrays.positions,
-            &arrays.tangents,
+            &committed.positions,
+            &committed.tangents,
             &mut residuals,
         );
         let max = residuals.iter().map(|g| g.norm() / 2.2).fold(0.0, f64::max);

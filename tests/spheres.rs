@@ -19,10 +19,11 @@ use wormsim::{Simulation, Vec3};
 /// Sphere centres and velocities after the last step.
 fn spheres(simulation: &Simulation) -> Vec<(Vec3, Vec3)> {
     let arrays = simulation.world().resource::<SolverArrays>();
+    let particles = simulation.particles();
     arrays
         .spheres
         .clone()
-        .map(|p| (arrays.positions[p], arrays.motion.velocities[p]))
+        .map(|p| (particles.positions[p], particles.velocities[p]))
         .collect()
 }
 

@@ -9,19 +9,15 @@ use super::tables::Cell;
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::mobility::{FlowField, Loads, MobilityError};
-use crate::resources::{Hydrodynamics, SolverConfig};
+use crate::resources::Hydrodynamics;
 use crate::scene::schema::{FlowOutputSpec, FlowRegionSpec};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// The flow field of the world's last accepted solve, sampled as `spec` asks.
 pub fn sample(world: &mut World, spec: &FlowOutputSpec) -> Result<FlowField, MobilityError> {
-    let implicit = world.resource::<SolverConfig>().scheme.is_implicit();
     let arrays = world.resource::<SolverArrays>();
-    let mut positions: Vec<Vec3> = match (&arrays.history, implicit) {
-        (Some(history), false) => history.positions.clone(),
-        _ => arrays.positions.clone(),
-    };
+    let mut positions: Vec<Vec3> = arrays.load_positions().to_vec();
     let mut radii = arrays.radii.clone();
     let mut forces = arrays.forces.clone();
     let mut torques = arrays.torques.clone();
