@@ -32,6 +32,7 @@ pub mod checkpoint;
 pub mod components;
 pub mod engine;
 pub mod failure;
+pub mod geometry;
 pub mod health;
 pub mod hydrodynamics;
 pub mod memory;

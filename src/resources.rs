@@ -1,11 +1,18 @@
-//! The ECS resources: the clock, the fluid and box, the solver settings, the
-//! hydrodynamics backend, per-step diagnostics and the run's failure slot. Everything a
+//! The ECS resources: the clock, the fluid and box, the solver settings (with the scene
+//! types they hold), the hydrodynamics backend, per-step diagnostics, the run's failure
+//! slot and the constraint iteration's schedule label. Everything a
 //! system needs that is not attached to a bead, worm or pillar lives here.
 
 use crate::mobility::Mobility;
-use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
+pub use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
 use std::time::{Duration, Instant};
+
+/// The label of the inner schedule, one iteration of the constraint solve (built in
+/// `schedule`, run by the `Constraint` stage until the iterate is accepted).
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ConstraintIteration;
 
 /// Simulated time. A step that does not converge is retried as `substeps` substeps of
 /// dt / substeps; `step` counts whole steps, so frames and time stay on the dt grid.

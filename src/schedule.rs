@@ -33,9 +33,7 @@ use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleT
 #[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
 pub struct StepSchedule;
 
-/// The inner schedule: one iteration of the constraint solve.
-#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
-pub struct ConstraintIteration;
+pub use crate::resources::ConstraintIteration;
 
 /// The stages of a time step. Edit components between steps in `Control` (a gait, a
 /// stiffness); add a force or torque of your own to `External` (or beside the built-in

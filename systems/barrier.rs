@@ -12,7 +12,7 @@
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::{BarrierStrength, BeadOf, Fixed, ParticleIndex, Position, Radius, Sphere};
-use crate::scene::resolve::separation;
+use crate::geometry::separation;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
 

@@ -6,8 +6,9 @@
 
 use crate::arrays::SolverArrays;
 use crate::failure::StepFailure;
-use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
-use crate::scene::schema::InitialJacobianSpec;
+use crate::resources::{
+    Failure, Fluid, InitialJacobianSpec, SimClock, SolverConfig, StepDiagnostics,
+};
 use crate::systems::broyden::Broyden;
 use crate::systems::constraint::{link_residuals, local_drag_jacobian};
 use crate::systems::hydro::local::LocalDrag;

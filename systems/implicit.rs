@@ -21,8 +21,9 @@
 use crate::Vec3;
 use crate::arrays::{SolverArrays, WormLayout};
 use crate::failure::StepFailure;
-use crate::resources::{Failure, Fluid, SimClock, SolverConfig, StepDiagnostics};
-use crate::scene::schema::InitialJacobianSpec;
+use crate::resources::{
+    Failure, Fluid, InitialJacobianSpec, SimClock, SolverConfig, StepDiagnostics,
+};
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};

@@ -7,7 +7,7 @@
 
 use crate::Vec3;
 use crate::mobility::Motion;
-use crate::scene::schema::SchemeSpec;
+use crate::resources::SchemeSpec;
 
 /// Weights (on V^n, on V^{n-1}) of the scheme, given whether a previous step exists.
 /// (For the implicit scheme: the weight c of dt V^{n+1}, 2/3 for BDF2, 1 for its

@@ -13,6 +13,7 @@ use super::schema::*;
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
 use crate::components::{Envelope, Gait};
+pub use crate::geometry::separation;
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -1200,14 +1201,3 @@ fn lattice_box(
 
 /// The paper's box height over the pillar radius.
 const PAPER_HEIGHT_OVER_RADIUS: f64 = 2.08;
-
-/// Separation vector a - b, with the nearest periodic image when there is a box.
-pub fn separation(a: Vec3, b: Vec3, periodic_box: Option<[f64; 3]>) -> Vec3 {
-    let mut d = a - b;
-    if let Some(edges) = periodic_box {
-        for axis in 0..3 {
-            d[axis] -= edges[axis] * (d[axis] / edges[axis]).round();
-        }
-    }
-    d
-}

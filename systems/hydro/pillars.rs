@@ -11,9 +11,9 @@
 use crate::Vec3;
 use crate::components::{Fixed, Holding};
 use crate::failure::StepFailure;
+use crate::geometry::separation;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, assemble_mobility};
 use crate::resources::StepDiagnostics;
-use crate::scene::resolve::separation;
 use crate::systems::barrier::BarrierBodies;
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};

@@ -9,8 +9,8 @@
 //! obstacles of a pillar lattice act on a worm wherever it has swum to.
 
 use crate::Vec3;
+use crate::geometry::separation;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
-use crate::scene::resolve::separation;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
