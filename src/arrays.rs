@@ -82,7 +82,8 @@ pub struct SolverArrays {
     pub spheres: Range<usize>,
     /// Bead and sphere entities in particle order.
     pub entities: Vec<Entity>,
-    /// Y^n of every bead (the accepted configuration).
+    /// Y^n of every bead, as `Prepare` gathered it from the `Position` components (the
+    /// state itself lives there: after `Commit` this is the step's start).
     pub positions: Vec<Vec3>,
     /// t^n of every bead.
     pub tangents: Vec<Vec3>,
