@@ -7,96 +7,27 @@ use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::arrays::WormLayout;
 use crate::components::*;
+use crate::hydrodynamics::build_backend;
 use crate::mobility::{Mobility, MobilityError};
 use crate::output::{OutputCounters, OutputError, Recorder, record_frame};
 use crate::resources::*;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::{HydrodynamicsSpec, InitialJacobianSpec};
+use crate::scene::schema::InitialJacobianSpec;
 use crate::schedule::{
-    ConstraintIteration, StepSchedule, StepSet, iteration_schedule, step_schedule,
+    ConstraintIteration, StepSchedule, StepSystems, iteration_schedule, load_stage_schedule,
+    step_schedule,
 };
 use crate::systems::barrier::BarrierBodies;
-use crate::systems::hydro::fcm::Fcm;
-use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use crate::systems::hydro::pillars::PillarHold;
-use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
+use crate::systems::prepare::gather_configuration;
 use crate::systems::solve::ConstraintProgress;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use bevy_ecs::system::ScheduleSystem;
 use thiserror::Error;
 
-/// What stopped a step, as recorded by the stage that failed.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum StepFailure {
-    /// The mobility solve failed.
-    #[error("stage Hydrodynamics: {0}")]
-    Hydrodynamics(MobilityError),
-    /// Broyden's method did not bring the constraints below tolerance.
-    #[error(
-        "stage Constraint: Broyden's method did not converge in {iterations} iterations \
-         (max |g_j|/dL = {max_residual_over_dl:.3e}); the time step is probably too large"
-    )]
-    NotConverged {
-        /// Iterations allowed.
-        iterations: usize,
-        /// The last residual.
-        max_residual_over_dl: f64,
-    },
-    /// Writing the output failed.
-    #[error("stage Output: {0}")]
-    Output(String),
-    /// The initial Jacobian of a worm was not positive definite.
-    #[error("stage Constraint: the initial Jacobian of worm {worm} is not positive definite")]
-    Jacobian {
-        /// Worm index.
-        worm: usize,
-    },
-    /// The converged iterate holds a non-finite bead position or tangent.
-    #[error("stage Commit: the new {what} is not finite ({value})")]
-    NonFinite {
-        /// The bead, in particle order.
-        particle: usize,
-        /// "position" or "tangent".
-        what: &'static str,
-        /// The offending vector.
-        value: String,
-    },
-    /// A bead or sphere centre came closer to a pillar centre than contact: it entered
-    /// the pillar.
-    #[error(
-        "stage {stage}: a particle entered pillar {pillar} (centre distance {distance:.6} < \
-         a + R = {contact:.6})"
-    )]
-    PillarContact {
-        /// The stage that found it.
-        stage: &'static str,
-        /// The bead, in particle order.
-        particle: usize,
-        /// The pillar's index.
-        pillar: usize,
-        /// Distance between the centres.
-        distance: f64,
-        /// a + R.
-        contact: f64,
-    },
-}
-
-/// A step failed: when, and why.
-#[derive(Debug, Clone, PartialEq, Error)]
-#[error("step {step} (t = {time:.6}){location} failed: {failure}")]
-pub struct StepError {
-    /// The step being attempted (1-based count of steps after it).
-    pub step: u64,
-    /// Time at the start of the failed step.
-    pub time: f64,
-    /// What failed.
-    pub failure: StepFailure,
-    /// Where, as ", worm W bead B" when a particle is known (", worm W link J" for
-    /// the worst constraint of a solve that did not converge).
-    pub location: String,
-}
+pub use crate::failure::{StepError, StepFailure};
 
 /// Why a simulation could not be built.
 #[derive(Debug, Error)]
@@ -110,6 +41,20 @@ pub enum BuildError {
     Schedule(String),
 }
 
+/// The accepted state of the beads and spheres in particle order (worms' beads head
+/// first, then spheres), as their components hold it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParticleState {
+    /// Y.
+    pub positions: Vec<Vec3>,
+    /// t.
+    pub tangents: Vec<Vec3>,
+    /// V of the last accepted step.
+    pub velocities: Vec<Vec3>,
+    /// Omega of the last accepted step.
+    pub angular_velocities: Vec<Vec3>,
+}
+
 /// A scene's world and its schedules.
 pub struct Simulation {
     world: World,
@@ -118,29 +63,7 @@ pub struct Simulation {
 impl Simulation {
     /// Build the world for `scene` with its hydrodynamics backend.
     pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
-        let backend: Box<dyn Mobility> = match &scene.scene.hydrodynamics {
-            HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
-            HydrodynamicsSpec::Rpy => {
-                Box::new(Rpy::new(scene.viscosity).with_nearest_image(scene.periodic_box))
-            }
-            HydrodynamicsSpec::FcmUnbounded => Box::new(FcmUnbounded::new(scene.viscosity)),
-            HydrodynamicsSpec::Fcm(settings) => {
-                let edges = scene
-                    .periodic_box
-                    .ok_or_else(|| BuildError::Hydrodynamics("Fcm needs a periodic_box".into()))?;
-                let radii: Vec<f64> = scene
-                    .worms
-                    .iter()
-                    .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
-                    .chain(scene.spheres.iter().map(|s| s.radius))
-                    .chain(scene.pillars.iter().map(|p| p.radius))
-                    .collect();
-                Box::new(
-                    Fcm::new(settings, scene.viscosity, edges, &radii)
-                        .map_err(|e| BuildError::Hydrodynamics(e.to_string()))?,
-                )
-            }
-        };
+        let backend = build_backend(scene).map_err(BuildError::Hydrodynamics)?;
         Self::with_backend(scene, backend)
     }
 
@@ -163,20 +86,15 @@ impl Simulation {
             max_iterations: solver.max_iterations,
             max_halvings: solver.max_halvings,
             scheme: solver.scheme,
-            initial_jacobian: match (solver.broyden.initial_jacobian, &scene.scene.hydrodynamics) {
-                (InitialJacobianSpec::Auto, HydrodynamicsSpec::LocalDrag) => {
-                    InitialJacobianSpec::LocalDrag
-                }
-                (InitialJacobianSpec::Auto, _) => InitialJacobianSpec::Rpy,
-                (chosen, _) => chosen,
+            initial_jacobian: match solver.broyden.initial_jacobian {
+                InitialJacobianSpec::Auto => backend.default_jacobian_model(),
+                chosen => chosen,
             },
             extrapolate: solver.broyden.extrapolate,
-            jacobian_reuse_steps: solver.broyden.jacobian_reuse_steps.unwrap_or(
-                match scene.scene.hydrodynamics {
-                    HydrodynamicsSpec::Fcm(_) => 1,
-                    _ => 20,
-                },
-            ),
+            jacobian_reuse_steps: solver
+                .broyden
+                .jacobian_reuse_steps
+                .unwrap_or_else(|| backend.default_jacobian_reuse_steps()),
         });
         world.insert_resource(Hydrodynamics(backend));
         world.insert_resource(StepDiagnostics::default());
@@ -205,8 +123,6 @@ impl Simulation {
                             Position(worm.positions[n]),
                             Tangent(worm.tangents[n]),
                             Radius(worm.bead_radius),
-                            Force::default(),
-                            Torque::default(),
                             Velocity::default(),
                             AngularVelocity::default(),
                             BeadOf {
@@ -242,8 +158,6 @@ impl Simulation {
                         Position(Vec3::from(sphere.center)),
                         Tangent(Vec3::x()),
                         Radius(sphere.radius),
-                        Force::default(),
-                        Torque::default(),
                         Velocity::default(),
                         AngularVelocity::default(),
                         ConstantLoad {
@@ -277,28 +191,15 @@ impl Simulation {
                 scene.pillars.iter().map(|p| p.radius).collect(),
             ));
         }
-        let mut arrays = SolverArrays::new(&layouts, &spheres);
-        let initial = scene
-            .worms
-            .iter()
-            .flat_map(|w| (0..w.beads).map(move |n| (w.positions[n], w.tangents[n], w.bead_radius)))
-            .chain(
-                scene
-                    .spheres
-                    .iter()
-                    .map(|s| (Vec3::from(s.center), Vec3::x(), s.radius)),
-            );
-        for (p, (position, tangent, radius)) in initial.enumerate() {
-            arrays.positions[p] = position;
-            arrays.tangents[p] = tangent;
-            arrays.radii[p] = radius;
-        }
-        world.insert_resource(arrays);
+        world.insert_resource(SolverArrays::new(&layouts, &spheres));
+        world
+            .run_system_cached(gather_configuration)
+            .map_err(|e| BuildError::Schedule(e.to_string()))?;
         let barrier =
             BarrierBodies::from_world(&mut world, scene.scene.barrier.range, scene.periodic_box);
         world.insert_resource(barrier);
-        world.add_schedule(step_schedule());
-        world.add_schedule(iteration_schedule());
+        world.add_schedule(step_schedule(solver.scheme));
+        world.add_schedule(iteration_schedule(solver.scheme));
         let mut simulation = Self { world };
         simulation.initialize_schedule(ConstraintIteration)?;
         simulation.initialize_schedule(StepSchedule)?;
@@ -314,17 +215,25 @@ impl Simulation {
         })
     }
 
-    /// Add systems to a stage of the step schedule (the extension point). The schedule is
-    /// rebuilt at once, so a conflict with another system of the stage is reported here.
+    /// Add systems to a stage of the step (the extension point). A load stage's systems
+    /// go where the scheme evaluates its loads: into the constraint iteration under
+    /// `Bdf2` (they run at every iterate), into the step otherwise (once per step). The
+    /// schedule is rebuilt at once, so a conflict with another system of the stage is
+    /// reported here.
     pub fn add_systems<M>(
         &mut self,
-        set: StepSet,
+        set: StepSystems,
         systems: impl IntoScheduleConfigs<ScheduleSystem, M>,
     ) -> Result<&mut Self, BuildError> {
-        self.world.schedule_scope(StepSchedule, |_, schedule| {
+        let label = if set.is_load_stage() {
+            load_stage_schedule(self.world.resource::<SolverConfig>().scheme)
+        } else {
+            StepSchedule.intern()
+        };
+        self.world.schedule_scope(label, |_, schedule| {
             schedule.add_systems(systems.in_set(set));
         });
-        self.initialize_schedule(StepSchedule)?;
+        self.initialize_schedule(label)?;
         Ok(self)
     }
 
@@ -515,20 +424,43 @@ impl Simulation {
 
     /// Bead positions of every worm, head first, worms in output order.
     pub fn worm_positions(&self) -> Vec<Vec<Vec3>> {
-        self.per_worm(|arrays, p| arrays.positions[p])
+        self.per_worm(&self.particles().positions)
     }
 
     /// Bead tangents of every worm, head first, worms in output order.
     pub fn worm_tangents(&self) -> Vec<Vec<Vec3>> {
-        self.per_worm(|arrays, p| arrays.tangents[p])
+        self.per_worm(&self.particles().tangents)
     }
 
-    fn per_worm(&self, read: impl Fn(&SolverArrays, usize) -> Vec3) -> Vec<Vec<Vec3>> {
+    fn per_worm(&self, values: &[Vec3]) -> Vec<Vec<Vec3>> {
         let arrays = self.world.resource::<SolverArrays>();
         arrays
             .worms
             .iter()
-            .map(|w| w.beads.clone().map(|p| read(arrays, p)).collect())
+            .map(|w| values[w.beads.clone()].to_vec())
             .collect()
+    }
+
+    /// The accepted state of every bead and sphere, read from its components, in
+    /// particle order.
+    pub fn particles(&self) -> ParticleState {
+        let arrays = self.world.resource::<SolverArrays>();
+        let mut state = ParticleState::default();
+        for &entity in &arrays.entities {
+            let read = |v: Option<Vec3>| v.unwrap_or_else(Vec3::zeros);
+            state
+                .positions
+                .push(read(self.world.get::<Position>(entity).map(|c| c.0)));
+            state
+                .tangents
+                .push(read(self.world.get::<Tangent>(entity).map(|c| c.0)));
+            state
+                .velocities
+                .push(read(self.world.get::<Velocity>(entity).map(|c| c.0)));
+            state
+                .angular_velocities
+                .push(read(self.world.get::<AngularVelocity>(entity).map(|c| c.0)));
+        }
+        state
     }
 }

@@ -31,7 +31,10 @@ pub mod arrays;
 pub mod checkpoint;
 pub mod components;
 pub mod engine;
+pub mod failure;
+pub mod geometry;
 pub mod health;
+pub mod hydrodynamics;
 pub mod memory;
 pub mod mobility;
 pub mod output;
@@ -56,4 +59,6 @@ pub mod validate;
 pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use engine::Simulation;
+#[allow(deprecated)]
 pub use schedule::StepSet;
+pub use schedule::StepSystems;

@@ -1,11 +1,18 @@
-//! The ECS resources: the clock, the fluid and box, the solver settings, the
-//! hydrodynamics backend, per-step diagnostics and the run's failure slot. Everything a
+//! The ECS resources: the clock, the fluid and box, the solver settings (with the scene
+//! types they hold), the hydrodynamics backend, per-step diagnostics, the run's failure
+//! slot and the constraint iteration's schedule label. Everything a
 //! system needs that is not attached to a bead, worm or pillar lives here.
 
 use crate::mobility::Mobility;
-use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
+pub use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
 use std::time::{Duration, Instant};
+
+/// The label of the inner schedule, one iteration of the constraint solve (built in
+/// `schedule`, run by the `Constraint` stage until the iterate is accepted).
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ConstraintIteration;
 
 /// Simulated time. A step that does not converge is retried as `substeps` substeps of
 /// dt / substeps; `step` counts whole steps, so frames and time stay on the dt grid.
@@ -103,6 +110,9 @@ pub struct StepDiagnostics {
     /// the particles put into the fluid: D = sum_p F_p . V_p + T_p . Omega_p, which is
     /// >= 0 because the mobility is positive definite (MODEL.md section 5, efficiency).
     pub dissipation: f64,
+    /// Inner iterations of the backend's own solves (FCM stresslet conjugate-gradient
+    /// steps) over the step's mobility solves; 0 for direct backends.
+    pub hydrodynamics_iterations: usize,
     /// Wall-clock time of the whole step.
     pub wall: Duration,
     /// When the step began.
@@ -125,19 +135,9 @@ pub fn whole_step_completed(clock: Res<SimClock>) -> bool {
     clock.substep == 0
 }
 
-/// Whether the scheme is implicit (a run condition).
-pub fn implicit_scheme(config: Res<SolverConfig>) -> bool {
-    config.scheme.is_implicit()
-}
-
-/// Whether the scheme is explicit (a run condition).
-pub fn explicit_scheme(config: Res<SolverConfig>) -> bool {
-    !config.scheme.is_implicit()
-}
-
 /// Set by a stage that cannot go on; the step loop stops the run and reports it.
 #[derive(Resource, Debug, Default)]
-pub struct Failure(pub Option<crate::engine::StepFailure>);
+pub struct Failure(pub Option<crate::failure::StepFailure>);
 
 /// Whether no stage has failed this step (a run condition for the later stages).
 pub fn no_failure(failure: Res<Failure>) -> bool {

@@ -28,10 +28,6 @@ pub struct HistoryState {
     pub velocities: Vec<[f64; 3]>,
     /// Omega of the last step.
     pub angular_velocities: Vec<[f64; 3]>,
-    /// External forces of the last step.
-    pub external_forces: Vec<[f64; 3]>,
-    /// External torques of the last step.
-    pub external_torques: Vec<[f64; 3]>,
 }
 
 /// The implicit scheme's reusable inverse Jacobian (see
@@ -112,21 +108,20 @@ impl Simulation {
                     .unwrap_or_default()
             })
             .collect();
+        let particles = self.particles();
         Snapshot {
             time: clock.time,
             dt: clock.dt,
             step: clock.step,
-            positions: plain(&arrays.positions),
-            tangents: plain(&arrays.tangents),
-            velocities: plain(&arrays.motion.velocities),
-            angular_velocities: plain(&arrays.motion.angular_velocities),
+            positions: plain(&particles.positions),
+            tangents: plain(&particles.tangents),
+            velocities: plain(&particles.velocities),
+            angular_velocities: plain(&particles.angular_velocities),
             history: arrays.history.as_ref().map(|h| HistoryState {
                 positions: plain(&h.positions),
                 rotations: plain(&h.rotations),
                 velocities: plain(&h.motion.velocities),
                 angular_velocities: plain(&h.motion.angular_velocities),
-                external_forces: plain(&h.external_forces),
-                external_torques: plain(&h.external_torques),
             }),
             multipliers: plain(&arrays.multipliers),
             multiplier_history,
@@ -222,15 +217,10 @@ impl Simulation {
                 velocities: vectors(&h.velocities),
                 angular_velocities: vectors(&h.angular_velocities),
             },
-            external_forces: vectors(&h.external_forces),
-            external_torques: vectors(&h.external_torques),
         });
         let worms = {
             let mut arrays = world.resource_mut::<SolverArrays>();
-            arrays.positions = vectors(&snapshot.positions);
-            arrays.tangents = vectors(&snapshot.tangents);
             arrays.multipliers = vectors(&snapshot.multipliers);
-            arrays.motion = motion.clone();
             arrays.history = history;
             arrays.worms.clone()
         };

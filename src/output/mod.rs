@@ -17,7 +17,7 @@ use crate::components::{
     AngularVelocity, BeadOf, Beads, Fixed, Holding, Position, Radius, Sphere, Tangent, Velocity,
     WormIndex,
 };
-use crate::engine::StepFailure;
+use crate::failure::StepFailure;
 use crate::resources::{Failure, SimClock, StepDiagnostics};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::FlowOutputSpec;
@@ -351,6 +351,7 @@ pub fn write_output(world: &mut World) {
         Cell::F64List(diagnostics.residual_history),
         Cell::F64(diagnostics.wall.as_secs_f64()),
         Cell::F64(diagnostics.dissipation),
+        Cell::U32(diagnostics.hydrodynamics_iterations as u32),
     ]);
     // Steps rows between far-apart frames are written in batches, not held to the frame.
     let result = if clock.step.is_multiple_of(recorder.frame_every) {
