@@ -12,6 +12,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use wormsim::memory;
+use wormsim::render::movie::MovieOptions;
 use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
 use wormsim::scene::ResolvedScene;
 use wormsim::scene::overrides::{self, Override};
@@ -118,10 +119,23 @@ enum Command {
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
         periods: Option<u32>,
     },
-    /// Draw each run's outline, trajectory and speed (and a sweep's speed plots) as PNGs.
+    /// Draw each run's outline, trajectory and speed (and a sweep's speed plots) as PNG
+    /// and SVG, and with --movie an animated GIF of each run.
     Render {
         /// A run directory or a sweep root.
         out: PathBuf,
+        /// Also write each run's movie, render/movie.gif.
+        #[arg(long)]
+        movie: bool,
+        /// Movie frames per second.
+        #[arg(long, default_value_t = 20, requires = "movie")]
+        fps: u32,
+        /// Movie frame width and height in pixels (even).
+        #[arg(long, default_value_t = 600, requires = "movie")]
+        size: u32,
+        /// Also write render/movie.mp4 with `ffmpeg` (which must be on the PATH).
+        #[arg(long, requires = "movie")]
+        mp4: bool,
     },
 }
 
@@ -154,9 +168,13 @@ fn main() -> ExitCode {
             free_run,
             periods,
         } => analyze(&out, free_speed, free_run, periods),
-        Command::Render { out } => {
-            finish_report(wormsim::render::render(&out).map(|written| written.join("\n")))
-        }
+        Command::Render {
+            out,
+            movie,
+            fps,
+            size,
+            mp4,
+        } => render(&out, movie.then_some(MovieOptions { fps, size, mp4 })),
         Command::Run {
             scene,
             out,
@@ -346,6 +364,28 @@ fn finish_report(result: Result<String, wormsim::analysis::AnalysisError>) -> Ex
             ExitCode::from(BAD_INPUT)
         }
     }
+}
+
+/// `wormsim render`, with a progress bar over the movie frames on a terminal.
+fn render(out: &Path, movie: Option<MovieOptions>) -> ExitCode {
+    let bar = ProgressBar::new(0);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    let style =
+        ProgressStyle::with_template("{bar:30} {pos}/{len} movie frames  {per_sec}  ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    let mut progress = |done: u64, total: u64| {
+        if done == 1 {
+            bar.reset();
+        }
+        bar.set_length(total);
+        bar.set_position(done);
+    };
+    let result = wormsim::render::render(out, movie.as_ref(), &mut progress);
+    bar.finish_and_clear();
+    finish_report(result.map(|written| written.join("\n")))
 }
 
 fn check(path: &Path, set: &[String]) -> ExitCode {

@@ -1,31 +1,44 @@
-//! `wormsim render`: PNG plots of runs, drawn with the small raster of [`raster`],
-//! [`font`] and [`plot`] (no plotting library). Each run gets `render/outline.png` (the
-//! worm's beads at six instants among the periodically tiled pillars), `trajectory.png`
-//! (the unwrapped centre-of-mass path) and `speed.png` (V/(f L) over a sliding one-period
-//! window against time in periods); a sweep root also gets `render/speed_vs_<field>.png`
-//! from [`sweep`].
+//! `wormsim render`: the pictures of runs, drawn with plotters ([`picture`], with the
+//! embedded font and colours of [`style`]). Each run gets `render/outline.png` (the worm's
+//! beads at six instants among the periodically tiled pillars, [`map`]),
+//! `trajectory.png` (the unwrapped centre-of-mass path) and `speed.png`/`.svg` (V/(f L)
+//! over a sliding one-period window against t/T), from [`runs`]; a sweep root also gets
+//! `render/speed_vs_<field>.png`/`.svg` from [`sweep`]; with a movie asked for, each run
+//! gets `render/movie.gif` (and `movie.mp4`) from [`movie`].
 
-pub mod font;
-pub mod plot;
-pub mod raster;
+pub mod map;
+pub mod movie;
+pub mod picture;
 pub mod runs;
+pub mod style;
 pub mod sweep;
 
 use crate::analysis::AnalysisError;
 use crate::analysis::runs::find_runs;
-use raster::Canvas;
+use movie::MovieOptions;
 use std::path::{Path, PathBuf};
 
-/// The folder the plots go into, inside a run or a sweep root.
+/// The folder the pictures go into, inside a run or a sweep root.
 pub const RENDER_DIR: &str = "render";
 
-/// Draw every run under `out` (and the sweep's plots when it has swept fields); the
+/// Draw every run under `out` (and the sweep's plots when it has swept fields), and with
+/// `movie` each run's movie, calling `progress(done, total)` after each movie frame; the
 /// paths written.
-pub fn render(out: &Path) -> Result<Vec<String>, AnalysisError> {
+pub fn render(
+    out: &Path,
+    movie: Option<&MovieOptions>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<String>, AnalysisError> {
+    if let Some(options) = movie {
+        options.check().map_err(|e| AnalysisError::new(out, e))?;
+    }
     let found = find_runs(out)?;
     let mut written = Vec::new();
     for run in &found {
         written.extend(runs::render_run(&run.path)?);
+        if let Some(options) = movie {
+            written.extend(movie::render_movie(&run.path, options, progress)?);
+        }
     }
     if found.iter().any(|r| !r.fields.is_empty()) {
         written.extend(sweep::render_sweep(out)?);
@@ -33,14 +46,15 @@ pub fn render(out: &Path) -> Result<Vec<String>, AnalysisError> {
     Ok(written.iter().map(|p| p.display().to_string()).collect())
 }
 
-/// Save `canvas` as `dir/render/name`, creating the folder.
-fn save(canvas: &Canvas, dir: &Path, name: &str) -> Result<PathBuf, AnalysisError> {
+/// `dir/render`, created if missing.
+fn render_dir(dir: &Path) -> Result<PathBuf, AnalysisError> {
     let folder = dir.join(RENDER_DIR);
     std::fs::create_dir_all(&folder)
         .map_err(|e| AnalysisError::new(&folder, format!("cannot create the folder: {e}")))?;
-    let path = folder.join(name);
-    canvas
-        .save_png(&path)
-        .map_err(|e| AnalysisError::new(&path, format!("cannot write the PNG: {e}")))?;
-    Ok(path)
+    Ok(folder)
+}
+
+/// The error of drawing or writing the picture at `path`.
+fn drawing_error(path: &Path, e: &dyn std::fmt::Display) -> AnalysisError {
+    AnalysisError::new(path, format!("cannot draw or write the picture: {e}"))
 }

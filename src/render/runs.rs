@@ -1,153 +1,158 @@
-//! The plots of one run: the worm's outline at several instants and its centre-of-mass
-//! path, both over the pillars tiled periodically across the region the worm visits,
-//! with equal aspect ratio, and its speed V/(f L) over a sliding one-period window.
+//! The pictures of one run: the worm's outline at several instants and its centre-of-mass
+//! path, both over the pillars tiled periodically across the region the worm visits, at
+//! equal aspect (PNG), and its speed V/(f L) over a sliding one-period window against
+//! t/T (PNG and SVG).
 
-use super::plot::Plot;
-use super::raster::Rgb;
-use super::save;
+use super::map::{MapView, bounds};
+use super::picture::{Area, Backend, DrawResult, Picture, write_svg};
+use super::style::{BEAD, FONT, LABEL_SIZE, START, TICK_SIZE, TRAIL};
+use super::{drawing_error, render_dir};
 use crate::analysis::AnalysisError;
-use crate::analysis::data::{Pillar, RunData};
+use crate::analysis::data::RunData;
 use crate::analysis::tables::read_table;
+use plotters::prelude::{ChartBuilder, Color, IntoFont, LineSeries, RGBColor, WHITE};
 use std::path::{Path, PathBuf};
 
 /// Instants drawn in the outline plot.
 const OUTLINE_FRAMES: usize = 6;
 /// Size of the map-like plots (outline, trajectory).
-const MAP_SIZE: (usize, usize) = (800, 800);
+pub const MAP_SIZE: (u32, u32) = (800, 800);
 /// Size of the time-series plot.
-const SERIES_SIZE: (usize, usize) = (800, 500);
-/// Pillar fill.
-const PILLAR: Rgb = [185, 185, 185];
+pub const SERIES_SIZE: (u32, u32) = (800, 500);
 
-/// A bounding box [x0, x1] x [y0, y1] of points, widened by `margin`.
-fn bounds(points: impl Iterator<Item = [f64; 2]>, margin: f64) -> ([f64; 2], [f64; 2]) {
-    let (mut x, mut y) = (
-        [f64::INFINITY, f64::NEG_INFINITY],
-        [f64::INFINITY, f64::NEG_INFINITY],
-    );
-    for [px, py] in points {
-        x = [x[0].min(px), x[1].max(px)];
-        y = [y[0].min(py), y[1].max(py)];
-    }
-    (
-        [x[0] - margin, x[1] + margin],
-        [y[0] - margin, y[1] + margin],
-    )
+/// The beads of a run: per frame, its time and each bead's (worm, x, y).
+pub struct Beads {
+    /// Frame times, in frame order.
+    pub times: Vec<f64>,
+    /// Each frame's beads as (worm, [x, y]).
+    pub frames: Vec<Vec<(usize, [f64; 2])>>,
 }
 
-/// Every periodic image of the pillars that overlaps the box `x` x `y`.
-fn tiled_pillars(
-    pillars: &[Pillar],
-    periodic_box: Option<[f64; 3]>,
-    x: [f64; 2],
-    y: [f64; 2],
-) -> Vec<Pillar> {
-    let Some([lx, ly, _]) = periodic_box else {
-        return pillars.to_vec();
-    };
-    let images = |c: f64, r: f64, range: [f64; 2], l: f64| {
-        ((range[0] - r - c) / l).floor() as i64..=((range[1] + r - c) / l).ceil() as i64
-    };
-    let mut out = Vec::new();
-    for p in pillars {
-        for i in images(p.x, p.radius, x, lx) {
-            for j in images(p.y, p.radius, y, ly) {
-                out.push(Pillar {
-                    x: p.x + i as f64 * lx,
-                    y: p.y + j as f64 * ly,
-                    radius: p.radius,
-                });
+impl Beads {
+    /// Read the `beads/` table of `run`.
+    pub fn load(run: &RunData) -> Result<Self, AnalysisError> {
+        let dir = run.path.join("beads");
+        let table = read_table(&dir, &["frame", "time", "worm", "x", "y"])?;
+        let [frame, time, worm, x, y] = &table.columns[..] else {
+            unreachable!("five columns were read")
+        };
+        let mut rows: Vec<usize> = (0..frame.len()).collect();
+        rows.sort_by(|&a, &b| frame[a].total_cmp(&frame[b]));
+        let (mut times, mut frames) = (Vec::new(), Vec::<Vec<_>>::new());
+        let mut last = None;
+        for r in rows {
+            if last != Some(frame[r]) {
+                last = Some(frame[r]);
+                times.push(time[r]);
+                frames.push(Vec::new());
+            }
+            if let Some(beads) = frames.last_mut() {
+                beads.push((worm[r] as usize, [x[r], y[r]]));
             }
         }
+        if frames.is_empty() {
+            return Err(AnalysisError::new(&dir, "the table has no rows"));
+        }
+        Ok(Self { times, frames })
     }
-    out
+
+    /// Every bead position of every frame.
+    pub fn positions(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.frames.iter().flatten().map(|(_, p)| *p)
+    }
 }
 
-/// A map-like plot of the box `x` x `y` with the pillars drawn in.
-fn map_with_pillars(run: &RunData, x: [f64; 2], y: [f64; 2]) -> Plot {
-    let mut plot = Plot::new(MAP_SIZE.0, MAP_SIZE.1, x, y, true);
-    let (x, y) = plot.ranges();
-    for p in tiled_pillars(&run.pillars, run.settings.periodic_box, x, y) {
-        plot.disc(p.x, p.y, p.radius, PILLAR);
-    }
-    plot
+/// The bead radius a of worm `w` of `run`.
+pub fn bead_radius(run: &RunData, w: usize) -> f64 {
+    run.settings.worms.get(w).map_or(0.0, |s| s.bead_radius)
 }
 
-/// A shade from light to dark blue for instant `i` of `n`.
-fn shade(i: usize, n: usize) -> Rgb {
+/// A shade from light blue to the bead colour for instant `i` of `n`.
+fn shade(i: usize, n: usize) -> RGBColor {
     let t = i as f64 / (n.max(2) - 1) as f64;
-    let mix = |light: f64, dark: f64| (light + (dark - light) * t).round() as u8;
-    [mix(160.0, 10.0), mix(200.0, 40.0), mix(255.0, 140.0)]
+    let mix = |light: u8, dark: u8| {
+        (f64::from(light) + (f64::from(dark) - f64::from(light)) * t).round() as u8
+    };
+    RGBColor(mix(170, BEAD.0), mix(205, BEAD.1), mix(250, BEAD.2))
 }
 
-/// Write the run's three plots into `<run>/render/`.
+/// Write the run's pictures into `<run>/render/`; the paths written.
 pub fn render_run(dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
     let run = RunData::load(dir)?;
     // The speed plot needs at least one period; this names the run when it is shorter.
     crate::analysis::metrics::window(&run, None)?;
-    Ok(vec![
-        save(&outline(&run)?, dir, "outline.png")?,
-        save(&trajectory(&run), dir, "trajectory.png")?,
-        save(&speed(&run), dir, "speed.png")?,
-    ])
+    let beads = Beads::load(&run)?;
+    let folder = render_dir(dir)?;
+    let (w, h) = MAP_SIZE;
+    let mut written = Vec::new();
+    let mut png = |name: &str, picture: DrawResult<(Picture, ())>| {
+        let path = folder.join(name);
+        picture
+            .and_then(|(p, ())| p.write_png(&path))
+            .map_err(|e| drawing_error(&path, &e))?;
+        written.push(path);
+        Ok::<_, AnalysisError>(())
+    };
+    png(
+        "outline.png",
+        Picture::draw(w, h, |a| outline(a, &run, &beads)),
+    )?;
+    png(
+        "trajectory.png",
+        Picture::draw(w, h, |a| trajectory(a, &run)),
+    )?;
+    let points = sliding_speed(&run);
+    let (w, h) = SERIES_SIZE;
+    png("speed.png", Picture::draw(w, h, |a| speed(a, &points)))?;
+    let svg = folder.join("speed.svg");
+    write_svg(&svg, w, h, |a| speed(a, &points)).map_err(|e| drawing_error(&svg, &e))?;
+    written.push(svg);
+    Ok(written)
 }
 
-fn outline(run: &RunData) -> Result<super::raster::Canvas, AnalysisError> {
-    let table = read_table(&run.path.join("beads"), &["frame", "worm", "x", "y"])?;
-    let [frame, worm, x, y] = &table.columns[..] else {
-        unreachable!("four columns were read")
-    };
-    let mut frames: Vec<u64> = frame.iter().map(|&f| f as u64).collect();
-    frames.sort_unstable();
-    frames.dedup();
-    if frames.is_empty() {
-        return Err(AnalysisError::new(
-            &run.path.join("beads"),
-            "the table has no rows",
-        ));
-    }
-    let n = frames.len().min(OUTLINE_FRAMES);
-    let chosen: Vec<u64> = (0..n)
-        .map(|i| frames[(i * (frames.len() - 1)).checked_div(n - 1).unwrap_or(0)])
+/// The beads at a few instants, light to dark, among the tiled pillars.
+fn outline<DB: Backend>(area: &Area<DB>, run: &RunData, beads: &Beads) -> DrawResult<()> {
+    area.fill(&WHITE)?;
+    let count = beads.frames.len();
+    let n = count.min(OUTLINE_FRAMES);
+    let chosen: Vec<usize> = (0..n)
+        .map(|i| (i * (count - 1)).checked_div(n - 1).unwrap_or(0))
         .collect();
-    let radius_of = |w: f64| {
-        run.settings
-            .worms
-            .get(w as usize)
-            .map(|s| s.bead_radius)
-            .unwrap_or(0.0)
-    };
-    let margin = 0.25 * run.length;
-    let (bx, by) = bounds((0..x.len()).map(|r| [x[r], y[r]]), margin);
-    let mut plot = map_with_pillars(run, bx, by);
-    for (i, f) in chosen.iter().enumerate() {
-        let color = shade(i, n);
-        for r in (0..frame.len()).filter(|&r| frame[r] as u64 == *f) {
-            plot.disc(x[r], y[r], radius_of(worm[r]), color);
+    let (x, y) = bounds(beads.positions(), 0.25 * run.length);
+    let view = MapView::new(x, y, MAP_SIZE, &run.pillars, run.settings.periodic_box);
+    let t = |f: usize| beads.times[f] / run.period;
+    let caption = format!(
+        "beads at {n} instants, t/T = {:.2} (light) to {:.2} (dark)",
+        t(chosen[0]),
+        t(chosen[n - 1])
+    );
+    let map = view.draw(area, &caption)?;
+    for (i, &f) in chosen.iter().enumerate() {
+        for &(w, p) in &beads.frames[f] {
+            map.disc(p, bead_radius(run, w), shade(i, n))?;
         }
     }
-    let title = format!("{n} instants, light to dark");
-    Ok(plot.finish("x", "y", &title, &[]))
+    Ok(())
 }
 
-fn trajectory(run: &RunData) -> super::raster::Canvas {
+/// The centre-of-mass path over the tiled pillars, from its start (green).
+fn trajectory<DB: Backend>(area: &Area<DB>, run: &RunData) -> DrawResult<()> {
+    area.fill(&WHITE)?;
     let path: Vec<[f64; 2]> = run.coms.iter().map(|c| [c[0], c[1]]).collect();
-    let (bx, by) = bounds(path.iter().copied(), 0.5 * run.length);
-    let mut plot = map_with_pillars(run, bx, by);
-    plot.polyline(&path, 3.0, [200, 30, 30]);
-    if let (Some(first), Some(last)) = (path.first(), path.last()) {
-        plot.marker(first[0], first[1], 6.0, [20, 150, 40]);
-        plot.marker(last[0], last[1], 6.0, [200, 30, 30]);
+    let (x, y) = bounds(path.iter().copied(), 0.5 * run.length);
+    let view = MapView::new(x, y, MAP_SIZE, &run.pillars, run.settings.periodic_box);
+    let map = view.draw(area, "centre of mass: start (green) to end (red)")?;
+    map.path(path.iter().copied(), TRAIL, 3)?;
+    if let (Some(&first), Some(&last)) = (path.first(), path.last()) {
+        map.marker(first, 7, START)?;
+        map.marker(last, 7, TRAIL)?;
     }
-    let legend = [
-        ("start".to_string(), [20, 150, 40]),
-        ("com".to_string(), [200, 30, 30]),
-    ];
-    plot.finish("x", "y", "centre of mass", &legend)
+    Ok(())
 }
 
-/// V/(f L) over the one-period window ending at each frame at least a period in.
-pub fn sliding_speed(run: &RunData) -> Vec<[f64; 2]> {
+/// V/(f L) over the one-period window ending at each frame at least a period in, against
+/// t/T.
+pub fn sliding_speed(run: &RunData) -> Vec<(f64, f64)> {
     let t0 = run.times.first().copied().unwrap_or(0.0);
     (0..run.times.len())
         .filter(|&i| run.times[i] - t0 >= run.period * (1.0 - 1e-6))
@@ -155,19 +160,41 @@ pub fn sliding_speed(run: &RunData) -> Vec<[f64; 2]> {
             let j = run.frame_at(run.times[i] - run.period);
             let v = run.mean_velocity(j, i);
             let speed = v[0].hypot(v[1]).hypot(v[2]);
-            [
+            (
                 run.times[i] / run.period,
                 speed / (run.frequency() * run.length),
-            ]
+            )
         })
         .collect()
 }
 
-fn speed(run: &RunData) -> super::raster::Canvas {
-    let points = sliding_speed(run);
-    let (x, y) = bounds(points.iter().copied(), 0.0);
-    let y = [0.0f64.min(y[0]), y[1] * 1.1];
-    let mut plot = Plot::new(SERIES_SIZE.0, SERIES_SIZE.1, x, y, false);
-    plot.polyline(&points, 3.0, [20, 60, 160]);
-    plot.finish("t/T", "V/(fL)", "speed over one period", &[])
+/// The sliding speed against t/T.
+fn speed<DB: Backend>(area: &Area<DB>, points: &[(f64, f64)]) -> DrawResult<()> {
+    area.fill(&WHITE)?;
+    let (x, y) = bounds(points.iter().map(|&(x, y)| [x, y]), 0.0);
+    let x = if x[1] > x[0] {
+        x
+    } else {
+        [x[0] - 0.5, x[0] + 0.5]
+    };
+    let top = if y[1] > 0.0 { 1.1 * y[1] } else { 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .caption("speed over the last period", (FONT, LABEL_SIZE).into_font())
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(x[0]..x[1], 0.0f64.min(y[0])..top)?;
+    chart
+        .configure_mesh()
+        .x_desc("t / T")
+        .y_desc("V / (f L)")
+        .label_style((FONT, TICK_SIZE))
+        .axis_desc_style((FONT, LABEL_SIZE))
+        .light_line_style(WHITE)
+        .draw()?;
+    chart.draw_series(LineSeries::new(
+        points.iter().copied(),
+        BEAD.stroke_width(3),
+    ))?;
+    Ok(())
 }
