@@ -262,7 +262,7 @@ fn sweep_root_gives_a_row_per_run_with_its_field() {
     let (code, text) = wormsim(&["render", root.to_str().unwrap()]);
     assert_eq!(code, 0, "{text}");
     let (w, h, varied) = decode_png(&root.join("render").join("speed_vs_a.png"));
-    assert_eq!((w, h), (800, 500));
+    assert_eq!((w, h), (900, 500));
     assert!(varied);
 }
 

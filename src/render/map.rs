@@ -279,8 +279,9 @@ mod tests {
                 map.pixel(bead),
                 map.pixel([30.0, 30.0]),
                 map.pixel([20.0, 30.0]),
-                // Left of the plot, on the image at x = -10 (reaching to -7 < x0).
-                (map.x[0] - 3, map.pixel([-10.0, 10.0]).1),
+                // Left of the plot, on the image at x = -10 (reaching to -7 < x0), between
+                // the y ticks.
+                (map.x[0] - 3, map.pixel([-10.0, 11.7]).1),
             ))
         })
         .unwrap();

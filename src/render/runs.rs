@@ -83,35 +83,44 @@ pub fn render_run(dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
     crate::analysis::metrics::window(&run, None)?;
     let beads = Beads::load(&run)?;
     let folder = render_dir(dir)?;
-    let (w, h) = MAP_SIZE;
     let mut written = Vec::new();
-    let mut png = |name: &str, picture: DrawResult<(Picture, ())>| {
+    let mut png = |name: &str, picture: DrawResult<Picture>| {
         let path = folder.join(name);
         picture
-            .and_then(|(p, ())| p.write_png(&path))
+            .and_then(|p| p.write_png(&path))
             .map_err(|e| drawing_error(&path, &e))?;
         written.push(path);
         Ok::<_, AnalysisError>(())
     };
-    png(
-        "outline.png",
-        Picture::draw(w, h, |a| outline(a, &run, &beads)),
-    )?;
-    png(
-        "trajectory.png",
-        Picture::draw(w, h, |a| trajectory(a, &run)),
-    )?;
+    png("outline.png", outline_picture(&run, &beads).map(|(p, _)| p))?;
+    let (w, h) = MAP_SIZE;
+    let trajectory = Picture::draw(w, h, |a| trajectory(a, &run));
+    png("trajectory.png", trajectory.map(|(p, ())| p))?;
     let points = sliding_speed(&run);
     let (w, h) = SERIES_SIZE;
-    png("speed.png", Picture::draw(w, h, |a| speed(a, &points)))?;
+    png(
+        "speed.png",
+        Picture::draw(w, h, |a| speed(a, &points)).map(|(p, ())| p),
+    )?;
     let svg = folder.join("speed.svg");
     write_svg(&svg, w, h, |a| speed(a, &points)).map_err(|e| drawing_error(&svg, &e))?;
     written.push(svg);
     Ok(written)
 }
 
-/// The beads at a few instants, light to dark, among the tiled pillars.
-fn outline<DB: Backend>(area: &Area<DB>, run: &RunData, beads: &Beads) -> DrawResult<()> {
+/// The outline picture of `run` (`render/outline.png`) and the pixel centres of the
+/// beads of its last instant, drawn in the bead colour.
+pub fn outline_picture(run: &RunData, beads: &Beads) -> DrawResult<(Picture, Vec<(i32, i32)>)> {
+    Picture::draw(MAP_SIZE.0, MAP_SIZE.1, |a| outline(a, run, beads))
+}
+
+/// The beads at a few instants, light to dark, among the tiled pillars; the pixel
+/// centres of the last instant's beads.
+fn outline<DB: Backend>(
+    area: &Area<DB>,
+    run: &RunData,
+    beads: &Beads,
+) -> DrawResult<Vec<(i32, i32)>> {
     area.fill(&WHITE)?;
     let count = beads.frames.len();
     let n = count.min(OUTLINE_FRAMES);
@@ -132,7 +141,10 @@ fn outline<DB: Backend>(area: &Area<DB>, run: &RunData, beads: &Beads) -> DrawRe
             map.disc(p, bead_radius(run, w), shade(i, n))?;
         }
     }
-    Ok(())
+    Ok(beads.frames[chosen[n - 1]]
+        .iter()
+        .map(|&(_, p)| map.pixel(p))
+        .collect())
 }
 
 /// The centre-of-mass path over the tiled pillars, from its start (green).
@@ -190,7 +202,7 @@ fn speed<DB: Backend>(area: &Area<DB>, points: &[(f64, f64)]) -> DrawResult<()> 
         .y_desc("V / (f L)")
         .label_style((FONT, TICK_SIZE))
         .axis_desc_style((FONT, LABEL_SIZE))
-        .light_line_style(WHITE)
+        .max_light_lines(0)
         .draw()?;
     chart.draw_series(LineSeries::new(
         points.iter().copied(),

@@ -145,7 +145,7 @@ pub fn speed_against<DB: Backend>(area: &Area<DB>, rows: &[Row], name: &str) -> 
         .y_desc("V / (f L)")
         .label_style((FONT, TICK_SIZE))
         .axis_desc_style((FONT, LABEL_SIZE))
-        .light_line_style(WHITE)
+        .max_light_lines(0)
         .draw()?;
 
     let mut layout = Layout::default();
@@ -345,14 +345,16 @@ mod tests {
         .unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
-        for needle in [
-            ">q/L<",
-            ">V / (f L)<",
-            ">W = 11.3<",
-            ">W = 15.1<",
-            ">√2 q/L (locked)<",
+        // The SVG backend writes each text on a line of its own.
+        for label in [
+            "q/L",
+            "V / (f L)",
+            "W = 11.3",
+            "W = 15.1",
+            "√2 q/L (locked)",
         ] {
-            assert!(text.contains(needle), "{needle} missing from the SVG");
+            let needle = format!("\n{label}\n");
+            assert!(text.contains(&needle), "{label} missing from the SVG");
         }
         assert!(!text.contains("WormNumber"), "a field path in the SVG");
     }

@@ -102,3 +102,32 @@ pub fn python() -> PathBuf {
     }
     interpreter
 }
+
+/// [`python`], with the pinned packages installed again when `import MODULE` fails in
+/// the made environment (one made before MODULE was pinned in requirements.txt).
+pub fn python_with(module: &str) -> PathBuf {
+    let interpreter = python();
+    let has_module = || {
+        Command::new(&interpreter)
+            .args(["-c", &format!("import {module}")])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if !has_module() {
+        assert!(
+            std::env::var_os("WORMSIM_PYTHON").is_none(),
+            "WORMSIM_PYTHON = {} has no `{module}` (tests/python/requirements.txt pins it)",
+            interpreter.display()
+        );
+        let installed = Command::new(&interpreter)
+            .args(["-m", "pip", "install", "--quiet", "-r"])
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/requirements.txt"))
+            .status();
+        assert!(
+            installed.is_ok_and(|s| s.success()) && has_module(),
+            "installing `{module}` into {} failed",
+            interpreter.display()
+        );
+    }
+    interpreter
+}
