@@ -8,7 +8,7 @@ use super::picture::{Area, Backend, DrawResult};
 use super::style::{FONT, LABEL_SIZE, PILLAR, TICK_SIZE};
 use crate::analysis::data::Pillar;
 use plotters::prelude::{
-    ChartBuilder, Circle, Color, IntoFont, PathElement, RGBColor, Rectangle, Text, WHITE,
+    ChartBuilder, Circle, Color, IntoFont, PathElement, Polygon, RGBColor, Text,
 };
 use plotters::style::TextStyle;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -20,6 +20,8 @@ const X_LABEL_AREA: u32 = 48;
 const Y_LABEL_AREA: u32 = 64;
 /// Room for the caption above the plot.
 const CAPTION_AREA: u32 = 36;
+/// Vertices of a disc cut by the plot's edge.
+const DISC_VERTICES: u32 = 96;
 
 /// The region of the plane a map shows and the pillars in it.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,7 +124,6 @@ impl MapView {
         area: &'a Area<DB>,
         caption: &str,
     ) -> DrawResult<Map<'a, DB>> {
-        let (width, height) = area.dim_in_pixel();
         let mut chart = ChartBuilder::on(area)
             .margin(MARGIN)
             .margin_top(MARGIN + CAPTION_AREA)
@@ -132,22 +133,13 @@ impl MapView {
         let (px, py) = chart.plotting_area().get_pixel_range();
         let map = Map {
             area,
+            plot: chart.plotting_area().strip_coord_spec(),
             view: self,
             x: [px.start, px.end],
             y: [py.start, py.end],
         };
         for p in &self.pillars {
             map.disc([p.x, p.y], p.radius, PILLAR)?;
-        }
-        // Pillars cut by the plot's edge: clear what reaches into the margins.
-        let (w, h) = (width as i32, height as i32);
-        for [x0, y0, x1, y1] in [
-            [0, 0, w, map.y[0]],
-            [0, map.y[1], w, h],
-            [0, 0, map.x[0], h],
-            [map.x[1], 0, w, h],
-        ] {
-            area.draw(&Rectangle::new([(x0, y0), (x1, y1)], WHITE.filled()))?;
         }
         chart
             .configure_mesh()
@@ -177,6 +169,9 @@ fn short_number(v: f64) -> String {
 /// A map being drawn: its view and the plot's pixel rectangle on the area.
 pub struct Map<'a, DB: Backend> {
     area: &'a Area<DB>,
+    /// The plot's rectangle as an area of its own: plotters moves points outside an
+    /// area onto its edge, which clips a convex shape drawn on it to the plot.
+    plot: Area<DB>,
     view: &'a MapView,
     /// Pixel columns of the plot's left and right edges.
     x: [i32; 2],
@@ -202,11 +197,29 @@ impl<DB: Backend> Map<'_, DB> {
         ((length * scale).round() as i32).max(1)
     }
 
-    /// A filled disc of physical radius `radius` at `centre`.
+    /// A filled disc of physical radius `radius` at `centre`: a circle when it lies
+    /// inside the plot, nothing when it lies outside, else a polygon of it clipped to
+    /// the plot.
     pub fn disc(&self, centre: [f64; 2], radius: f64, colour: RGBColor) -> DrawResult<()> {
-        let c = self.pixel(centre);
-        self.area
-            .draw(&Circle::new(c, self.pixels(radius), colour.filled()))?;
+        let (cx, cy) = self.pixel(centre);
+        let r = self.pixels(radius);
+        let inside =
+            cx - r >= self.x[0] && cx + r < self.x[1] && cy - r >= self.y[0] && cy + r < self.y[1];
+        let outside =
+            cx + r < self.x[0] || cx - r >= self.x[1] || cy + r < self.y[0] || cy - r >= self.y[1];
+        if inside {
+            self.area.draw(&Circle::new((cx, cy), r, colour.filled()))?;
+        } else if !outside {
+            let (x0, y0) = (cx - self.x[0], cy - self.y[0]);
+            let edge: Vec<(i32, i32)> = (0..DISC_VERTICES)
+                .map(|k| {
+                    let angle = std::f64::consts::TAU * f64::from(k) / f64::from(DISC_VERTICES);
+                    let (dx, dy) = (f64::from(r) * angle.cos(), f64::from(r) * angle.sin());
+                    (x0 + dx.round() as i32, y0 + dy.round() as i32)
+                })
+                .collect();
+            self.plot.draw(&Polygon::new(edge, colour.filled()))?;
+        }
         Ok(())
     }
 
@@ -234,6 +247,7 @@ impl<DB: Backend> Map<'_, DB> {
 mod tests {
     use super::*;
     use crate::render::picture::Picture;
+    use plotters::style::WHITE;
 
     #[test]
     fn pillars_are_tiled_over_the_view_and_beads_drawn_where_they_are() {
