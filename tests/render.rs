@@ -253,3 +253,36 @@ fn bad_movie_options_and_a_missing_ffmpeg_are_named() {
         "{text}"
     );
 }
+
+/// Needs `ffmpeg` and `ffprobe` on the PATH: `cargo test --release --test render --
+/// --ignored`.
+#[test]
+#[ignore = "needs ffmpeg and ffprobe on the PATH"]
+fn the_mp4_has_a_frame_per_output_frame() {
+    let run = lattice_run("render_mp4");
+    let size = MOVIE_SIZE.to_string();
+    let args = [
+        "render",
+        run.to_str().unwrap(),
+        "--movie",
+        "--mp4",
+        "--fps",
+        "10",
+        "--size",
+        &size,
+    ];
+    let (code, text) = wormsim(&args, None);
+    assert_eq!(code, 0, "{text}");
+    let probe = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args([
+            "-show_entries",
+            "stream=width,height,nb_read_frames,r_frame_rate",
+        ])
+        .args(["-of", "csv=p=0"])
+        .arg(run.join("render/movie.mp4"))
+        .output()
+        .expect("ffprobe on the PATH");
+    let fields = String::from_utf8_lossy(&probe.stdout).trim().to_string();
+    assert_eq!(fields, format!("{MOVIE_SIZE},{MOVIE_SIZE},10/1,{FRAMES}"));
+}

@@ -47,7 +47,7 @@ pub const MAX_FPS: u32 = 50;
 impl MovieOptions {
     /// Check the options; the error names the flag and its value.
     pub fn check(&self) -> Result<(), String> {
-        if !SIZE_RANGE.contains(&self.size) || self.size % 2 != 0 {
+        if !SIZE_RANGE.contains(&self.size) || !self.size.is_multiple_of(2) {
             return Err(format!(
                 "--size = {}: the frame side must be an even number of pixels in {}..={}",
                 self.size,
@@ -102,11 +102,6 @@ impl Movie {
     /// Frame `i` and the pixel centre of each of its beads.
     pub fn frame(&self, i: usize) -> DrawResult<(Picture, Vec<(i32, i32)>)> {
         Picture::draw(self.size, self.size, |area| self.draw(area, i))
-    }
-
-    /// Each bead's position in frame `i`.
-    pub fn bead_positions(&self, i: usize) -> Vec<[f64; 2]> {
-        self.beads.frames[i].iter().map(|(_, p)| *p).collect()
     }
 
     /// The caption of frame `i`: t/T, and V/(f L) of the centre of mass since frame 0.
