@@ -118,7 +118,7 @@ pub fn regularised_stokeslet(r: Vec3, s: f64, viscosity: f64) -> Matrix3<f64> {
 }
 
 /// [c]_x with [c]_x v = c x v.
-fn cross_matrix(c: Vec3) -> Matrix3<f64> {
+pub(crate) fn cross_matrix(c: Vec3) -> Matrix3<f64> {
     Matrix3::new(0.0, -c.z, c.y, c.z, 0.0, -c.x, -c.y, c.x, 0.0)
 }
 
@@ -141,7 +141,7 @@ fn alternating_series(rho: f64, coefficient: impl Fn(f64) -> f64) -> f64 {
 
 /// eta times the Gaussian-regularised Stokeslet G_s = c_I I + c_rr r_hat r_hat^T:
 /// G_s = (1 / (8 pi r)) [A I + B r_hat r_hat^T] with rho = r / (sqrt2 s).
-fn translation_kernel(r: f64, s: f64) -> [f64; 2] {
+pub(crate) fn translation_kernel(r: f64, s: f64) -> [f64; 2] {
     let rho = r / (2f64.sqrt() * s);
     // 1 / (8 pi r) = 1 / (8 pi sqrt2 s rho)
     let pre = 1.0 / (8.0 * PI * 2f64.sqrt() * s);
@@ -172,7 +172,7 @@ fn stokeslet_factors(rho: f64, series: bool) -> [f64; 2] {
 /// Phi_s'(r), the radial slope of the potential of a unit Gaussian of width s,
 /// Phi_s = erf(r / (sqrt2 s)) / (4 pi r): with xi = 1 / (sqrt2 s) and rho = xi r,
 /// Phi_s' = xi^2 / (2 pi^(3/2)) P1(rho).
-fn potential_slope(r: f64, s: f64) -> f64 {
+pub(crate) fn potential_slope(r: f64, s: f64) -> f64 {
     let xi = 1.0 / (2f64.sqrt() * s);
     let rho = xi * r;
     xi * xi / (2.0 * PI.powf(1.5)) * slope_factor(rho, rho < SERIES_BELOW)
@@ -190,7 +190,7 @@ fn slope_factor(rho: f64, series: bool) -> f64 {
 
 /// Rotational kernel [d_I, d_rr] with grad grad Phi_s + g_s I = d_I I + d_rr r_hat r_hat^T:
 /// d_I = Phi'/r + g_s and d_rr = Phi'' - Phi'/r.
-fn rotation_kernel(r: f64, s: f64) -> [f64; 2] {
+pub(crate) fn rotation_kernel(r: f64, s: f64) -> [f64; 2] {
     let xi = 1.0 / (2f64.sqrt() * s);
     let rho = xi * r;
     let pre = xi.powi(3) / (2.0 * PI.powf(1.5));

@@ -6,8 +6,11 @@
 //! envelopes, so the mobility is symmetric positive definite. The modules: `grid` (cell
 //! counts and wave numbers), `kernel` (the envelopes, sampled or as Fourier factors),
 //! `spread` (spreading and interpolation), `transform` (the FFT passes and the Stokes
-//! projection), `stresslet` (the rigidity iteration), `settings`, `report` and `special` (erf).
+//! projection), `stresslet` (the rigidity iteration), `fast` (the fast split: wide
+//! Gaussians on a coarse grid plus closed-form pair corrections), `settings`, `report` and
+//! `special` (erf).
 
+pub mod fast;
 mod grid;
 mod kernel;
 mod report;
@@ -17,10 +20,11 @@ mod spread;
 mod stresslet;
 mod transform;
 
+pub use fast::FastPlan;
 pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
-pub use report::{FcmReport, RadiusReport};
-pub use settings::{FcmError, FcmSettings};
+pub use report::{FastReport, FcmReport, RadiusReport};
+pub use settings::{ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
@@ -79,8 +83,8 @@ struct Particles {
 }
 
 impl Particles {
-    fn new(grid: &Grid, settings: &FcmSettings, radii: &[f64]) -> Self {
-        let cut = cutoff_in_sigmas(settings.gaussian_tolerance);
+    fn new(grid: &Grid, settings: &FcmSettings, fast: Option<&FastPlan>, radii: &[f64]) -> Self {
+        let cut = cutoff_in_sigmas(truncation(settings, fast));
         let mut parts = Self {
             radii: radii.to_vec(),
             routes: Vec::with_capacity(radii.len()),
@@ -92,8 +96,8 @@ impl Particles {
             report: Vec::new(),
         };
         for (p, &a) in radii.iter().enumerate() {
-            let plan = StencilPlan::new(grid, settings, cut, a);
-            let sigmas = [sigma_monopole(a), sigma_dipole(a)];
+            let sigmas = envelope_widths(fast, a);
+            let plan = StencilPlan::new(grid, settings, cut, sigmas);
             match plan.fourier_modes {
                 Some(modes) => {
                     parts
@@ -155,15 +159,14 @@ struct StencilPlan {
 }
 
 impl StencilPlan {
-    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, radius: f64) -> Self {
+    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, sigmas: [f64; 2]) -> Self {
         // Real space: the wider monopole envelope sets the window; Xi shares it.
-        let half_width =
-            [0, 1, 2].map(|d| (cut * sigma_monopole(radius) / grid.spacing[d]).ceil() as usize);
+        let half_width = [0, 1, 2].map(|d| (cut * sigmas[0] / grid.spacing[d]).ceil() as usize);
         let grid_cost: usize = (0..3)
             .map(|d| window_len(half_width[d], grid.cells[d]))
             .product();
         // Fourier space: the narrower dipole envelope has the wider spectrum, |k| <= cut / sigma_X.
-        let k_cut = cut / sigma_dipole(radius);
+        let k_cut = cut / sigmas[1];
         let modes = [0, 1, 2].map(|d| (k_cut * grid.lengths[d] / (2.0 * PI)).ceil() as usize);
         // Modes must stay strictly below Nyquist so the spectrum is unaliased.
         let fits = (0..3).all(|d| 2 * modes[d] < grid.cells[d]);
@@ -184,6 +187,8 @@ impl StencilPlan {
 pub struct Fcm {
     settings: FcmSettings,
     viscosity: f64,
+    /// The fast split's widths and cutoffs (method Fast), None for the exact solve.
+    fast: Option<FastPlan>,
     /// The grid in storage axis order (see `AxisOrder`).
     grid: Grid,
     order: AxisOrder,
@@ -202,18 +207,56 @@ pub struct Fcm {
 }
 
 /// The grid cells (x, y, z) `Fcm::new` would choose, without building anything: for
-/// memory estimates before a run.
+/// memory estimates before a run. Settings that `Fcm::new` rejects (reported by `check`)
+/// are estimated with the exact method's grid.
 pub fn planned_cells(settings: &FcmSettings, box_lengths: [f64; 3], a_min: f64) -> [usize; 3] {
-    match settings.cells {
-        Some(cells) => cells,
-        None => {
-            Grid::with_max_spacing(
-                box_lengths,
-                settings.grid_spacing_factor * sigma_dipole(a_min),
-            )
-            .cells
-        }
+    let fast = fast_plan(settings, box_lengths, a_min).ok().flatten();
+    physical_grid(settings, fast.as_ref(), box_lengths, a_min).cells
+}
+
+/// The fast split's plan when the method is Fast.
+fn fast_plan(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Result<Option<FastPlan>, FcmError> {
+    match settings.method {
+        FcmMethod::Exact => Ok(None),
+        FcmMethod::Fast => FastPlan::new(settings, box_lengths, a_min).map(Some),
     }
+}
+
+/// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
+/// dx <= grid_spacing_factor sigma_X(a_min) (exact) or dx <= Sigma / (Sigma / dx) (fast).
+fn physical_grid(
+    settings: &FcmSettings,
+    fast: Option<&FastPlan>,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Grid {
+    match (settings.cells, fast) {
+        (Some(cells), _) => Grid::with_cells(box_lengths, cells),
+        (None, Some(plan)) => Grid::with_max_spacing(box_lengths, plan.max_spacing()),
+        (None, None) => Grid::with_max_spacing(
+            box_lengths,
+            settings.grid_spacing_factor * sigma_dipole(a_min),
+        ),
+    }
+}
+
+/// Envelope widths [monopole, dipole] of a particle of radius a: its own sigma_D and
+/// sigma_X (exact), or the fast split's wide Sigma_p for both.
+fn envelope_widths(fast: Option<&FastPlan>, radius: f64) -> [f64; 2] {
+    match fast {
+        Some(plan) => [plan.wide_sigma(radius); 2],
+        None => [sigma_monopole(radius), sigma_dipole(radius)],
+    }
+}
+
+/// Relative level at which envelopes are truncated: gaussian_tolerance (exact) or the
+/// accuracy target (fast).
+fn truncation(settings: &FcmSettings, fast: Option<&FastPlan>) -> f64 {
+    fast.map_or(settings.gaussian_tolerance, |plan| plan.accuracy)
 }
 
 impl Fcm {
@@ -239,24 +282,21 @@ impl Fcm {
         }
         check_radii(radii).map_err(|(index, radius)| FcmError::Radius { index, radius })?;
         let a_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
-        let physical = match settings.cells {
-            Some(cells) => Grid::with_cells(box_lengths, cells),
-            None => Grid::with_max_spacing(
-                box_lengths,
-                settings.grid_spacing_factor * sigma_dipole(a_min),
-            ),
-        };
+        let fast = fast_plan(settings, box_lengths, a_min)?;
+        let physical = physical_grid(settings, fast.as_ref(), box_lengths, a_min);
         let order = AxisOrder::for_cells(physical.cells);
         let grid = Grid::with_cells(
             order.to_storage(box_lengths),
             order.to_storage(physical.cells),
         );
         let blocks = (4 * rayon::current_num_threads()).max(8);
-        let solver = SpectralStokes::new(&grid, viscosity, blocks);
-        let particles = Particles::new(&grid, settings, radii);
+        let laplacian = fast.as_ref().map_or(0.0, |plan| plan.laplacian);
+        let solver = SpectralStokes::new(&grid, viscosity, laplacian, blocks);
+        let particles = Particles::new(&grid, settings, fast.as_ref(), radii);
         let mut fcm = Self {
             settings: settings.clone(),
             viscosity,
+            fast,
             solver,
             particles,
             wrapped: Vec::new(),
@@ -297,7 +337,15 @@ impl Fcm {
             cells: self.cells(),
             spacing: self.spacing(),
             box_lengths: self.order.to_physical(self.grid.lengths),
-            gaussian_tolerance: self.settings.gaussian_tolerance,
+            gaussian_tolerance: truncation(&self.settings, self.fast.as_ref()),
+            fast: self.fast.as_ref().map(|plan| FastReport {
+                accuracy: plan.accuracy,
+                sigma: plan.sigma,
+                laplacian: plan.laplacian,
+                sigma_over_spacing: plan.sigma_over_spacing,
+                smallest_cutoff: plan
+                    .cutoff(a_min(&self.particles.radii), a_min(&self.particles.radii)),
+            }),
             radii: self
                 .particles
                 .report
@@ -420,7 +468,22 @@ impl Fcm {
             what: "radius (radii must be positive and finite)",
             value: radius.to_string(),
         })?;
-        self.particles = Particles::new(&self.grid, &self.settings, radii);
+        if let Some(plan) = &self.fast
+            && a_min(radii) < a_min(&self.particles.radii)
+        {
+            // The grid and the Laplacian correction were sized for the old smallest radius.
+            return Err(MobilityError::NonFinite {
+                particle: radii.iter().position(|&a| a == a_min(radii)).unwrap_or(0),
+                what: "radius (below the smallest radius the fast FCM grid was built for)",
+                value: format!(
+                    "{} < {} (Sigma {})",
+                    a_min(radii),
+                    a_min(&self.particles.radii),
+                    plan.sigma
+                ),
+            });
+        }
+        self.particles = Particles::new(&self.grid, &self.settings, self.fast.as_ref(), radii);
         self.size_buffers();
         Ok(())
     }
@@ -690,6 +753,19 @@ impl Mobility for Fcm {
             motion.velocities[p] = Vec3::from(m.velocity);
             motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
         }
+        if let Some(plan) = &self.fast {
+            fast::add_corrections(
+                plan,
+                self.viscosity,
+                self.order.to_physical(self.grid.lengths),
+                loads.positions,
+                loads.radii,
+                loads.forces,
+                loads.torques,
+                &mut motion.velocities,
+                &mut motion.angular_velocities,
+            );
+        }
         if self.settings.stresslets {
             self.solve_stresslets(motion);
         }
@@ -740,6 +816,11 @@ fn plane_spreader<'a>(
             );
         }
     }
+}
+
+/// The smallest radius.
+fn a_min(radii: &[f64]) -> f64 {
+    radii.iter().cloned().fold(f64::INFINITY, f64::min)
 }
 
 /// The first radius that is not positive and finite, with its index.

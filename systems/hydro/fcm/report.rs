@@ -9,7 +9,8 @@ pub struct RadiusReport {
     pub radius: f64,
     /// Particles with this radius.
     pub count: usize,
-    /// sigma_D = a / sqrt(pi) and sigma_X = a / (6 sqrt(pi))^(1/3).
+    /// Widths of the monopole and dipole envelopes on the grid: sigma_D = a / sqrt(pi) and
+    /// sigma_X = a / (6 sqrt(pi))^(1/3) (exact), or the wide Sigma_p for both (fast).
     pub sigma_monopole: f64,
     pub sigma_dipole: f64,
     /// Real-space window half-width in cells per axis (the window is clipped to the box).
@@ -19,6 +20,19 @@ pub struct RadiusReport {
     pub fourier_modes: Option<[usize; 3]>,
 }
 
+/// The fast split's resolved widths and cutoff (method Fast).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FastReport {
+    pub accuracy: f64,
+    /// Wide width Sigma of the smallest particle and c = (Sigma^2 - sigma_D^2) / 2.
+    pub sigma: f64,
+    pub laplacian: f64,
+    /// Required Sigma / dx.
+    pub sigma_over_spacing: f64,
+    /// Pair cutoff of two smallest particles.
+    pub smallest_cutoff: f64,
+}
+
 /// The resolved numerical setup of an FCM backend.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FcmReport {
@@ -26,6 +40,8 @@ pub struct FcmReport {
     pub spacing: [f64; 3],
     pub box_lengths: [f64; 3],
     pub gaussian_tolerance: f64,
+    /// The fast split, None for the exact method.
+    pub fast: Option<FastReport>,
     pub radii: Vec<RadiusReport>,
     pub stresslets: bool,
     /// Grid points and Fourier modes touched when every particle is spread once (the
@@ -41,7 +57,24 @@ impl fmt::Display for FcmReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let [nx, ny, nz] = self.cells;
         let [lx, ly, lz] = self.box_lengths;
-        writeln!(f, "FCM (triply periodic, spectral Stokes solve)")?;
+        match &self.fast {
+            None => writeln!(
+                f,
+                "FCM (triply periodic, spectral Stokes solve; exact method)"
+            )?,
+            Some(fast) => {
+                writeln!(
+                    f,
+                    "FCM (triply periodic, spectral Stokes solve; fast split for accuracy {:e})",
+                    fast.accuracy
+                )?;
+                writeln!(
+                    f,
+                    "  fast split   Sigma {:.5} (Sigma/dx >= {:.4}), Laplacian c {:.5}, pair cutoff {:.4} (smallest pair)",
+                    fast.sigma, fast.sigma_over_spacing, fast.laplacian, fast.smallest_cutoff
+                )?;
+            }
+        }
         writeln!(f, "  box          {lx} x {ly} x {lz}")?;
         writeln!(
             f,
@@ -62,7 +95,7 @@ impl fmt::Display for FcmReport {
             let [hx, hy, hz] = r.half_width_cells;
             write!(
                 f,
-                "  radius {:<8} x{:<5} sigma_D {:.5}, sigma_X {:.5}, ",
+                "  radius {:<8} x{:<5} envelopes {:.5} and {:.5}, ",
                 r.radius, r.count, r.sigma_monopole, r.sigma_dipole
             )?;
             match r.fourier_modes {

@@ -1,14 +1,42 @@
 //! The user-facing knobs of the FCM backend (`FcmSettings`, the scene's
-//! `Hydrodynamics::Fcm(...)`) and the errors its construction reports, each naming the
-//! offending value.
+//! `Hydrodynamics::Fcm(...)`): the method (the exact solve or the fast split of
+//! docs/fcm.md section 7 with its accuracy target), grid, truncation and stresslet
+//! iteration, and the errors its construction reports, each naming the offending value.
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// How the FCM mobility is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum FcmMethod {
+    /// Every particle spread with its own Gaussians on a grid that resolves sigma_X of
+    /// the smallest one (`grid_spacing_factor`): the reference.
+    #[default]
+    Exact,
+    /// The fast split (docs/fcm.md section 7): wide Gaussians on a coarse grid, the
+    /// monopole's Laplacian correction, and closed-form corrections of every pair within
+    /// a cutoff and of every self term; grid, widths, window and cutoff follow from
+    /// `accuracy`.
+    Fast,
+}
+
+/// Smallest and largest accepted `accuracy` of the fast method.
+pub const ACCURACY_RANGE: [f64; 2] = [1e-10, 1e-2];
 
 /// Numerical settings of the FCM solver.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FcmSettings {
+    /// `Exact` (default) or `Fast`.
+    pub method: FcmMethod,
+    /// Relative mobility error the fast method is sized for, in [1e-10, 1e-2]; it sets
+    /// the grid, the Gaussian windows and the pair cutoff (docs/fcm.md section 7; the
+    /// exact method ignores it). Default: 1e-6.
+    pub accuracy: f64,
+    /// Width Sigma of the fast method's wide Gaussian for the smallest particle; None
+    /// picks the widest whose pair cutoff fits in half the shortest box edge. Must be at
+    /// least sigma_D of the smallest particle. Default: None.
+    pub fast_sigma: Option<f64>,
     /// Largest grid spacing as a multiple of sigma_X of the smallest particle:
     /// dx <= factor * a_min / (6 sqrt(pi))^(1/3) on every axis (MODEL.md section 3).
     /// Default: 2/3.
@@ -41,6 +69,9 @@ pub struct FcmSettings {
 impl Default for FcmSettings {
     fn default() -> Self {
         Self {
+            method: FcmMethod::Exact,
+            accuracy: 1e-6,
+            fast_sigma: None,
             grid_spacing_factor: 2.0 / 3.0,
             cells: None,
             gaussian_tolerance: 1e-7,
@@ -73,6 +104,43 @@ pub enum FcmError {
     StressletTolerance(f64),
     #[error("FCM stresslet_max_iterations must be at least 1, got {0}")]
     StressletMaxIterations(usize),
+    #[error("FCM accuracy must lie in [1e-10, 1e-2], got {0}")]
+    Accuracy(f64),
+    #[error("FCM fast_sigma must be positive and finite, got {0}")]
+    FastSigma(f64),
+    #[error(
+        "FCM fast_sigma {sigma} is below sigma_D = {sigma_monopole} of the smallest radius \
+         {radius}: the wide Gaussian cannot be narrower than the particle's own"
+    )]
+    FastSigmaBelowParticle {
+        sigma: f64,
+        radius: f64,
+        sigma_monopole: f64,
+    },
+    #[error(
+        "FCM fast pair cutoff {cutoff} (from fast_sigma {sigma} and accuracy {accuracy}) \
+         exceeds half the shortest box edge, {half_box}: give a smaller fast_sigma or a \
+         larger accuracy"
+    )]
+    FastCutoff {
+        cutoff: f64,
+        sigma: f64,
+        accuracy: f64,
+        half_box: f64,
+    },
+    #[error(
+        "FCM method Fast has cells {cells:?}, but the smallest wide Gaussian (Sigma = \
+         {sigma}) needs a spacing of at most {max_spacing} for accuracy {accuracy}: \
+         leave cells out or give more"
+    )]
+    FastUnresolved {
+        cells: [usize; 3],
+        sigma: f64,
+        max_spacing: f64,
+        accuracy: f64,
+    },
+    #[error("FCM method Fast does not carry stresslets yet: use method: Exact with stresslets")]
+    FastStresslets,
 }
 
 impl FcmSettings {
@@ -97,6 +165,18 @@ impl FcmSettings {
         }
         if self.stresslet_max_iterations == 0 {
             return Err(FcmError::StressletMaxIterations(0));
+        }
+        let e = self.accuracy;
+        if !(e >= ACCURACY_RANGE[0] && e <= ACCURACY_RANGE[1]) {
+            return Err(FcmError::Accuracy(e));
+        }
+        if let Some(sigma) = self.fast_sigma
+            && !(sigma.is_finite() && sigma > 0.0)
+        {
+            return Err(FcmError::FastSigma(sigma));
+        }
+        if self.method == FcmMethod::Fast && self.stresslets {
+            return Err(FcmError::FastStresslets);
         }
         Ok(())
     }

@@ -49,21 +49,25 @@ pub struct StokesProjection {
     nyquist: [Vec<bool>; 3],
     /// 1 / (eta N): the viscosity and the normalisation of the unscaled inverse FFTs.
     scale: f64,
+    /// c of the fast split's Laplacian correction: the operator is multiplied by
+    /// (1 + c k^2)^2 (0 for the exact solve).
+    laplacian: f64,
 }
 
 impl StokesProjection {
-    fn new(grid: &Grid, viscosity: f64) -> Self {
+    fn new(grid: &Grid, viscosity: f64, laplacian: f64) -> Self {
         let lens = [grid.cells[0], grid.cells[1], grid.half_modes()];
         let modes = |axis: usize| (0..lens[axis]).map(move |i| grid.wave_number(axis, i));
         Self {
             wave_numbers: [0, 1, 2].map(|d| modes(d).map(|(k, _)| k).collect()),
             nyquist: [0, 1, 2].map(|d| modes(d).map(|(_, q)| q).collect()),
             scale: 1.0 / (viscosity * grid.points() as f64),
+            laplacian,
         }
     }
 
     /// Project one kz-plane of the three force components, [c][ky][kx], into velocity:
-    /// u_hat = (f_hat - k (k . f_hat) / |k|^2) / (eta |k|^2 N), with the k = 0 mode and
+    /// u_hat = (f_hat - k (k . f_hat) / |k|^2) (1 + c k^2)^2 / (eta |k|^2 N), with the k = 0 mode and
     /// the unpaired Nyquist modes set to zero.
     fn apply(&self, kz_index: usize, planes: &mut [Complex64]) {
         let [kxs, kys, kzs] = &self.wave_numbers;
@@ -93,7 +97,8 @@ impl StokesProjection {
                 let k2 = kx * kx + k2_yz;
                 let inv_k2 = if k2 > 0.0 { 1.0 / k2 } else { 0.0 };
                 let k_dot_f = (*f0 * kx + *f1 * ky + *f2 * kz) * inv_k2;
-                let s = self.scale * inv_k2;
+                let correction = 1.0 + self.laplacian * k2;
+                let s = self.scale * inv_k2 * correction * correction;
                 *f0 = (*f0 - k_dot_f * kx) * s;
                 *f1 = (*f1 - k_dot_f * ky) * s;
                 *f2 = (*f2 - k_dot_f * kz) * s;
@@ -132,11 +137,11 @@ pub struct SpectralStokes {
 impl SpectralStokes {
     /// Plan the transforms and allocate every buffer for `grid`, split into about
     /// `blocks` blocks per pass.
-    pub fn new(grid: &Grid, viscosity: f64, blocks: usize) -> Self {
+    pub fn new(grid: &Grid, viscosity: f64, laplacian: f64, blocks: usize) -> Self {
         Self::with_components(
             grid,
             3,
-            Some(StokesProjection::new(grid, viscosity)),
+            Some(StokesProjection::new(grid, viscosity, laplacian)),
             blocks,
         )
     }
@@ -465,7 +470,7 @@ mod tests {
     fn shear_wave_is_returned_with_the_stokes_factor() {
         let grid = Grid::with_cells([4.0, 5.0, 6.0], [8, 10, 9]);
         let eta = 0.7;
-        let mut solver = SpectralStokes::new(&grid, eta, 3);
+        let mut solver = SpectralStokes::new(&grid, eta, 0.0, 3);
         let k = 2.0 * PI / 5.0;
         let [_, ny, nz] = grid.cells;
         let spread = |_: usize, slab: &mut [f64]| {

@@ -1,0 +1,300 @@
+//! The fast FCM split (docs/fcm.md section 7). Every particle p is spread and read back
+//! with one wide Gaussian of variance Sigma_p^2 = sigma_D,p^2 + 2c on a coarse grid, and
+//! the Stokes operator on that grid is multiplied by (1 + c k^2)^2, the Fourier form of the
+//! monopole's Laplacian correction (1 - c lap)^2 with c = (Sigma^2 - sigma_D^2) / 2 for the
+//! smallest particle. The grid pair kernel then agrees with the exact FCM kernel
+//! (MODEL.md section 3) through order k^2 for every block, so their difference decays like
+//! a Gaussian; it is added back in closed form (`pair_correction`, built from the
+//! `FcmUnbounded` kernels) for every pair and periodic image within a cutoff and for every
+//! self term. `FastPlan` turns the user's accuracy target into Sigma / dx, the Gaussian
+//! window, the cutoff and (unless given) Sigma itself.
+
+use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
+use super::settings::{FcmError, FcmSettings};
+use crate::Vec3;
+use crate::systems::hydro::fcm_unbounded::{
+    PairMobility, cross_matrix, potential_slope, rotation_kernel, translation_kernel,
+};
+use nalgebra::Matrix3;
+use std::f64::consts::PI;
+
+/// Grid, widths and cutoff of the fast split for one accuracy target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FastPlan {
+    /// Relative mobility error the plan is sized for.
+    pub accuracy: f64,
+    /// Wide width Sigma of the smallest particle.
+    pub sigma: f64,
+    /// c = (Sigma^2 - sigma_D,min^2) / 2 of the Laplacian correction.
+    pub laplacian: f64,
+    /// Required Sigma / dx (the grid's resolution of the narrowest wide Gaussian).
+    pub sigma_over_spacing: f64,
+    /// Pair cutoff in units of the pair's combined wide width sqrt(Sigma_i^2 + Sigma_j^2).
+    pub cutoff_in_widths: f64,
+}
+
+impl FastPlan {
+    /// The plan for particles whose smallest radius is `a_min` in a box of `box_lengths`.
+    pub fn new(
+        settings: &FcmSettings,
+        box_lengths: [f64; 3],
+        a_min: f64,
+    ) -> Result<Self, FcmError> {
+        let accuracy = settings.accuracy;
+        let sigma_min = sigma_monopole(a_min);
+        let cutoff_in_widths = cutoff_in_sigmas(accuracy);
+        let half_box = 0.5 * box_lengths.iter().cloned().fold(f64::INFINITY, f64::min);
+        // The smallest pair's cutoff is cutoff_in_widths * sqrt2 Sigma.
+        let widest = half_box / (cutoff_in_widths * 2f64.sqrt());
+        let sigma = match settings.fast_sigma {
+            Some(sigma) => {
+                if sigma < sigma_min {
+                    return Err(FcmError::FastSigmaBelowParticle {
+                        sigma,
+                        radius: a_min,
+                        sigma_monopole: sigma_min,
+                    });
+                }
+                if sigma > widest {
+                    return Err(FcmError::FastCutoff {
+                        cutoff: cutoff_in_widths * 2f64.sqrt() * sigma,
+                        sigma,
+                        accuracy,
+                        half_box,
+                    });
+                }
+                sigma
+            }
+            None => widest.max(sigma_min),
+        };
+        let plan = Self {
+            accuracy,
+            sigma,
+            laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
+            sigma_over_spacing: grid_resolution(accuracy),
+            cutoff_in_widths,
+        };
+        if let Some(cells) = settings.cells {
+            let max_spacing = plan.max_spacing();
+            if (0..3).any(|d| box_lengths[d] / cells[d] as f64 > max_spacing) {
+                return Err(FcmError::FastUnresolved {
+                    cells,
+                    sigma,
+                    max_spacing,
+                    accuracy,
+                });
+            }
+        }
+        Ok(plan)
+    }
+
+    /// Largest grid spacing: Sigma / (Sigma / dx).
+    pub fn max_spacing(&self) -> f64 {
+        self.sigma / self.sigma_over_spacing
+    }
+
+    /// Wide width of a particle of radius a: Sigma_p = sqrt(sigma_D,p^2 + 2c), so that
+    /// every particle's grid envelope differs from its own by the same c.
+    pub fn wide_sigma(&self, radius: f64) -> f64 {
+        (sigma_monopole(radius).powi(2) + 2.0 * self.laplacian).sqrt()
+    }
+
+    /// Distance beyond which the pair correction of radii a_i, a_j is below the accuracy.
+    pub fn cutoff(&self, a_i: f64, a_j: f64) -> f64 {
+        self.cutoff_in_widths * (self.wide_sigma(a_i).powi(2) + self.wide_sigma(a_j).powi(2)).sqrt()
+    }
+}
+
+/// Smallest x = Sigma / dx at which the grid's error model is below `accuracy`:
+/// the spectrum exp(-k^2 Sigma^2) (1 + c k^2)^2 of a pair at the Nyquist wave number
+/// k = pi / dx, with c <= Sigma^2 / 2, i.e. (1 + pi^2 x^2 / 2)^2 exp(-pi^2 x^2) = accuracy.
+pub fn grid_resolution(accuracy: f64) -> f64 {
+    let model = |x: f64| {
+        let p = PI * PI * x * x;
+        (1.0 + 0.5 * p).powi(2) * (-p).exp()
+    };
+    // model decreases for x >= 0.5; bisect on [0.5, 5].
+    let (mut lo, mut hi) = (0.5, 5.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if model(mid) > accuracy {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+/// Exact FCM pair blocks minus the fast grid's blocks, for receiver i of radius `a_i` at
+/// separation `r = Y_i - Y_j` from source j (r = 0 with i = j gives the self term), in a
+/// fluid of viscosity eta. With T, R the `FcmUnbounded` translation and rotation kernels
+/// (eta G_s and grad grad Phi_s + g_s I), s the exact widths and S^2 = Sigma_i^2 + Sigma_j^2:
+///   eta D_FF   = T(s) - T(S) - 2c R(S) + c^2 (I lap - grad grad) g_S,
+///   2 eta D_FT = [Phi_s' - Phi_S' - 2c g_S' + c^2 (lap g_S)'] [r_hat]_x,
+///   4 eta D_TT = R(s) - R(S) + 2c (I lap - grad grad) g_S + c^2 (grad grad - I lap) lap g_S.
+pub fn pair_correction(plan: &FastPlan, r: Vec3, a_i: f64, a_j: f64, eta: f64) -> PairMobility {
+    let c = plan.laplacian;
+    let (di, xi) = (sigma_monopole(a_i), sigma_dipole(a_i));
+    let (dj, xj) = (sigma_monopole(a_j), sigma_dipole(a_j));
+    let s_wide = (plan.wide_sigma(a_i).powi(2) + plan.wide_sigma(a_j).powi(2)).sqrt();
+    let dist = r.norm();
+    let rhat = if dist > 0.0 { r / dist } else { Vec3::zeros() };
+    let rr = rhat * rhat.transpose();
+    let id = Matrix3::identity();
+    let tensor = |[ci, crr]: [f64; 2]| id * ci + rr * crr;
+    let g = GaussianTerms::new(dist, s_wide);
+    let translation = tensor(translation_kernel(dist, (di * di + dj * dj).sqrt()))
+        - tensor(translation_kernel(dist, s_wide))
+        - tensor(rotation_kernel(dist, s_wide)) * (2.0 * c)
+        + tensor(g.laplacian_minus_hessian) * (c * c);
+    let coupling = |s: f64| {
+        cross_matrix(rhat)
+            * ((potential_slope(dist, s) - potential_slope(dist, s_wide) - 2.0 * c * g.slope
+                + c * c * g.laplacian_slope)
+                / (2.0 * eta))
+    };
+    let rotation = (tensor(rotation_kernel(dist, (xi * xi + xj * xj).sqrt()))
+        - tensor(rotation_kernel(dist, s_wide))
+        + tensor(g.laplacian_minus_hessian) * (2.0 * c)
+        + tensor(g.hessian_minus_laplacian_of_laplacian) * (c * c))
+        / (4.0 * eta);
+    PairMobility {
+        translation: translation / eta,
+        translation_from_torque: coupling((di * di + xj * xj).sqrt()),
+        rotation_from_force: coupling((xi * xi + dj * dj).sqrt()),
+        rotation,
+    }
+}
+
+/// Radial derivatives of the Gaussian g_S = (2 pi S^2)^(-3/2) exp(-r^2 / (2 S^2)) and of
+/// h = lap g_S = g (r^2/S^4 - 3/S^2), as [I, r_hat r_hat] coefficients.
+struct GaussianTerms {
+    /// g' = -(r / S^2) g.
+    slope: f64,
+    /// h' = g r (5/S^4 - r^2/S^6).
+    laplacian_slope: f64,
+    /// (I lap - grad grad) g = g (r^2/S^4 - 2/S^2) I - g (r^2/S^4) r_hat r_hat.
+    laplacian_minus_hessian: [f64; 2],
+    /// (grad grad - I lap) h = -(h'' + h'/r) I + (h'' - h'/r) r_hat r_hat, with
+    /// h'' + h'/r = g (r^4/S^8 - 9 r^2/S^6 + 10/S^4), h'' - h'/r = g (r^4/S^8 - 7 r^2/S^6).
+    hessian_minus_laplacian_of_laplacian: [f64; 2],
+}
+
+impl GaussianTerms {
+    fn new(r: f64, s: f64) -> Self {
+        let s2 = s * s;
+        let g = (2.0 * PI * s2).powf(-1.5) * (-0.5 * r * r / s2).exp();
+        let (q, q2) = (r * r / s2, (r * r / s2).powi(2));
+        Self {
+            slope: -r / s2 * g,
+            laplacian_slope: g * r * (5.0 - q) / (s2 * s2),
+            laplacian_minus_hessian: [g * (q - 2.0) / s2, -g * q / s2],
+            hessian_minus_laplacian_of_laplacian: [
+                -g * (q2 - 9.0 * q + 10.0) / (s2 * s2),
+                g * (q2 - 7.0 * q) / (s2 * s2),
+            ],
+        }
+    }
+}
+
+/// Add the closed-form correction of every pair (i, j) and periodic image within the
+/// pair's cutoff, self terms included, to the grid's velocities and angular velocities.
+/// `lengths` are the physical box edges; positions may be unwrapped.
+#[allow(clippy::too_many_arguments)]
+pub fn add_corrections(
+    plan: &FastPlan,
+    eta: f64,
+    lengths: [f64; 3],
+    positions: &[Vec3],
+    radii: &[f64],
+    forces: &[Vec3],
+    torques: &[Vec3],
+    velocities: &mut [Vec3],
+    angular_velocities: &mut [Vec3],
+) {
+    use rayon::prelude::*;
+    let n = positions.len();
+    velocities
+        .par_iter_mut()
+        .zip(angular_velocities.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, (v, w))| {
+            for j in 0..n {
+                let cutoff = plan.cutoff(radii[i], radii[j]);
+                let mut r0 = positions[i] - positions[j];
+                for d in 0..3 {
+                    r0[d] -= lengths[d] * (r0[d] / lengths[d]).round();
+                }
+                let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
+                for nx in -reach[0]..=reach[0] {
+                    for ny in -reach[1]..=reach[1] {
+                        for nz in -reach[2]..=reach[2] {
+                            let r = r0
+                                + Vec3::new(
+                                    nx as f64 * lengths[0],
+                                    ny as f64 * lengths[1],
+                                    nz as f64 * lengths[2],
+                                );
+                            if r.norm() >= cutoff {
+                                continue;
+                            }
+                            let m = pair_correction(plan, r, radii[i], radii[j], eta);
+                            *v +=
+                                m.translation * forces[j] + m.translation_from_torque * torques[j];
+                            *w += m.rotation_from_force * forces[j] + m.rotation * torques[j];
+                        }
+                    }
+                }
+            }
+        });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The resolution model: (1 + pi^2 x^2 / 2)^2 exp(-pi^2 x^2) at the returned x is
+    /// the accuracy, and a tighter accuracy needs a finer grid.
+    #[test]
+    fn grid_resolution_solves_the_error_model() {
+        for eps in [1e-4, 1e-6, 1e-8] {
+            let x = grid_resolution(eps);
+            let p = PI * PI * x * x;
+            let model = (1.0 + 0.5 * p).powi(2) * (-p).exp();
+            assert!((model / eps - 1.0).abs() < 1e-9, "{eps}: {model}");
+        }
+        assert!(grid_resolution(1e-8) > grid_resolution(1e-6));
+    }
+
+    /// With Sigma = sigma_D (c = 0) for equal radii the translation correction at r = 0 is
+    /// T(s) - T(S) with S = s, i.e. zero; beyond the cutoff every block is below the
+    /// accuracy relative to the self-mobility 1 / (6 pi eta a).
+    #[test]
+    fn correction_vanishes_for_equal_widths_and_beyond_the_cutoff() {
+        let settings = FcmSettings {
+            fast_sigma: Some(1.2),
+            ..FcmSettings::default()
+        };
+        let plan = FastPlan::new(&settings, [40.0; 3], 1.0).expect("plan");
+        let same = FastPlan {
+            laplacian: 0.0,
+            sigma: sigma_monopole(1.0),
+            ..plan.clone()
+        };
+        let m = pair_correction(&same, Vec3::zeros(), 1.0, 1.0, 1.0);
+        assert!(m.translation.norm() < 1e-15);
+        let scale = 1.0 / (6.0 * PI);
+        for (a_i, a_j) in [(1.0, 1.0), (1.0, 5.84), (5.84, 5.84)] {
+            let r = Vec3::new(0.3, -0.5, 0.8).normalize() * plan.cutoff(a_i, a_j);
+            let m = pair_correction(&plan, r, a_i, a_j, 1.0);
+            for block in [
+                m.translation,
+                m.translation_from_torque,
+                m.rotation_from_force,
+            ] {
+                assert!(block.norm() < plan.accuracy * scale, "{a_i} {a_j}: {block}");
+            }
+        }
+    }
+}
