@@ -84,6 +84,17 @@ pub enum MobilityError {
         what: &'static str,
         value: String,
     },
+    /// A particle is smaller than the backend's grid was sized for.
+    #[error(
+        "particle {particle} has radius {radius}, below the smallest radius {smallest} the \
+         {backend} grid was built for"
+    )]
+    RadiusBelowGrid {
+        backend: &'static str,
+        particle: usize,
+        radius: f64,
+        smallest: f64,
+    },
     /// The pillar-pillar block of the mobility is not positive definite.
     #[error("the {backend} pillar-pillar mobility is not positive definite (pillars too close?)")]
     PillarMobility { backend: &'static str },

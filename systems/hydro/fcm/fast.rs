@@ -23,6 +23,8 @@ use std::f64::consts::PI;
 pub struct FastPlan {
     /// Relative mobility error the plan is sized for.
     pub accuracy: f64,
+    /// The smallest radius the plan was made for (no particle may be smaller).
+    pub smallest_radius: f64,
     /// Wide width Sigma of the smallest particle.
     pub sigma: f64,
     /// c = (Sigma^2 - sigma_D,min^2) / 2 of the Laplacian correction.
@@ -69,6 +71,7 @@ impl FastPlan {
         };
         let plan = Self {
             accuracy,
+            smallest_radius: a_min,
             sigma,
             laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
             sigma_over_spacing: grid_resolution(accuracy),

@@ -343,8 +343,7 @@ impl Fcm {
                 sigma: plan.sigma,
                 laplacian: plan.laplacian,
                 sigma_over_spacing: plan.sigma_over_spacing,
-                smallest_cutoff: plan
-                    .cutoff(a_min(&self.particles.radii), a_min(&self.particles.radii)),
+                smallest_cutoff: plan.cutoff(plan.smallest_radius, plan.smallest_radius),
             }),
             radii: self
                 .particles
@@ -469,18 +468,14 @@ impl Fcm {
             value: radius.to_string(),
         })?;
         if let Some(plan) = &self.fast
-            && a_min(radii) < a_min(&self.particles.radii)
+            && let Some(particle) = radii.iter().position(|&a| a < plan.smallest_radius)
         {
-            // The grid and the Laplacian correction were sized for the old smallest radius.
-            return Err(MobilityError::NonFinite {
-                particle: radii.iter().position(|&a| a == a_min(radii)).unwrap_or(0),
-                what: "radius (below the smallest radius the fast FCM grid was built for)",
-                value: format!(
-                    "{} < {} (Sigma {})",
-                    a_min(radii),
-                    a_min(&self.particles.radii),
-                    plan.sigma
-                ),
+            // The grid and the Laplacian correction were sized for the smallest radius.
+            return Err(MobilityError::RadiusBelowGrid {
+                backend: "fast FCM",
+                particle,
+                radius: radii[particle],
+                smallest: plan.smallest_radius,
             });
         }
         self.particles = Particles::new(&self.grid, &self.settings, self.fast.as_ref(), radii);
@@ -816,11 +811,6 @@ fn plane_spreader<'a>(
             );
         }
     }
-}
-
-/// The smallest radius.
-fn a_min(radii: &[f64]) -> f64 {
-    radii.iter().cloned().fold(f64::INFINITY, f64::min)
 }
 
 /// The first radius that is not positive and finite, with its index.
