@@ -3,14 +3,16 @@
 //! box, the rotational self-mobility, the FCM pair mobility against the closed form of
 //! `FcmUnbounded` plus the exact periodic correction (an Ewald sum of the point
 //! Stokeslet, see docs/fcm.md), Rotne-Prager-Yamakawa beyond 6a, symmetry and
-//! positivity of the assembled grand mobility, and translation invariance. The reference
+//! positivity of the assembled grand mobility, and translation invariance; then the same
+//! cases for the fast split (method Fast at its default accuracy) and its grand mobility
+//! against the exact solve for particles of four radii, pillars included. The reference
 //! formulas and the dense assembly are public so that the tests use the same ones.
 
 use crate::Vec3;
 pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
 use crate::systems::hydro::fcm::special::{erf, erfc};
-use crate::systems::hydro::fcm::{Fcm, FcmSettings, sigma_monopole};
+use crate::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, sigma_monopole};
 use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use nalgebra::{DMatrix, Matrix3};
 use std::f64::consts::PI;
@@ -368,9 +370,82 @@ pub fn run_validation(quick: bool) -> Vec<ValidationRow> {
             ));
         }
     }
-    pair_rows(&mut rows, &settings, eta, quick);
-    symmetry_rows(&mut rows, &settings, eta, quick, &mut rng);
+    pair_rows(&mut rows, &settings, "", 1e-3, eta, quick);
+    symmetry_rows(&mut rows, &settings, "", eta, quick, &mut rng);
+    fast_rows(&mut rows, eta, quick, &mut rng);
     rows
+}
+
+/// Worst relative error of each block family of a grand mobility against a reference
+/// (translation, V per tau, Omega per F, rotation): max |M - M_ref| over max |M_ref|
+/// within the family.
+pub fn family_errors(m: &DMatrix<f64>, reference: &DMatrix<f64>) -> [f64; 4] {
+    let t = m.nrows() / 2;
+    [(0, 0), (0, t), (t, 0), (t, t)].map(|(r, c)| {
+        let e = reference.view((r, c), (t, t));
+        (m.view((r, c), (t, t)) - e).amax() / e.amax()
+    })
+}
+
+/// Beads, two sizes of sphere and pillars (radii 1, 1.6, 2.5, 5.84) at random in a box.
+pub fn mixed_radii_configuration(
+    n: usize,
+    lengths: [f64; 3],
+    rng: &mut SplitMix64,
+) -> (Vec<Vec3>, Vec<f64>) {
+    let radii = (0..n).map(|i| [1.0, 1.6, 2.5, 5.84][i % 4]).collect();
+    let positions = (0..n).map(|_| rng.point_in(lengths)).collect();
+    (positions, radii)
+}
+
+/// The fast split at its default accuracy: the exact-FCM self-mobilities, the pair
+/// against the closed form, its grand mobility against the exact solve for mixed radii,
+/// and its symmetry, positivity and translation invariance.
+fn fast_rows(rows: &mut Vec<ValidationRow>, eta: f64, quick: bool, rng: &mut SplitMix64) {
+    let fast = FcmSettings {
+        method: FcmMethod::Fast,
+        ..FcmSettings::default()
+    };
+    let samples = if quick { 2 } else { 6 };
+    for x in [0.1, 0.05] {
+        let (worst, worst_rot) = self_mobility_extremes(&fast, eta, 1.0 / x, samples, rng);
+        rows.push(row(
+            format!("fast: self-mobility vs exact FCM 1 - c x + 4 x^3, a/L = {x}"),
+            fcm_periodic_translation(x),
+            worst,
+            1e-5,
+        ));
+        rows.push(row(
+            format!("fast: rotational self-mobility 1 - (4 pi/3) x^3, a/L = {x}"),
+            periodic_rotation(x),
+            worst_rot,
+            1e-5,
+        ));
+    }
+    pair_rows(rows, &fast, "fast: ", 1e-5, eta, quick);
+    let lengths = [16.0, 18.0, 13.0];
+    let (positions, radii) = mixed_radii_configuration(if quick { 4 } else { 8 }, lengths, rng);
+    let assembled = |settings: &FcmSettings| {
+        Fcm::new(settings, eta, lengths, &radii)
+            .ok()
+            .and_then(|mut fcm| assemble_mobility(&mut fcm, &positions, &radii).ok())
+    };
+    let worst = match (assembled(&fast), assembled(&FcmSettings::default())) {
+        (Some(m), Some(reference)) => family_errors(&m, &reference)
+            .into_iter()
+            .fold(0.0, f64::max),
+        _ => f64::NAN,
+    };
+    rows.push(row(
+        format!(
+            "fast vs exact grand mobility, {} particles of radii 1/1.6/2.5/5.84 (worst block)",
+            radii.len()
+        ),
+        0.0,
+        worst,
+        1e-5,
+    ));
+    symmetry_rows(rows, &fast, "fast: ", eta, quick, rng);
 }
 
 fn row(case: String, reference: f64, measured: f64, tolerance: f64) -> ValidationRow {
@@ -418,7 +493,14 @@ fn self_mobility_extremes(
 
 /// Pair mobility in a periodic box against FcmUnbounded plus the periodic correction,
 /// and FcmUnbounded against RPY beyond 6a.
-fn pair_rows(rows: &mut Vec<ValidationRow>, settings: &FcmSettings, eta: f64, quick: bool) {
+fn pair_rows(
+    rows: &mut Vec<ValidationRow>,
+    settings: &FcmSettings,
+    prefix: &str,
+    tolerance: f64,
+    eta: f64,
+    quick: bool,
+) {
     let l = 16.0;
     let radii = [1.0, 1.0];
     let unbounded = FcmUnbounded::new(eta);
@@ -445,12 +527,15 @@ fn pair_rows(rows: &mut Vec<ValidationRow>, settings: &FcmSettings, eta: f64, qu
             let reference = e.dot(&(expected * e));
             let value = e.dot(&(measured * e));
             rows.push(row(
-                format!("pair mobility r/a = {r} {name} vs closed form + periodic"),
+                format!("{prefix}pair mobility r/a = {r} {name} vs closed form + periodic"),
                 reference,
                 value,
-                1e-3,
+                tolerance,
             ));
         }
+    }
+    if !prefix.is_empty() {
+        return;
     }
     for r in [6.0, 8.0] {
         let sep = Vec3::new(0.0, 0.0, r);
@@ -476,6 +561,7 @@ fn pair_rows(rows: &mut Vec<ValidationRow>, settings: &FcmSettings, eta: f64, qu
 fn symmetry_rows(
     rows: &mut Vec<ValidationRow>,
     settings: &FcmSettings,
+    prefix: &str,
     eta: f64,
     quick: bool,
     rng: &mut SplitMix64,
@@ -486,7 +572,7 @@ fn symmetry_rows(
     let positions: Vec<Vec3> = (0..n).map(|_| rng.point_in(lengths)).collect();
     let Ok(mut fcm) = Fcm::new(settings, eta, lengths, &radii) else {
         rows.push(row(
-            "grand mobility M = M^T (max |M - M^T| / max |M|)".into(),
+            format!("{prefix}grand mobility M = M^T (max |M - M^T| / max |M|)"),
             0.0,
             f64::NAN,
             1e-10,
@@ -501,7 +587,7 @@ fn symmetry_rows(
     };
     let m = assembled(&mut fcm, Vec3::zeros());
     rows.push(row(
-        format!("grand mobility M = M^T, {n} particles (max |M - M^T| / max |M|)"),
+        format!("{prefix}grand mobility M = M^T, {n} particles (max |M - M^T| / max |M|)"),
         0.0,
         asymmetry(&m),
         1e-10,
@@ -510,7 +596,7 @@ fn symmetry_rows(
     let non_positive = ev.iter().filter(|&&e| e <= 0.0 || e.is_nan()).count();
     rows.push(row(
         format!(
-            "grand mobility eigenvalues <= 0 (count; smallest/largest {:.2e})",
+            "{prefix}grand mobility eigenvalues <= 0 (count; smallest/largest {:.2e})",
             ev.first().unwrap_or(&f64::NAN) / ev.last().unwrap_or(&f64::NAN)
         ),
         0.0,
@@ -520,7 +606,7 @@ fn symmetry_rows(
     let cells = Vec3::new(3.0 * spacing[0], -5.0 * spacing[1], 7.0 * spacing[2]);
     let shifted = assembled(&mut fcm, cells);
     rows.push(row(
-        "translation by whole cells (max |dM| / max |M|)".into(),
+        format!("{prefix}translation by whole cells (max |dM| / max |M|)"),
         0.0,
         (&shifted - &m).amax() / m.amax(),
         1e-12,
@@ -528,7 +614,7 @@ fn symmetry_rows(
     let random = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * 7.3;
     let moved = assembled(&mut fcm, random);
     rows.push(row(
-        "translation by a random vector (max |dM| / max |M|)".into(),
+        format!("{prefix}translation by a random vector (max |dM| / max |M|)"),
         0.0,
         (&moved - &m).amax() / m.amax(),
         1e-5,

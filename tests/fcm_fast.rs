@@ -1,20 +1,16 @@
-//! The fast FCM split (docs/fcm.md section 7) against the exact FCM solve.
+//! The fast FCM split (method Fast, docs/fcm.md section 7) against the exact FCM solve
+//! and against closed forms: the paper's lattice case (15 beads, 9 pillars, 24 particles,
+//! the thin box 3q x 3q x 2.08 R) block by block at the default accuracy and at a looser
+//! one; random configurations of beads, spheres and pillars with unequal radii; the
+//! exact periodic FCM self-mobility of a lone particle; symmetry and positive
+//! definiteness of the fast grand mobility; and settings that the split cannot honour.
 
-use nalgebra::DMatrix;
 use wormsim::Vec3;
-use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
-use wormsim::validate::{SplitMix64, assemble_mobility, asymmetry, symmetric_eigenvalues};
-
-/// Worst relative error of each block family (translation, V per tau, Omega per F,
-/// rotation): max |M_fast - M_exact| over max |M_exact| within the family.
-fn block_errors(fast: &DMatrix<f64>, exact: &DMatrix<f64>) -> [f64; 4] {
-    let t = fast.nrows() / 2;
-    [(0, 0), (0, t), (t, 0), (t, t)].map(|(r, c)| {
-        let e = exact.view((r, c), (t, t));
-        let f = fast.view((r, c), (t, t));
-        (f - e).amax() / e.amax()
-    })
-}
+use wormsim::systems::hydro::fcm::{Fcm, FcmError, FcmMethod, FcmSettings};
+use wormsim::validate::{
+    SplitMix64, assemble_mobility, asymmetry, family_errors, fcm_periodic_translation,
+    mixed_radii_configuration, periodic_rotation, symmetric_eigenvalues,
+};
 
 fn fast(accuracy: f64) -> FcmSettings {
     FcmSettings {
@@ -24,28 +20,22 @@ fn fast(accuracy: f64) -> FcmSettings {
     }
 }
 
-/// 15 beads a = 1 along a line between pillar rows and 9 pillars R = 5.84, in the
-/// paper's box 3q x 3q x 2.08 R.
+/// 15 beads a = 1 between two pillar rows (slightly off the mid-plane) and 9 pillars
+/// R = 5.84, in the paper's box 3q x 3q x 2.08 R.
 fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
     let q = 0.47 * 33.0;
     let lz = 2.08 * 5.84;
     let mut positions = Vec::new();
     let mut radii = Vec::new();
     for n in 0..15 {
-        positions.push(Vec3::new(
-            5.0 + 2.2 * n as f64,
-            q,
-            lz / 2.0 + 0.1 * (n % 3) as f64,
-        ));
+        let z = lz / 2.0 + 0.1 * (n % 3) as f64;
+        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q + 0.3 * (n % 2) as f64, z));
         radii.push(1.0);
     }
     for i in 0..3 {
         for j in 0..3 {
-            positions.push(Vec3::new(
-                (i as f64 + 0.5) * q,
-                (j as f64 + 0.5) * q,
-                lz / 2.0,
-            ));
+            let (x, y) = ((i as f64 + 0.5) * q, (j as f64 + 0.5) * q);
+            positions.push(Vec3::new(x, y, lz / 2.0));
             radii.push(5.84);
         }
     }
@@ -53,18 +43,162 @@ fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
 }
 
 #[test]
-fn lattice_mobility_matches_the_exact_solve() {
+fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
     let (lengths, positions, radii) = lattice();
     let mut exact = Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii).expect("exact");
-    let m_exact = assemble_mobility(&mut exact, &positions, &radii).expect("solve");
-    for accuracy in [1e-4, 1e-5, 1e-6] {
-        let mut fcm = Fcm::new(&fast(accuracy), 1.0, lengths, &radii).expect("fast");
-        println!("{}", fcm.report());
+    let reference = assemble_mobility(&mut exact, &positions, &radii).expect("solve");
+    // The default accuracy (1e-6) and a looser one: the error model must hold at both.
+    for (settings, bound) in [
+        (
+            FcmSettings {
+                method: FcmMethod::Fast,
+                ..FcmSettings::default()
+            },
+            1e-5,
+        ),
+        (fast(1e-4), 1e-4),
+    ] {
+        let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii).expect("fast");
+        let report = fcm.report();
+        println!("{report}");
         let m = assemble_mobility(&mut fcm, &positions, &radii).expect("solve");
-        let errors = block_errors(&m, &m_exact);
+        let errors = family_errors(&m, &reference);
         println!(
-            "accuracy {accuracy:e}: errors {errors:?}, asymmetry {:.2e}",
-            asymmetry(&m)
+            "accuracy {:e}: block errors {:?}",
+            settings.accuracy,
+            errors.map(|e| format!("{e:.3e}"))
         );
+        for (block, e) in ["translation", "V per tau", "Omega per F", "rotation"]
+            .iter()
+            .zip(errors)
+        {
+            assert!(e <= bound, "{block}: {e:e} > {bound:e}");
+        }
+        // The fast grid is much coarser than the exact one (160 x 160 x 45).
+        assert!(report.cells.iter().product::<usize>() * 4 < 160 * 160 * 45);
     }
+}
+
+/// Worst block error over `count` random configurations of 8 particles of radii
+/// 1, 1.6, 2.5 and 5.84 (overlaps allowed: FCM needs no contact form).
+fn worst_random_error(count: usize) -> f64 {
+    let lengths = [16.0, 18.0, 13.0];
+    let mut rng = SplitMix64(0xFA57);
+    let radii = mixed_radii_configuration(8, lengths, &mut rng).1;
+    let mut exact = Fcm::new(&FcmSettings::default(), 0.8, lengths, &radii).expect("exact");
+    let mut fcm = Fcm::new(&fast(1e-6), 0.8, lengths, &radii).expect("fast");
+    let mut worst: f64 = 0.0;
+    for _ in 0..count {
+        let (positions, radii) = mixed_radii_configuration(8, lengths, &mut rng);
+        let reference = assemble_mobility(&mut exact, &positions, &radii).expect("exact");
+        let m = assemble_mobility(&mut fcm, &positions, &radii).expect("fast");
+        worst = family_errors(&m, &reference)
+            .into_iter()
+            .fold(worst, f64::max);
+    }
+    println!("worst block error over {count} configurations: {worst:.3e}");
+    worst
+}
+
+#[test]
+fn random_unequal_radii_match_the_exact_solve() {
+    assert!(worst_random_error(4) <= 1e-5);
+}
+
+/// The measurement of BENCHMARKS.md: 100 configurations (about a minute on 2 cores).
+#[test]
+#[ignore]
+fn random_unequal_radii_match_the_exact_solve_100_configurations() {
+    assert!(worst_random_error(100) <= 1e-5);
+}
+
+/// A lone particle in a cube: the exact periodic FCM results 1 - 2.8373 x + 4 x^3 and
+/// 1 - (4 pi / 3) x^3 (docs/fcm.md section 4), whatever the position.
+#[test]
+fn lone_particle_has_the_periodic_fcm_self_mobility() {
+    let (l, a, eta) = (12.5, 1.25, 0.9);
+    let x = a / l;
+    let mut fcm = Fcm::new(&fast(1e-6), eta, [l; 3], &[a]).expect("fast");
+    let mut rng = SplitMix64(5);
+    for _ in 0..3 {
+        let m = assemble_mobility(&mut fcm, &[rng.point_in([l; 3])], &[a]).expect("solve");
+        for d in 0..3 {
+            let t = m[(d, d)] * 6.0 * std::f64::consts::PI * eta * a;
+            let r = m[(3 + d, 3 + d)] * 8.0 * std::f64::consts::PI * eta * a.powi(3);
+            assert!(
+                (t / fcm_periodic_translation(x) - 1.0).abs() < 1e-5,
+                "translation {t}"
+            );
+            assert!(
+                (r / periodic_rotation(x) - 1.0).abs() < 1e-5,
+                "rotation {r}"
+            );
+        }
+    }
+}
+
+#[test]
+fn fast_grand_mobility_is_symmetric_and_positive_definite() {
+    let lengths = [15.0, 16.0, 14.0];
+    let mut rng = SplitMix64(11);
+    let (positions, radii) = mixed_radii_configuration(16, lengths, &mut rng);
+    let mut fcm = Fcm::new(&fast(1e-6), 1.1, lengths, &radii).expect("fast");
+    let m = assemble_mobility(&mut fcm, &positions, &radii).expect("solve");
+    let ev = symmetric_eigenvalues(&m);
+    println!(
+        "asymmetry {:.2e}, eigenvalues {:.3e} .. {:.3e}",
+        asymmetry(&m),
+        ev[0],
+        ev[ev.len() - 1]
+    );
+    assert!(asymmetry(&m) < 1e-10);
+    assert!(ev[0] > 0.0);
+    assert!(((&m + m.transpose()) * 0.5).cholesky().is_some());
+}
+
+#[test]
+fn settings_the_split_cannot_honour_are_rejected() {
+    let lengths = [20.0, 20.0, 12.0];
+    let err = |settings: FcmSettings| Fcm::new(&settings, 1.0, lengths, &[1.0, 5.84]).err();
+    assert_eq!(err(fast(0.1)), Some(FcmError::Accuracy(0.1)));
+    assert_eq!(err(fast(0.0)), Some(FcmError::Accuracy(0.0)));
+    let with_sigma = |sigma| FcmSettings {
+        fast_sigma: Some(sigma),
+        ..fast(1e-6)
+    };
+    // Below sigma_D = 0.5642 of the bead.
+    assert!(matches!(
+        err(with_sigma(0.5)),
+        Some(FcmError::FastSigmaBelowParticle { .. })
+    ));
+    // The bead pair's cutoff 7.44 Sigma would exceed half the 12-long edge.
+    match err(with_sigma(1.0)) {
+        Some(FcmError::FastCutoff {
+            cutoff, half_box, ..
+        }) => {
+            assert!(cutoff > half_box && half_box == 6.0, "{cutoff} {half_box}")
+        }
+        other => panic!("expected FastCutoff, got {other:?}"),
+    }
+    let coarse = FcmSettings {
+        cells: Some([16, 16, 10]),
+        ..fast(1e-6)
+    };
+    assert!(matches!(err(coarse), Some(FcmError::FastUnresolved { .. })));
+    let rigid = FcmSettings {
+        stresslets: true,
+        ..fast(1e-6)
+    };
+    assert_eq!(err(rigid), Some(FcmError::FastStresslets));
+    // A particle smaller than the one the grid was planned for is refused at the solve.
+    let mut fcm = Fcm::new(&fast(1e-6), 1.0, lengths, &[1.0, 5.84]).expect("fast");
+    let mut motion = wormsim::mobility::Motion::default();
+    let loads = wormsim::mobility::Loads {
+        positions: &[Vec3::new(1.0, 2.0, 3.0)],
+        radii: &[0.5],
+        forces: &[Vec3::x()],
+        torques: &[Vec3::zeros()],
+    };
+    let e = wormsim::mobility::Mobility::apply(&mut fcm, &loads, &mut motion).unwrap_err();
+    assert!(e.to_string().contains("radius 0.5"), "{e}");
 }
