@@ -13,6 +13,7 @@ use super::schema::*;
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
 use crate::components::{Envelope, Gait};
+use crate::systems::hydro::fcm::check_grid_plan;
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -331,6 +332,7 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     if box_ok {
         check_geometry(&mut check, &worms, &pillars, periodic_box);
         check_spheres(&mut check, &spheres, &worms, &pillars, periodic_box);
+        check_fcm_grid(&mut check, scene, periodic_box, &worms, &spheres, &pillars);
     }
     check_flow(&mut check, scene);
 
@@ -387,6 +389,37 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         output_directory,
         stable_dt_estimate,
     })
+}
+
+/// The FCM grid the settings imply for this box and these radii (the fast split's
+/// Sigma, cutoff and resolution; explicit cells), once the settings themselves are valid.
+fn check_fcm_grid(
+    check: &mut Checker<'_>,
+    scene: &Scene,
+    periodic_box: Option<[f64; 3]>,
+    worms: &[ResolvedWorm],
+    spheres: &[ResolvedSphere],
+    pillars: &[ResolvedPillar],
+) {
+    let (HydrodynamicsSpec::Fcm(settings), Some(edges)) = (&scene.hydrodynamics, periodic_box)
+    else {
+        return;
+    };
+    let a_min = worms
+        .iter()
+        .map(|w| w.bead_radius)
+        .chain(spheres.iter().map(|s| s.radius))
+        .chain(pillars.iter().map(|p| p.radius))
+        .fold(f64::INFINITY, f64::min);
+    // Judge the grid only with every particle resolved (a rejected worm has no radius).
+    let all_resolved = worms.len() == scene.worms.len() && spheres.len() == scene.spheres.len();
+    if all_resolved
+        && settings.validate().is_ok()
+        && a_min.is_finite()
+        && let Err(e) = check_grid_plan(settings, edges, a_min)
+    {
+        check.fail(&format!("hydrodynamics.{}", e.field()), e.value(), e.to_string());
+    }
 }
 
 /// Box edges must be positive; returns whether the box (or its absence) is usable.
@@ -530,7 +563,7 @@ fn check_barrier_solver_output(
             );
         }
         if let Err(e) = settings.validate() {
-            check.fail("hydrodynamics", "Fcm(..)", e.to_string());
+            check.fail(&format!("hydrodynamics.{}", e.field()), e.value(), e.to_string());
         }
     }
     if check.at_least("solver.max_iterations", scene.solver.max_iterations, 1) {

@@ -214,6 +214,18 @@ pub fn planned_cells(settings: &FcmSettings, box_lengths: [f64; 3], a_min: f64) 
     physical_grid(settings, fast.as_ref(), box_lengths, a_min).cells
 }
 
+/// Whether `Fcm::new` would accept these settings for this box and smallest radius (the
+/// fast split's Sigma, cutoff and grid resolution), without building anything: for
+/// `wormsim check`.
+pub fn check_grid_plan(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Result<(), FcmError> {
+    settings.validate()?;
+    fast_plan(settings, box_lengths, a_min).map(|_| ())
+}
+
 /// The fast split's plan when the method is Fast.
 fn fast_plan(
     settings: &FcmSettings,

@@ -143,6 +143,48 @@ pub enum FcmError {
     FastStresslets,
 }
 
+impl FcmError {
+    /// The `FcmSettings` field (or the scene quantity) the error is about.
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::Viscosity(_) => "viscosity",
+            Self::BoxLength { .. } => "periodic_box",
+            Self::NoParticles | Self::Radius { .. } => "radii",
+            Self::GridSpacingFactor(_) => "grid_spacing_factor",
+            Self::Cells(_) | Self::FastUnresolved { .. } => "cells",
+            Self::GaussianTolerance(_) => "gaussian_tolerance",
+            Self::StressletTolerance(_) => "stresslet_tolerance",
+            Self::StressletMaxIterations(_) => "stresslet_max_iterations",
+            Self::Accuracy(_) => "accuracy",
+            Self::FastSigma(_) | Self::FastSigmaBelowParticle { .. } | Self::FastCutoff { .. } => {
+                "fast_sigma"
+            }
+            Self::FastStresslets => "stresslets",
+        }
+    }
+
+    /// The offending value, as the scene would write it.
+    pub fn value(&self) -> String {
+        match self {
+            Self::Viscosity(v)
+            | Self::GridSpacingFactor(v)
+            | Self::GaussianTolerance(v)
+            | Self::StressletTolerance(v)
+            | Self::Accuracy(v)
+            | Self::FastSigma(v) => v.to_string(),
+            Self::BoxLength { length, .. } => length.to_string(),
+            Self::NoParticles => "[]".into(),
+            Self::Radius { radius, .. } => radius.to_string(),
+            Self::Cells(cells) | Self::FastUnresolved { cells, .. } => format!("{cells:?}"),
+            Self::StressletMaxIterations(n) => n.to_string(),
+            Self::FastSigmaBelowParticle { sigma, .. } | Self::FastCutoff { sigma, .. } => {
+                sigma.to_string()
+            }
+            Self::FastStresslets => "true".into(),
+        }
+    }
+}
+
 impl FcmSettings {
     /// Check every field, returning the first offending value.
     pub fn validate(&self) -> Result<(), FcmError> {
