@@ -1,13 +1,14 @@
 //! Criterion benches of the FCM backend (numbers and commands in BENCHMARKS.md): one
 //! mobility solve of the paper's lattice case (15 beads, 9 pillars, 160 x 160 x 45 grid)
-//! with 1 and 2 threads, with and without stresslets; the FFT pair alone on the same grid
-//! (to compare with FFTW); solve time against grid size and against particle count.
+//! with 1 and 2 threads, with and without stresslets, and with the fast split (method
+//! Fast at its default accuracy); the FFT pair alone on the exact and the fast grid (to
+//! compare with FFTW); solve time against grid size and against particle count.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
-use wormsim::systems::hydro::fcm::{Fcm, FcmSettings, RealFft3d};
+use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, RealFft3d};
 use wormsim::validate::SplitMix64;
 
 /// Particles and loads of one benchmark case.
@@ -93,10 +94,30 @@ fn build(case: &Case, settings: &FcmSettings) -> Fcm {
     Fcm::new(settings, 1.0, case.box_lengths, &case.radii).expect("valid case")
 }
 
+/// The fast split at its default accuracy.
+fn fast() -> FcmSettings {
+    FcmSettings {
+        method: FcmMethod::Fast,
+        ..FcmSettings::default()
+    }
+}
+
 fn lattice_solve(c: &mut Criterion) {
     let case = lattice();
     let mut group = c.benchmark_group("lattice");
     group.sample_size(20);
+    for threads in [1, 2] {
+        let pool = pool(threads);
+        let mut fcm = pool.install(|| build(&case, &fast()));
+        let mut motion = Motion::default();
+        if threads == 1 {
+            eprintln!("{}", fcm.report());
+        }
+        group.bench_function(
+            BenchmarkId::new("solve_fast", format!("threads={threads}")),
+            |b| pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve"))),
+        );
+    }
     for stresslets in [false, true] {
         let settings = FcmSettings {
             stresslets,
@@ -130,7 +151,8 @@ fn fft_pair(c: &mut Criterion) {
     group.sample_size(30);
     // The lattice grid as given (r2c along the odd 45-point axis) and as the solver
     // stores it (an even axis last, see AxisOrder).
-    for cells in [[160, 160, 45], [160, 45, 160]] {
+    // and the fast split's lattice grid (80 x 80 x 24 at the default accuracy).
+    for cells in [[160, 160, 45], [160, 45, 160], [80, 80, 24]] {
         let n: usize = cells.iter().product();
         let mut rng = SplitMix64(5);
         let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
@@ -172,6 +194,15 @@ fn particle_scaling(c: &mut Criterion) {
     let pool = pool(2);
     for count in [10usize, 100, 1000, 10_000] {
         let case = beads(count, 0.3 * 96.0);
+        // The fast split's pair corrections are all-pairs (no cell list yet): up to 1000.
+        if count <= 1000 {
+            let mut fcm = pool.install(|| build(&case, &fast()));
+            eprintln!("fast, {count} beads: {:?}", fcm.report().cells);
+            let mut motion = Motion::default();
+            group.bench_function(BenchmarkId::new("fast", count), |b| {
+                pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+            });
+        }
         let mut fcm = pool.install(|| build(&case, &FcmSettings::default()));
         let report = fcm.report();
         // Kernel-point writes per solve: every point of every stencil is spread once and

@@ -17,12 +17,66 @@ use wormsim::validate::{
 
 const ETA: f64 = 1.0;
 
+/// Rigid particles, every solve started cold (the same linear map each time).
 fn rigid(tolerance: f64) -> FcmSettings {
     FcmSettings {
         stresslets: true,
         stresslet_tolerance: tolerance,
+        stresslet_warm_start: false,
         ..FcmSettings::default()
     }
+}
+
+/// The solves of a constraint iteration see slowly moving particles: started from the
+/// previous stresslets, each solve agrees with a cold one to the stresslet tolerance, and
+/// the sequence takes far fewer Stokes solves.
+#[test]
+fn warm_start_agrees_with_cold_solves_and_saves_stokes_solves() {
+    let lengths = [10.0; 3];
+    let radii = [1.0, 1.0, 1.5, 1.0, 2.0, 1.0];
+    let mut rng = SplitMix64(41);
+    let start: Vec<Vec3> = (0..radii.len()).map(|_| rng.point_in(lengths)).collect();
+    let drift: Vec<Vec3> = (0..radii.len())
+        .map(|_| Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) - Vec3::repeat(0.5))
+        .collect();
+    let forces: Vec<Vec3> = drift.iter().map(|d| d * 3.0 + Vec3::x()).collect();
+    let torques: Vec<Vec3> = drift.iter().map(|d| d.cross(&Vec3::z())).collect();
+    let mut cold = Fcm::new(&rigid(1e-6), ETA, lengths, &radii).expect("cold");
+    let warm_settings = FcmSettings {
+        stresslet_warm_start: true,
+        ..rigid(1e-6)
+    };
+    let mut warm = Fcm::new(&warm_settings, ETA, lengths, &radii).expect("warm");
+    let (mut cold_solves, mut warm_solves) = (0, 0);
+    for step in 0..8 {
+        let positions: Vec<Vec3> = start
+            .iter()
+            .zip(&drift)
+            .map(|(p, d)| p + d * (0.02 * step as f64))
+            .collect();
+        let loads = Loads {
+            positions: &positions,
+            radii: &radii,
+            forces: &forces,
+            torques: &torques,
+        };
+        let (mut a, mut b) = (Motion::default(), Motion::default());
+        cold.apply(&loads, &mut a).expect("cold solve");
+        warm.apply(&loads, &mut b).expect("warm solve");
+        assert_eq!(warm.last_solve().stresslet_warm_start, step > 0);
+        assert!(warm.last_solve().stresslet_converged);
+        cold_solves += cold.last_solve().stokes_solves;
+        warm_solves += warm.last_solve().stokes_solves;
+        let scale = a.velocities.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        for (va, vb) in a.velocities.iter().zip(&b.velocities) {
+            assert!((va - vb).norm() < 1e-5 * scale, "step {step}: {va} vs {vb}");
+        }
+    }
+    println!("Stokes solves over 8 solves: cold {cold_solves}, warm {warm_solves}");
+    assert!(
+        2 * warm_solves < cold_solves,
+        "cold {cold_solves}, warm {warm_solves}"
+    );
 }
 
 fn push(fcm: &mut Fcm, positions: &[Vec3], radii: &[f64], force_on_first: Vec3) -> Motion {

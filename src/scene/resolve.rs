@@ -418,7 +418,11 @@ fn check_fcm_grid(
         && a_min.is_finite()
         && let Err(e) = check_grid_plan(settings, edges, a_min)
     {
-        check.fail(&format!("hydrodynamics.{}", e.field()), e.value(), e.to_string());
+        check.fail(
+            &format!("hydrodynamics.{}", e.field()),
+            e.value(),
+            e.to_string(),
+        );
     }
 }
 
@@ -563,7 +567,11 @@ fn check_barrier_solver_output(
             );
         }
         if let Err(e) = settings.validate() {
-            check.fail(&format!("hydrodynamics.{}", e.field()), e.value(), e.to_string());
+            check.fail(
+                &format!("hydrodynamics.{}", e.field()),
+                e.value(),
+                e.to_string(),
+            );
         }
     }
     if check.at_least("solver.max_iterations", scene.solver.max_iterations, 1) {

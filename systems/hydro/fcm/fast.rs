@@ -12,10 +12,12 @@
 use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
 use crate::Vec3;
+use crate::mobility::{Loads, Motion};
 use crate::systems::hydro::fcm_unbounded::{
     PairMobility, cross_matrix, potential_slope, rotation_kernel, translation_kernel,
 };
 use nalgebra::Matrix3;
+use rayon::prelude::*;
 use std::f64::consts::PI;
 
 /// Grid, widths and cutoff of the fast split for one accuracy target.
@@ -202,50 +204,44 @@ impl GaussianTerms {
 }
 
 /// Add the closed-form correction of every pair (i, j) and periodic image within the
-/// pair's cutoff, self terms included, to the grid's velocities and angular velocities.
-/// `lengths` are the physical box edges; positions may be unwrapped.
-#[allow(clippy::too_many_arguments)]
+/// pair's cutoff, self terms included, to the grid's motion. `lengths` are the physical
+/// box edges; positions may be unwrapped.
 pub fn add_corrections(
     plan: &FastPlan,
     eta: f64,
     lengths: [f64; 3],
-    positions: &[Vec3],
-    radii: &[f64],
-    forces: &[Vec3],
-    torques: &[Vec3],
-    velocities: &mut [Vec3],
-    angular_velocities: &mut [Vec3],
+    loads: &Loads<'_>,
+    motion: &mut Motion,
 ) {
-    use rayon::prelude::*;
-    let n = positions.len();
-    velocities
+    let n = loads.len();
+    let (positions, radii) = (loads.positions, loads.radii);
+    motion
+        .velocities
         .par_iter_mut()
-        .zip(angular_velocities.par_iter_mut())
+        .zip(motion.angular_velocities.par_iter_mut())
         .enumerate()
         .for_each(|(i, (v, w))| {
             for j in 0..n {
                 let cutoff = plan.cutoff(radii[i], radii[j]);
-                let mut r0 = positions[i] - positions[j];
+                let mut nearest = positions[i] - positions[j];
                 for d in 0..3 {
-                    r0[d] -= lengths[d] * (r0[d] / lengths[d]).round();
+                    nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
                 }
+                // Images n with |nearest + n L| < cutoff; |nearest_d| <= L_d / 2.
                 let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
                 for nx in -reach[0]..=reach[0] {
                     for ny in -reach[1]..=reach[1] {
                         for nz in -reach[2]..=reach[2] {
-                            let r = r0
-                                + Vec3::new(
-                                    nx as f64 * lengths[0],
-                                    ny as f64 * lengths[1],
-                                    nz as f64 * lengths[2],
-                                );
+                            let image = [nx, ny, nz];
+                            let r = nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
                             if r.norm() >= cutoff {
                                 continue;
                             }
                             let m = pair_correction(plan, r, radii[i], radii[j], eta);
-                            *v +=
-                                m.translation * forces[j] + m.translation_from_torque * torques[j];
-                            *w += m.rotation_from_force * forces[j] + m.rotation * torques[j];
+                            *v += m.translation * loads.forces[j]
+                                + m.translation_from_torque * loads.torques[j];
+                            *w += m.rotation_from_force * loads.forces[j]
+                                + m.rotation * loads.torques[j];
                         }
                     }
                 }

@@ -52,6 +52,8 @@ pub struct FcmSolveStats {
     pub stresslet_residual: f64,
     /// Whether the stresslet solve met its tolerance within the iteration limit.
     pub stresslet_converged: bool,
+    /// Whether the stresslet solve started from the previous solve's stresslets.
+    pub stresslet_warm_start: bool,
 }
 
 /// What one block of the slab pass back reads into: the moments of each (particle,
@@ -203,6 +205,8 @@ pub struct Fcm {
     plane_partials: Vec<Vec<Moments>>,
     cg: Pcg,
     cg_products: Vec<f64>,
+    /// Whether `cg` holds the stresslets of a previous solve of the current particles.
+    cg_has_solution: bool,
     stats: FcmSolveStats,
 }
 
@@ -320,6 +324,7 @@ impl Fcm {
             plane_partials: Vec::new(),
             cg: Pcg::default(),
             cg_products: Vec::new(),
+            cg_has_solution: false,
             stats: FcmSolveStats::default(),
             grid,
             order,
@@ -453,6 +458,7 @@ impl Fcm {
             .collect();
         let nf = self.particles.fourier_members.len();
         self.plane_partials = vec![vec![Moments::default(); planes_per_block * nf]; plane_blocks];
+        self.cg_has_solution = false;
         self.cg = if self.settings.stresslets {
             Pcg::new(PER_PARTICLE * n)
         } else {
@@ -610,8 +616,23 @@ impl Fcm {
         self.stats.stokes_solves += 1;
     }
 
-    /// Stresslets by conjugate gradients, folding each step's motion into `motion`.
-    fn solve_stresslets(&mut self, motion: &mut Motion) {
+    /// Add the stresslets of the last solve to the sources (the flow field and the warm
+    /// start of the stresslet iteration).
+    fn add_last_stresslets(&mut self) {
+        for p in 0..self.sources.len() {
+            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
+            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
+                for (d, s) in row.iter_mut().zip(s) {
+                    *d += s;
+                }
+            }
+        }
+    }
+
+    /// Stresslets by conjugate gradients, folding each step's motion into `motion`. With
+    /// `warm`, the first solve already carried the previous stresslets, so its moments give
+    /// the residual b - A S_previous and the iteration continues from S_previous.
+    fn solve_stresslets(&mut self, motion: &mut Motion, warm: bool) {
         let n = self.particles.radii.len();
         // Residual scale: the strain rates |V|/a and |Omega| of the motion itself, in the
         // preconditioned norm (sum of self-resistance times squared strain).
@@ -634,7 +655,7 @@ impl Fcm {
             }
         }
         self.cg
-            .begin(self.settings.stresslet_tolerance, scale2.sqrt());
+            .begin(self.settings.stresslet_tolerance, scale2.sqrt(), warm);
         while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
         {
             for p in 0..n {
@@ -656,6 +677,8 @@ impl Fcm {
         self.stats.stresslet_iterations = self.cg.iterations();
         self.stats.stresslet_residual = self.cg.relative_residual();
         self.stats.stresslet_converged = self.cg.converged();
+        self.stats.stresslet_warm_start = warm;
+        self.cg_has_solution = true;
     }
 }
 
@@ -671,14 +694,7 @@ impl Fcm {
     ) -> Result<FlowField, MobilityError> {
         self.load_sources(loads)?;
         // Add the stresslets of the last solve of these loads (zero without them).
-        for p in 0..loads.len() {
-            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
-            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
-                for (d, s) in row.iter_mut().zip(s) {
-                    *d += s;
-                }
-            }
-        }
+        self.add_last_stresslets();
         let cells = self.cells();
         let spacing = self.spacing();
         let plane = plane_z.map(|z| {
@@ -754,6 +770,11 @@ impl Mobility for Fcm {
             ..FcmSolveStats::default()
         };
         self.load_sources(loads)?;
+        let warm =
+            self.settings.stresslets && self.settings.stresslet_warm_start && self.cg_has_solution;
+        if warm {
+            self.add_last_stresslets();
+        }
         self.solve_sources();
         motion.reset(loads.len());
         for (p, m) in self.moments.iter().enumerate() {
@@ -761,20 +782,11 @@ impl Mobility for Fcm {
             motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
         }
         if let Some(plan) = &self.fast {
-            fast::add_corrections(
-                plan,
-                self.viscosity,
-                self.order.to_physical(self.grid.lengths),
-                loads.positions,
-                loads.radii,
-                loads.forces,
-                loads.torques,
-                &mut motion.velocities,
-                &mut motion.angular_velocities,
-            );
+            let lengths = self.order.to_physical(self.grid.lengths);
+            fast::add_corrections(plan, self.viscosity, lengths, loads, motion);
         }
         if self.settings.stresslets {
-            self.solve_stresslets(motion);
+            self.solve_stresslets(motion, warm);
         }
         Ok(())
     }

@@ -64,6 +64,13 @@ pub struct FcmSettings {
     /// Most conjugate-gradient iterations (each one Stokes solve) per mobility solve.
     /// Default: 100.
     pub stresslet_max_iterations: usize,
+    /// Start the stresslet iteration from the stresslets of the previous solve (of the
+    /// same particles): they are spread with the forces and torques in the first Stokes
+    /// solve, so the warm start costs nothing, and consecutive solves of a constraint
+    /// iteration or a step need few iterations. The result then depends on the previous
+    /// solve at the level of `stresslet_tolerance`; false makes every solve the same
+    /// linear map. Default: true.
+    pub stresslet_warm_start: bool,
 }
 
 impl Default for FcmSettings {
@@ -79,6 +86,7 @@ impl Default for FcmSettings {
             stresslets: false,
             stresslet_tolerance: 1e-6,
             stresslet_max_iterations: 100,
+            stresslet_warm_start: true,
         }
     }
 }

@@ -81,12 +81,16 @@ impl Pcg {
         &mut self.r
     }
 
-    /// Start from x = 0 with the right-hand side written through `rhs_mut`. The iteration
-    /// stops when the preconditioned residual norm sqrt(r . M r) falls below `tolerance`
-    /// times the larger of its first value and `scale` (a natural size of the residual,
-    /// so that a right-hand side that is only round-off is not iterated on).
-    pub fn begin(&mut self, tolerance: f64, scale: f64) {
-        self.x.fill(0.0);
+    /// Start with the residual written through `rhs_mut`: from x = 0 (`warm` false, the
+    /// residual is the right-hand side) or from the current iterate (`warm` true, the
+    /// caller wrote b - A x). The iteration stops when the preconditioned residual norm
+    /// sqrt(r . M r) falls below `tolerance` times the larger of its first value and
+    /// `scale` (a natural size of the residual, so that a right-hand side that is only
+    /// round-off, or a warm start that is already good enough, is not iterated on).
+    pub fn begin(&mut self, tolerance: f64, scale: f64, warm: bool) {
+        if !warm {
+            self.x.fill(0.0);
+        }
         for i in 0..self.r.len() {
             self.z[i] = self.preconditioner[i] * self.r[i];
         }
@@ -190,7 +194,7 @@ mod tests {
         cg.preconditioner_mut()
             .copy_from_slice(&[0.25, 1.0 / 3.0, 0.5]);
         cg.rhs_mut().copy_from_slice(&[1.0, 2.0, 3.0]);
-        cg.begin(1e-12, 0.0);
+        cg.begin(1e-12, 0.0, false);
         while !cg.converged() && cg.iterations() < 10 {
             let p = cg.direction().to_vec();
             let ap: Vec<f64> = (0..3)
