@@ -217,7 +217,7 @@ impl FcmSettings {
             return Err(FcmError::StressletMaxIterations(0));
         }
         let e = self.accuracy;
-        if !(e >= ACCURACY_RANGE[0] && e <= ACCURACY_RANGE[1]) {
+        if !(ACCURACY_RANGE[0]..=ACCURACY_RANGE[1]).contains(&e) {
             return Err(FcmError::Accuracy(e));
         }
         if let Some(sigma) = self.fast_sigma
