@@ -67,9 +67,10 @@ pub struct FcmSettings {
     /// Start the stresslet iteration from the stresslets of the previous solve (of the
     /// same particles): they are spread with the forces and torques in the first Stokes
     /// solve, so the warm start costs nothing, and consecutive solves of a constraint
-    /// iteration or a step need few iterations. The result then depends on the previous
-    /// solve at the level of `stresslet_tolerance`; false makes every solve the same
-    /// linear map. Default: true.
+    /// iteration or a step need fewer iterations. The result then depends on the previous
+    /// solve at the level of `stresslet_tolerance`, which the held-pillar iteration (slip
+    /// tolerance 1e-10, far below it) does not tolerate: with held pillars it stalls at a
+    /// slip of about 1e-8. Default: false (every solve the same map).
     pub stresslet_warm_start: bool,
 }
 
@@ -86,7 +87,7 @@ impl Default for FcmSettings {
             stresslets: false,
             stresslet_tolerance: 1e-6,
             stresslet_max_iterations: 100,
-            stresslet_warm_start: true,
+            stresslet_warm_start: false,
         }
     }
 }
