@@ -271,6 +271,11 @@ mod tests {
                         efficiency: 0.1,
                     },
                     speed_over_free: None,
+                    completeness: crate::analysis::completeness::Completeness {
+                        finished: true,
+                        missing_frames: 0,
+                        missing_steps: 0,
+                    },
                 });
             }
         }

@@ -6,8 +6,11 @@
 //! envelopes, so the mobility is symmetric positive definite. The modules: `grid` (cell
 //! counts and wave numbers), `kernel` (the envelopes, sampled or as Fourier factors),
 //! `spread` (spreading and interpolation), `transform` (the FFT passes and the Stokes
-//! projection), `stresslet` (the rigidity iteration), `settings`, `report` and `special` (erf).
+//! projection), `stresslet` (the rigidity iteration), `fast` (the fast split: wide
+//! Gaussians on a coarse grid plus closed-form pair corrections), `settings`, `report` and
+//! `special` (erf).
 
+pub mod fast;
 mod grid;
 mod kernel;
 mod report;
@@ -17,10 +20,11 @@ mod spread;
 mod stresslet;
 mod transform;
 
+pub use fast::FastPlan;
 pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
-pub use report::{FcmReport, RadiusReport};
-pub use settings::{FcmError, FcmSettings};
+pub use report::{FastReport, FcmReport, RadiusReport};
+pub use settings::{ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
@@ -48,6 +52,8 @@ pub struct FcmSolveStats {
     pub stresslet_residual: f64,
     /// Whether the stresslet solve met its tolerance within the iteration limit.
     pub stresslet_converged: bool,
+    /// Whether the stresslet solve started from the previous solve's stresslets.
+    pub stresslet_warm_start: bool,
 }
 
 /// What one block of the slab pass back reads into: the moments of each (particle,
@@ -79,8 +85,8 @@ struct Particles {
 }
 
 impl Particles {
-    fn new(grid: &Grid, settings: &FcmSettings, radii: &[f64]) -> Self {
-        let cut = cutoff_in_sigmas(settings.gaussian_tolerance);
+    fn new(grid: &Grid, settings: &FcmSettings, fast: Option<&FastPlan>, radii: &[f64]) -> Self {
+        let cut = cutoff_in_sigmas(truncation(settings, fast));
         let mut parts = Self {
             radii: radii.to_vec(),
             routes: Vec::with_capacity(radii.len()),
@@ -92,8 +98,8 @@ impl Particles {
             report: Vec::new(),
         };
         for (p, &a) in radii.iter().enumerate() {
-            let plan = StencilPlan::new(grid, settings, cut, a);
-            let sigmas = [sigma_monopole(a), sigma_dipole(a)];
+            let sigmas = envelope_widths(fast, a);
+            let plan = StencilPlan::new(grid, settings, cut, sigmas);
             match plan.fourier_modes {
                 Some(modes) => {
                     parts
@@ -155,15 +161,14 @@ struct StencilPlan {
 }
 
 impl StencilPlan {
-    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, radius: f64) -> Self {
+    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, sigmas: [f64; 2]) -> Self {
         // Real space: the wider monopole envelope sets the window; Xi shares it.
-        let half_width =
-            [0, 1, 2].map(|d| (cut * sigma_monopole(radius) / grid.spacing[d]).ceil() as usize);
+        let half_width = [0, 1, 2].map(|d| (cut * sigmas[0] / grid.spacing[d]).ceil() as usize);
         let grid_cost: usize = (0..3)
             .map(|d| window_len(half_width[d], grid.cells[d]))
             .product();
         // Fourier space: the narrower dipole envelope has the wider spectrum, |k| <= cut / sigma_X.
-        let k_cut = cut / sigma_dipole(radius);
+        let k_cut = cut / sigmas[1];
         let modes = [0, 1, 2].map(|d| (k_cut * grid.lengths[d] / (2.0 * PI)).ceil() as usize);
         // Modes must stay strictly below Nyquist so the spectrum is unaliased.
         let fits = (0..3).all(|d| 2 * modes[d] < grid.cells[d]);
@@ -184,6 +189,8 @@ impl StencilPlan {
 pub struct Fcm {
     settings: FcmSettings,
     viscosity: f64,
+    /// The fast split's widths and cutoffs (method Fast), None for the exact solve.
+    fast: Option<FastPlan>,
     /// The grid in storage axis order (see `AxisOrder`).
     grid: Grid,
     order: AxisOrder,
@@ -198,24 +205,76 @@ pub struct Fcm {
     plane_partials: Vec<Vec<Moments>>,
     cg: Pcg,
     cg_products: Vec<f64>,
+    /// Whether `cg` holds the stresslets of a previous solve of the current particles.
+    cg_has_solution: bool,
     stats: FcmSolveStats,
     /// Stresslet iterations since `take_solve_stats` last took them.
     pending: SolveStats,
 }
 
 /// The grid cells (x, y, z) `Fcm::new` would choose, without building anything: for
-/// memory estimates before a run.
+/// memory estimates before a run. Settings that `Fcm::new` rejects (reported by `check`)
+/// are estimated with the exact method's grid.
 pub fn planned_cells(settings: &FcmSettings, box_lengths: [f64; 3], a_min: f64) -> [usize; 3] {
-    match settings.cells {
-        Some(cells) => cells,
-        None => {
-            Grid::with_max_spacing(
-                box_lengths,
-                settings.grid_spacing_factor * sigma_dipole(a_min),
-            )
-            .cells
-        }
+    let fast = fast_plan(settings, box_lengths, a_min).ok().flatten();
+    physical_grid(settings, fast.as_ref(), box_lengths, a_min).cells
+}
+
+/// Whether `Fcm::new` would accept these settings for this box and smallest radius (the
+/// fast split's Sigma, cutoff and grid resolution), without building anything: for
+/// `wormsim check`.
+pub fn check_grid_plan(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Result<(), FcmError> {
+    settings.validate()?;
+    fast_plan(settings, box_lengths, a_min).map(|_| ())
+}
+
+/// The fast split's plan when the method is Fast.
+fn fast_plan(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Result<Option<FastPlan>, FcmError> {
+    match settings.method {
+        FcmMethod::Exact => Ok(None),
+        FcmMethod::Fast => FastPlan::new(settings, box_lengths, a_min).map(Some),
     }
+}
+
+/// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
+/// dx <= grid_spacing_factor sigma_X(a_min) (exact) or dx <= Sigma / (Sigma / dx) (fast).
+fn physical_grid(
+    settings: &FcmSettings,
+    fast: Option<&FastPlan>,
+    box_lengths: [f64; 3],
+    a_min: f64,
+) -> Grid {
+    match (settings.cells, fast) {
+        (Some(cells), _) => Grid::with_cells(box_lengths, cells),
+        (None, Some(plan)) => Grid::with_max_spacing(box_lengths, plan.max_spacing()),
+        (None, None) => Grid::with_max_spacing(
+            box_lengths,
+            settings.grid_spacing_factor * sigma_dipole(a_min),
+        ),
+    }
+}
+
+/// Envelope widths [monopole, dipole] of a particle of radius a: its own sigma_D and
+/// sigma_X (exact), or the fast split's wide Sigma_p for both.
+fn envelope_widths(fast: Option<&FastPlan>, radius: f64) -> [f64; 2] {
+    match fast {
+        Some(plan) => [plan.wide_sigma(radius); 2],
+        None => [sigma_monopole(radius), sigma_dipole(radius)],
+    }
+}
+
+/// Relative level at which envelopes are truncated: gaussian_tolerance (exact) or the
+/// accuracy target (fast).
+fn truncation(settings: &FcmSettings, fast: Option<&FastPlan>) -> f64 {
+    fast.map_or(settings.gaussian_tolerance, |plan| plan.accuracy)
 }
 
 impl Fcm {
@@ -241,24 +300,21 @@ impl Fcm {
         }
         check_radii(radii).map_err(|(index, radius)| FcmError::Radius { index, radius })?;
         let a_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
-        let physical = match settings.cells {
-            Some(cells) => Grid::with_cells(box_lengths, cells),
-            None => Grid::with_max_spacing(
-                box_lengths,
-                settings.grid_spacing_factor * sigma_dipole(a_min),
-            ),
-        };
+        let fast = fast_plan(settings, box_lengths, a_min)?;
+        let physical = physical_grid(settings, fast.as_ref(), box_lengths, a_min);
         let order = AxisOrder::for_cells(physical.cells);
         let grid = Grid::with_cells(
             order.to_storage(box_lengths),
             order.to_storage(physical.cells),
         );
         let blocks = (4 * rayon::current_num_threads()).max(8);
-        let solver = SpectralStokes::new(&grid, viscosity, blocks);
-        let particles = Particles::new(&grid, settings, radii);
+        let laplacian = fast.as_ref().map_or(0.0, |plan| plan.laplacian);
+        let solver = SpectralStokes::new(&grid, viscosity, laplacian, blocks);
+        let particles = Particles::new(&grid, settings, fast.as_ref(), radii);
         let mut fcm = Self {
             settings: settings.clone(),
             viscosity,
+            fast,
             solver,
             particles,
             wrapped: Vec::new(),
@@ -270,6 +326,7 @@ impl Fcm {
             plane_partials: Vec::new(),
             cg: Pcg::default(),
             cg_products: Vec::new(),
+            cg_has_solution: false,
             stats: FcmSolveStats::default(),
             pending: SolveStats::default(),
             grid,
@@ -300,7 +357,14 @@ impl Fcm {
             cells: self.cells(),
             spacing: self.spacing(),
             box_lengths: self.order.to_physical(self.grid.lengths),
-            gaussian_tolerance: self.settings.gaussian_tolerance,
+            gaussian_tolerance: truncation(&self.settings, self.fast.as_ref()),
+            fast: self.fast.as_ref().map(|plan| FastReport {
+                accuracy: plan.accuracy,
+                sigma: plan.sigma,
+                laplacian: plan.laplacian,
+                sigma_over_spacing: plan.sigma_over_spacing,
+                smallest_cutoff: plan.cutoff(plan.smallest_radius, plan.smallest_radius),
+            }),
             radii: self
                 .particles
                 .report
@@ -397,6 +461,7 @@ impl Fcm {
             .collect();
         let nf = self.particles.fourier_members.len();
         self.plane_partials = vec![vec![Moments::default(); planes_per_block * nf]; plane_blocks];
+        self.cg_has_solution = false;
         self.cg = if self.settings.stresslets {
             Pcg::new(PER_PARTICLE * n)
         } else {
@@ -423,7 +488,18 @@ impl Fcm {
             what: "radius (radii must be positive and finite)",
             value: radius.to_string(),
         })?;
-        self.particles = Particles::new(&self.grid, &self.settings, radii);
+        if let Some(plan) = &self.fast
+            && let Some(particle) = radii.iter().position(|&a| a < plan.smallest_radius)
+        {
+            // The grid and the Laplacian correction were sized for the smallest radius.
+            return Err(MobilityError::RadiusBelowGrid {
+                backend: "fast FCM",
+                particle,
+                radius: radii[particle],
+                smallest: plan.smallest_radius,
+            });
+        }
+        self.particles = Particles::new(&self.grid, &self.settings, self.fast.as_ref(), radii);
         self.size_buffers();
         Ok(())
     }
@@ -543,8 +619,23 @@ impl Fcm {
         self.stats.stokes_solves += 1;
     }
 
-    /// Stresslets by conjugate gradients, folding each step's motion into `motion`.
-    fn solve_stresslets(&mut self, motion: &mut Motion) {
+    /// Add the stresslets of the last solve to the sources (the flow field and the warm
+    /// start of the stresslet iteration).
+    fn add_last_stresslets(&mut self) {
+        for p in 0..self.sources.len() {
+            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
+            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
+                for (d, s) in row.iter_mut().zip(s) {
+                    *d += s;
+                }
+            }
+        }
+    }
+
+    /// Stresslets by conjugate gradients, folding each step's motion into `motion`. With
+    /// `warm`, the first solve already carried the previous stresslets, so its moments give
+    /// the residual b - A S_previous and the iteration continues from S_previous.
+    fn solve_stresslets(&mut self, motion: &mut Motion, warm: bool) {
         let n = self.particles.radii.len();
         // Residual scale: the strain rates |V|/a and |Omega| of the motion itself, in the
         // preconditioned norm (sum of self-resistance times squared strain).
@@ -567,7 +658,7 @@ impl Fcm {
             }
         }
         self.cg
-            .begin(self.settings.stresslet_tolerance, scale2.sqrt());
+            .begin(self.settings.stresslet_tolerance, scale2.sqrt(), warm);
         while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
         {
             for p in 0..n {
@@ -589,6 +680,8 @@ impl Fcm {
         self.stats.stresslet_iterations = self.cg.iterations();
         self.stats.stresslet_residual = self.cg.relative_residual();
         self.stats.stresslet_converged = self.cg.converged();
+        self.stats.stresslet_warm_start = warm;
+        self.cg_has_solution = true;
     }
 }
 
@@ -604,14 +697,7 @@ impl Fcm {
     ) -> Result<FlowField, MobilityError> {
         self.load_sources(loads)?;
         // Add the stresslets of the last solve of these loads (zero without them).
-        for p in 0..loads.len() {
-            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
-            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
-                for (d, s) in row.iter_mut().zip(s) {
-                    *d += s;
-                }
-            }
-        }
+        self.add_last_stresslets();
         let cells = self.cells();
         let spacing = self.spacing();
         let plane = plane_z.map(|z| {
@@ -700,14 +786,23 @@ impl Mobility for Fcm {
             ..FcmSolveStats::default()
         };
         self.load_sources(loads)?;
+        let warm =
+            self.settings.stresslets && self.settings.stresslet_warm_start && self.cg_has_solution;
+        if warm {
+            self.add_last_stresslets();
+        }
         self.solve_sources();
         motion.reset(loads.len());
         for (p, m) in self.moments.iter().enumerate() {
             motion.velocities[p] = Vec3::from(m.velocity);
             motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
         }
+        if let Some(plan) = &self.fast {
+            let lengths = self.order.to_physical(self.grid.lengths);
+            fast::add_corrections(plan, self.viscosity, lengths, loads, motion);
+        }
         if self.settings.stresslets {
-            self.solve_stresslets(motion);
+            self.solve_stresslets(motion, warm);
             self.pending.iterations += self.stats.stresslet_iterations;
             if !self.stats.stresslet_converged {
                 return Err(MobilityError::NotConverged {
