@@ -30,6 +30,8 @@ enum Fixture {
     Stopped,
     /// [`finished`]: a finished run of 2 periods, 7 parts a table.
     Finished,
+    /// [`bodies`]: a finished FCM run with a held pillar, two spheres and flow output.
+    Bodies,
 }
 
 /// One hostile input.
@@ -65,6 +67,9 @@ const CASES: &[Case] = &[
     Case { name: "copied part beyond the checkpoint", fixture: Fixture::Stopped, tamper: |r| copy_part(r, "beads", 0, 99), args: &["resume", "RUN"], code: 2, says: &["part 99 is not counted by the checkpoint", "not after the checkpoint's step"], then: nothing },
     Case { name: "run --resume checks the same", fixture: Fixture::Stopped, tamper: |r| remove(r, "steps", 0), args: &["run", "SCENE", "--out", "RUN", "--resume"], code: 2, says: &["steps/part-00000.parquet: missing"], then: nothing },
     Case { name: "finished run with a part deleted", fixture: Fixture::Finished, tamper: |r| remove(r, "worms", 3), args: &["resume", "RUN"], code: 2, says: &["worms/part-00003.parquet: missing"], then: nothing },
+    Case { name: "pillars part truncated", fixture: Fixture::Bodies, tamper: |r| truncate(r, "pillars", 0), args: &["resume", "RUN"], code: 2, says: &["pillars/part-00000.parquet: not readable Parquet"], then: nothing },
+    Case { name: "spheres part truncated", fixture: Fixture::Bodies, tamper: |r| truncate(r, "spheres", 0), args: &["resume", "RUN"], code: 2, says: &["spheres/part-00000.parquet: not readable Parquet"], then: nothing },
+    Case { name: "flow part truncated", fixture: Fixture::Bodies, tamper: |r| truncate(r, "flow", 0), args: &["resume", "RUN"], code: 2, says: &["flow/part-00000.parquet: not readable Parquet"], then: nothing },
     Case { name: "finished run, untouched", fixture: Fixture::Finished, tamper: nothing, args: &["resume", "RUN"], code: 0, says: &["the run is finished"], then: nothing },
     Case { name: "unfinished .tmp part is cleared", fixture: Fixture::Stopped, tamper: stray_tmp_part, args: &["resume", "RUN"], code: 0, says: &["removed 1 file(s) written after the checkpoint", "done: 12000 steps"], then: no_tmp_parts },
     // analyze and render read only whole runs
@@ -103,6 +108,7 @@ fn every_hostile_input_gets_a_clear_answer() {
             Fixture::None => {}
             Fixture::Stopped => copy_dir(stopped(), &run_dir),
             Fixture::Finished => copy_dir(finished().0, &run_dir),
+            Fixture::Bodies => copy_dir(bodies(), &run_dir),
         }
         (case.tamper)(&run_dir);
         let before = listing(&run_dir);
@@ -180,6 +186,35 @@ fn finished() -> (&'static Path, &'static Path) {
         )
     });
     (a, b)
+}
+
+/// Two spheres sedimenting towards a held pillar with FCM, the flow on one plane: every
+/// table a run can write (10 steps, 6 frames, one part each).
+fn bodies() -> &'static Path {
+    static RUN: OnceLock<PathBuf> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = fresh_dir("bodies");
+        let scene = write_scene(
+            &dir,
+            "scene.ron",
+            r#"Scene(
+    periodic_box: (20.0, 20.0, 20.0),
+    worms: [],
+    pillars: [At(center: (10.0, 10.0, 4.0), radius: 2.0)],
+    spheres: [
+        (center: (8.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
+        (center: (12.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
+    ],
+    hydrodynamics: Fcm(()),
+    time: (step: Dt(1.0), duration: Time(10.0)),
+    output: (frame_interval: Steps(2), flow: (region: PlaneZ(10.0))),
+)"#,
+        );
+        let out = dir.join("out");
+        let output = run([arg("run"), scene.as_os_str(), arg("--out"), out.as_os_str()]);
+        assert!(output.status.success(), "{}", describe(&output));
+        out
+    })
 }
 
 /// The small swimmer of 40 periods (12000 steps) stopped by SIGTERM once its tenth
