@@ -41,19 +41,10 @@ fn sphere_pillar_and_flow_tables_read_back_in_pyarrow_and_polars() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
     let out = dir.join("bodies_python");
     let scene = dir.join("bodies_python.ron");
-    // 10 steps, a frame every 2 (6 frames with the initial one); grid 72 x 72 x 72.
-    let text = r#"Scene(
-        periodic_box: (20.0, 20.0, 20.0),
-        worms: [],
-        pillars: [At(center: (10.0, 10.0, 4.0), radius: 2.0)],
-        spheres: [
-            (center: (8.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
-            (center: (12.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
-        ],
-        hydrodynamics: Fcm(()),
-        time: (step: Dt(1.0), duration: Time(10.0)),
-        output: (frame_interval: Steps(2), flow: (region: PlaneZ(10.0))),
-    )"#;
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/bodies.ron"),
+    )
+    .unwrap();
     run_scene(&scene, text, &out);
     check_with_python(
         "check_bodies.py",

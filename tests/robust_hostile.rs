@@ -188,28 +188,12 @@ fn finished() -> (&'static Path, &'static Path) {
     (a, b)
 }
 
-/// Two spheres sedimenting towards a held pillar with FCM, the flow on one plane: every
-/// table a run can write (10 steps, 6 frames, one part each).
+/// `tests/scenes/bodies.ron` run to its end: every table a run can write, one part each.
 fn bodies() -> &'static Path {
     static RUN: OnceLock<PathBuf> = OnceLock::new();
     RUN.get_or_init(|| {
         let dir = fresh_dir("bodies");
-        let scene = write_scene(
-            &dir,
-            "scene.ron",
-            r#"Scene(
-    periodic_box: (20.0, 20.0, 20.0),
-    worms: [],
-    pillars: [At(center: (10.0, 10.0, 4.0), radius: 2.0)],
-    spheres: [
-        (center: (8.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
-        (center: (12.0, 10.0, 10.0), force: (0.0, 0.0, -1.0)),
-    ],
-    hydrodynamics: Fcm(()),
-    time: (step: Dt(1.0), duration: Time(10.0)),
-    output: (frame_interval: Steps(2), flow: (region: PlaneZ(10.0))),
-)"#,
-        );
+        let scene = manifest_path("tests/scenes/bodies.ron");
         let out = dir.join("out");
         let output = run([arg("run"), scene.as_os_str(), arg("--out"), out.as_os_str()]);
         assert!(output.status.success(), "{}", describe(&output));

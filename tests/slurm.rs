@@ -15,6 +15,20 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
+/// The 2 x 2 sweep submitted to the cluster.
+const GRID: &[&str] = &[
+    "sweep",
+    "scene.ron",
+    "--set",
+    "worms.0.bending.WormNumber=15.0,20.0",
+    "--set",
+    "worms.0.gait.amplitude_times_length=6.0,8.0",
+    "--out",
+    "grid",
+    "--slurm",
+    "--submit",
+];
+
 /// The longest the array may take to finish (the runs take seconds).
 const ARRAY_LIMIT: Duration = Duration::from_secs(300);
 
@@ -131,21 +145,7 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
 
     // A 2 x 2 array; every variant finishes and reads back as one frame.
     let fields = "worms.0.bending.WormNumber,worms.0.gait.amplitude_times_length";
-    let output = cluster.wormsim(
-        &dir,
-        &[
-            "sweep",
-            "scene.ron",
-            "--set",
-            "worms.0.bending.WormNumber=15.0,20.0",
-            "--set",
-            "worms.0.gait.amplitude_times_length=6.0,8.0",
-            "--out",
-            "grid",
-            "--slurm",
-            "--submit",
-        ],
-    );
+    let output = cluster.wormsim(&dir, GRID);
     let job = Cluster::submitted(&output);
     cluster.wait_done(&job);
     let status = cluster.wormsim(&dir, &["status", "grid"]);
@@ -159,21 +159,7 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
         .unwrap();
     assert!(polars.status.success(), "{}", describe(&polars));
     // Submitting again submits nothing: every variant is finished.
-    let again = cluster.wormsim(
-        &dir,
-        &[
-            "sweep",
-            "scene.ron",
-            "--set",
-            "worms.0.bending.WormNumber=15.0,20.0",
-            "--set",
-            "worms.0.gait.amplitude_times_length=6.0,8.0",
-            "--out",
-            "grid",
-            "--slurm",
-            "--submit",
-        ],
-    );
+    let again = cluster.wormsim(&dir, GRID);
     let again = String::from_utf8_lossy(&again.stdout);
     assert!(again.contains("nothing to submit"), "{again}");
 
