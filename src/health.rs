@@ -7,8 +7,8 @@
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::failure::StepFailure;
+use crate::hydrodynamics::PillarHold;
 use crate::resources::{Failure, PeriodicBox};
-use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// The first bead (in particle order) whose new position or tangent is not finite.

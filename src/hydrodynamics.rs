@@ -4,13 +4,21 @@
 //! built for exactly those particles. `Simulation::new` and `wormsim check` both build
 //! through here, so the report `check` prints is the backend the run solves with.
 //! A new scene-selectable backend is its own file, its schema variant and one arm here.
+//! It is also the one place in `src/` that names the backend modules: the scene schema,
+//! the resolver, the validations and the diagnostics reach the backends' types only
+//! through the re-exports below, so `systems/` depends on `src/` and not the reverse.
 
 use crate::mobility::Mobility;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
-use crate::systems::hydro::fcm::Fcm;
-use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
+
+pub use crate::systems::hydro::fcm::special::{erf, erfc};
+pub use crate::systems::hydro::fcm::{
+    Fcm, FcmMethod, FcmSettings, check_grid_plan, planned_cells, sigma_monopole,
+};
+pub use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
+pub use crate::systems::hydro::pillars::PillarHold;
 
 /// Every particle's radius in particle order: beads, spheres, pillars.
 pub fn particle_radii(scene: &ResolvedScene) -> Vec<f64> {

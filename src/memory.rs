@@ -4,10 +4,10 @@
 //! the process (`VmHWM` of /proc/self/status) for the closing summary. Where /proc is
 //! missing the check is skipped and no peak is reported.
 
+use crate::hydrodynamics::planned_cells;
 use crate::output::tables;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::{FlowRegionSpec, HydrodynamicsSpec};
-use crate::systems::hydro::fcm::planned_cells;
 use thiserror::Error;
 
 /// The estimate exceeds the memory available.

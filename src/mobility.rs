@@ -7,9 +7,19 @@
 
 use crate::Vec3;
 pub use crate::scene::schema::InitialJacobianSpec;
-pub use crate::systems::hydro::fcm::FlowField;
 use nalgebra::DMatrix;
 use thiserror::Error;
+
+/// The fluid velocity at grid nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowField {
+    /// Cells per axis (x, y, z).
+    pub cells: [usize; 3],
+    /// Grid spacing per axis: node (i, j, k) sits at (i dx, j dy, k dz).
+    pub spacing: [f64; 3],
+    /// Each sampled node's indices and velocity, in (i, j, k) order.
+    pub nodes: Vec<([usize; 3], [f64; 3])>,
+}
 
 /// Loads on every particle of one mobility solve, in the engine's fixed particle order.
 #[derive(Debug, Clone, Copy)]

@@ -9,11 +9,9 @@
 //! formulas and the dense assembly are public so that the tests use the same ones.
 
 use crate::Vec3;
+use crate::hydrodynamics::{Fcm, FcmMethod, FcmSettings, FcmUnbounded, erf, erfc, sigma_monopole};
 pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
-use crate::systems::hydro::fcm::special::{erf, erfc};
-use crate::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, sigma_monopole};
-use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 use nalgebra::{DMatrix, Matrix3};
 use std::f64::consts::PI;
 use std::fmt;

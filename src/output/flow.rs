@@ -8,10 +8,10 @@
 use super::tables::Cell;
 use crate::Vec3;
 use crate::arrays::SolverArrays;
+use crate::hydrodynamics::PillarHold;
 use crate::mobility::{FlowField, Loads, MobilityError};
 use crate::resources::Hydrodynamics;
 use crate::scene::schema::{FlowOutputSpec, FlowRegionSpec};
-use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
 /// The flow field of the world's last accepted solve, sampled as `spec` asks.

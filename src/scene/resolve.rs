@@ -14,7 +14,7 @@ use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
 use crate::components::{Envelope, Gait};
 pub use crate::geometry::separation;
-use crate::systems::hydro::fcm::check_grid_plan;
+use crate::hydrodynamics::check_grid_plan;
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::PathBuf;

@@ -5,7 +5,7 @@
 //! Units are the user's: lengths, times and viscosity in any consistent system. Gait
 //! parameters are given per worm length (K0 L, wavelengths per body) as in the paper.
 
-pub use crate::systems::hydro::fcm::FcmSettings;
+pub use crate::hydrodynamics::FcmSettings;
 use serde::{Deserialize, Serialize};
 
 /// A whole scene: fluid, box, bodies, hydrodynamics, solver, time and output.

@@ -28,7 +28,7 @@ pub use settings::{ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
-use crate::mobility::{Loads, Mobility, MobilityError, Motion, SolveStats, check_loads};
+use crate::mobility::{FlowField, Loads, Mobility, MobilityError, Motion, SolveStats, check_loads};
 use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
@@ -741,17 +741,6 @@ impl Fcm {
             nodes,
         })
     }
-}
-
-/// The fluid velocity at grid nodes.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FlowField {
-    /// Cells per axis (x, y, z).
-    pub cells: [usize; 3],
-    /// Grid spacing per axis: node (i, j, k) sits at (i dx, j dy, k dz).
-    pub spacing: [f64; 3],
-    /// Each sampled node's indices and velocity, in (i, j, k) order.
-    pub nodes: Vec<([usize; 3], [f64; 3])>,
 }
 
 impl Mobility for Fcm {
