@@ -124,6 +124,7 @@ pub fn step_schedule(scheme: SchemeSpec) -> Schedule {
     let gather = (
         prepare::gather_configuration,
         prepare::gather_worm_parameters,
+        barrier::gather_barrier_strengths,
     )
         .chain();
     let solve_step = (

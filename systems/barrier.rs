@@ -7,7 +7,9 @@
 //! the reactions, which their holding forces carry. `Barrier` evaluates it at the load
 //! configuration: once per step for the explicit schemes, at every iterate under `Bdf2`
 //! (with the other loads of the new time level, so a step cannot overrun the barrier's
-//! stiffness).
+//! stiffness). Each step's `Prepare` reads every F_ref from its `BarrierStrength`
+//! component ([`gather_barrier_strengths`]), so a `Control` system that edits one changes
+//! the barrier from that step on.
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
@@ -58,11 +60,15 @@ fn pair_force_ref(n: Kind, m: Kind) -> Option<f64> {
 
 /// Every body the barrier acts between: the moving particles in the solver's particle
 /// order (beads, then spheres), then the pillars, which never move. Built once per run
-/// from the components; evaluated by the `Barrier` stage, and per worm by the implicit
+/// from the components, with the F_ref of each moving body refreshed every step from its
+/// `BarrierStrength`; evaluated by the `Barrier` stage, and per worm by the implicit
 /// scheme's Jacobian model.
 #[derive(Resource, Debug, Clone)]
 pub struct BarrierBodies {
     kinds: Vec<Kind>,
+    /// The entity whose `BarrierStrength` is F_ref of each moving body (particle order):
+    /// a bead's worm, or the sphere itself.
+    strength_holders: Vec<Entity>,
     pillar_centres: Vec<Vec3>,
     pillar_radii: Vec<f64>,
     range: f64,
@@ -76,27 +82,33 @@ impl BarrierBodies {
     /// `Fixed::pillar_index`.
     pub fn from_world(world: &mut World, range: f64, periodic_box: Option<[f64; 3]>) -> Self {
         let mut beads = world.query::<(&ParticleIndex, &BeadOf)>();
-        let mut moving: Vec<(usize, Kind)> = beads
+        let mut moving: Vec<(usize, Kind, Entity)> = beads
             .iter(world)
             .map(|(p, of)| {
                 let force = world.get::<BarrierStrength>(of.worm).map_or(0.0, |s| s.0);
-                (p.0, Kind::Bead(of.worm_index, of.index, force))
+                (p.0, Kind::Bead(of.worm_index, of.index, force), of.worm)
             })
             .collect();
         let mut spheres =
-            world.query_filtered::<(&ParticleIndex, &BarrierStrength), With<Sphere>>();
-        moving.extend(spheres.iter(world).map(|(p, s)| (p.0, Kind::Sphere(s.0))));
-        moving.sort_by_key(|(p, _)| *p);
+            world.query_filtered::<(Entity, &ParticleIndex, &BarrierStrength), With<Sphere>>();
+        moving.extend(
+            spheres
+                .iter(world)
+                .map(|(e, p, s)| (p.0, Kind::Sphere(s.0), e)),
+        );
+        moving.sort_by_key(|(p, _, _)| *p);
         let mut pillars: Vec<(usize, Vec3, f64)> = world
             .query::<(&Fixed, &Position, &Radius)>()
             .iter(world)
             .map(|(f, y, r)| (f.pillar_index, y.0, r.0))
             .collect();
         pillars.sort_by_key(|(index, _, _)| *index);
-        let mut kinds: Vec<Kind> = moving.into_iter().map(|(_, kind)| kind).collect();
+        let strength_holders = moving.iter().map(|(_, _, holder)| *holder).collect();
+        let mut kinds: Vec<Kind> = moving.into_iter().map(|(_, kind, _)| kind).collect();
         kinds.extend(pillars.iter().map(|_| Kind::Pillar));
         Self {
             kinds,
+            strength_holders,
             pillar_centres: pillars.iter().map(|(_, y, _)| *y).collect(),
             pillar_radii: pillars.iter().map(|(_, _, r)| *r).collect(),
             range,
@@ -171,6 +183,22 @@ impl BarrierBodies {
                 }
             }
             *force_on_n += total;
+        }
+    }
+}
+
+/// `Prepare`: read each moving body's F_ref from its `BarrierStrength` (a body whose
+/// holder has none keeps the F_ref it had).
+pub fn gather_barrier_strengths(
+    mut bodies: ResMut<BarrierBodies>,
+    strengths: Query<&BarrierStrength>,
+) {
+    let bodies = &mut *bodies;
+    for (kind, holder) in bodies.kinds.iter_mut().zip(&bodies.strength_holders) {
+        if let (Kind::Bead(_, _, force) | Kind::Sphere(force), Ok(strength)) =
+            (kind, strengths.get(*holder))
+        {
+            *force = strength.0;
         }
     }
 }

@@ -5,14 +5,17 @@
 //! flow. The same tether evaluated at the accepted configuration and extrapolated as
 //! 2 F^n - F^{n-1} (the way an explicit load enters an implicit step) makes the step
 //! fail. A gait edited from a `Control` system mid-run changes the swimming speed to
-//! that of a worm given the new gait from the start.
+//! that of a worm given the new gait from the start, and a barrier strength edited there
+//! sets the next step's barrier force to eq. 19 with the new F_ref.
 
 mod common;
 
 use bevy_ecs::prelude::*;
 use common::*;
 use wormsim::arrays::SolverArrays;
-use wormsim::components::{Beads, Gait, ParticleIndex, Position, WormIndex};
+use wormsim::components::{
+    BarrierStrength, Beads, Gait, ParticleIndex, Position, Sphere, WormIndex,
+};
 use wormsim::resources::SimClock;
 use wormsim::{Simulation, StepSystems, Vec3};
 
@@ -198,4 +201,68 @@ fn a_gait_edited_mid_run_swims_at_the_new_gaits_speed() {
         ((edited_speed - reference_speed) / reference_speed).abs() < 0.01,
         "{edited_speed} vs {reference_speed}"
     );
+}
+
+/// `Control` at the given step: set every sphere's barrier F_ref to `strength`.
+#[derive(Resource)]
+struct StrengthEdit {
+    at_step: u64,
+    strength: f64,
+}
+
+fn edit_barrier_strength(
+    clock: Res<SimClock>,
+    edit: Res<StrengthEdit>,
+    mut strengths: Query<&mut BarrierStrength, With<Sphere>>,
+) {
+    if clock.step == edit.at_step {
+        for mut strength in &mut strengths {
+            strength.0 = edit.strength;
+        }
+    }
+}
+
+/// The sphere's position before and velocity over the next step.
+fn sphere_step(simulation: &mut Simulation) -> (Vec3, Vec3) {
+    let before = simulation.particles().positions[0];
+    run(simulation, 1);
+    (before, simulation.particles().velocities[0])
+}
+
+#[test]
+fn a_barrier_strength_edited_mid_run_sets_the_next_steps_barrier_force() {
+    // A unit sphere inside the barrier range of a pillar of radius 3 (contact 4, R_ref =
+    // 1.1 * 4), no other load, local drag, explicit Euler: the step's velocity is
+    // F^B(Y^n) / (6 pi eta a) with F^B of eq. 19 written out here.
+    let resolved = scene(
+        r#"Scene(
+            worms: [],
+            pillars: [At(center: (0.0, 0.0, 0.0), radius: 3.0)],
+            spheres: [(center: (4.2, 0.0, 0.0), barrier_force: 50.0)],
+            hydrodynamics: LocalDrag,
+            solver: (scheme: Euler),
+            time: (step: Dt(0.001), duration: Time(1.0)),
+        )"#,
+    );
+    let eq19 = |force_ref: f64, y: Vec3| {
+        let (contact, r_ref) = (4.0, 4.4);
+        let ratio = (r_ref * r_ref - y.norm_squared()) / (r_ref * r_ref - contact * contact);
+        force_ref / contact * ratio.powi(4) * y / (6.0 * std::f64::consts::PI)
+    };
+    let mut simulation = Simulation::new(&resolved).unwrap();
+    simulation.world_mut().insert_resource(StrengthEdit {
+        at_step: 1,
+        strength: 200.0,
+    });
+    simulation
+        .add_systems(StepSystems::Control, edit_barrier_strength)
+        .unwrap();
+    for (step, force_ref) in [(0, 50.0), (1, 200.0), (2, 200.0)] {
+        let (before, velocity) = sphere_step(&mut simulation);
+        let expected = eq19(force_ref, before);
+        assert!(
+            (velocity - expected).norm() < 1e-12 * expected.norm(),
+            "step {step}: V = {velocity} for F_ref = {force_ref}, expected {expected}"
+        );
+    }
 }
