@@ -2,20 +2,22 @@
 //! the engine's particle order (every worm's beads head first, then the passive
 //! spheres, then the held pillars) and the backend the scene's `hydrodynamics` names,
 //! built for exactly those particles. `Simulation::new` and `wormsim check` both build
-//! through here, so the report `check` prints is the backend the run solves with.
+//! through here, so the report `check` prints is the backend the run solves with; the
+//! backend's own estimate of what it will allocate ([`backend_memory`]) comes through
+//! here too, before anything is built.
 //! A new scene-selectable backend is its own file, its schema variant and one arm here.
 //! It is also the one place in `src/` that names the backend modules: the scene schema,
 //! the resolver, the validations and the diagnostics reach the backends' types only
 //! through the re-exports below, so `systems/` depends on `src/` and not the reverse.
 
-use crate::mobility::Mobility;
+use crate::mobility::{MemoryEstimate, Mobility};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
 use crate::systems::hydro::{local::LocalDrag, rpy::Rpy};
 
 pub use crate::systems::hydro::fcm::special::{erf, erfc};
 pub use crate::systems::hydro::fcm::{
-    Fcm, FcmMethod, FcmSettings, check_grid_plan, planned_cells, sigma_monopole,
+    Fcm, FcmMethod, FcmSettings, check_grid_plan, sigma_monopole,
 };
 pub use crate::systems::hydro::fcm_unbounded::FcmUnbounded;
 pub use crate::systems::hydro::pillars::PillarHold;
@@ -29,6 +31,18 @@ pub fn particle_radii(scene: &ResolvedScene) -> Vec<f64> {
         .chain(scene.spheres.iter().map(|s| s.radius))
         .chain(scene.pillars.iter().map(|p| p.radius))
         .collect()
+}
+
+/// What the backend `scene.hydrodynamics` names would allocate for the scene's particles,
+/// from its static estimate: nothing is built. Backends without a workspace that grows
+/// beyond the particle arrays estimate nothing.
+pub fn backend_memory(scene: &ResolvedScene) -> MemoryEstimate {
+    match (&scene.scene.hydrodynamics, scene.periodic_box) {
+        (HydrodynamicsSpec::Fcm(settings), Some(edges)) => {
+            crate::systems::hydro::fcm::estimated_memory(settings, edges, &particle_radii(scene))
+        }
+        _ => MemoryEstimate::default(),
+    }
 }
 
 /// The backend `scene.hydrodynamics` names, for the scene's particles; the error says

@@ -4,10 +4,10 @@
 //! the process (`VmHWM` of /proc/self/status) for the closing summary. Where /proc is
 //! missing the check is skipped and no peak is reported.
 
-use crate::hydrodynamics::planned_cells;
+use crate::hydrodynamics::backend_memory;
 use crate::output::tables;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::{FlowRegionSpec, HydrodynamicsSpec};
+use crate::scene::schema::FlowRegionSpec;
 use thiserror::Error;
 
 /// The estimate exceeds the memory available.
@@ -35,10 +35,6 @@ const BYTES_PER_BEAD: u64 = 12 * 24 + 16 + 184 + 96 + 300;
 /// Per link: multiplier, residual, three steps of history, the checkpoint's copy.
 const BYTES_PER_LINK: u64 = 5 * 24 + 4 * 24 + 100;
 /// Rows the Parquet writer holds before it writes a row group (its default maximum).
-/// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
-/// (57.8 MiB for 160 x 160 x 45 points).
-const BYTES_PER_FCM_CELL: u64 = 56;
-
 const ROW_GROUP_ROWS: u64 = 1024 * 1024;
 /// The Parquet writer's buffers (pages, dictionaries) over the raw values it holds:
 /// measured about 2.2 with the run's tables written as one part.
@@ -47,8 +43,9 @@ const WRITER_OVER_RAW: u64 = 2;
 /// The memory a run of `scene` needs beyond the program itself, in bytes: the bead and
 /// link arrays, each worm's dense initial Jacobian with its Cholesky factor and the
 /// Broyden updates of one step, and the rows each output table holds in memory until a
-/// part (or row group) is written, the held pillars' mobility block and a flow frame. A
-/// backend with a grid (FCM) adds its grid and FFT buffers here.
+/// part (or row group) is written, the held pillars' mobility block and a flow frame on
+/// the backend's grid; the backend adds its own workspace (FCM: its grid and FFT
+/// buffers) from its static estimate through `hydrodynamics::backend_memory`.
 pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     let beads = (scene.bead_count() + scene.spheres.len()) as u64;
     let links: u64 = scene.worms.iter().map(|w| w.beads as u64 - 1).sum();
@@ -68,26 +65,14 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
             2 * unknowns * unknowns * 8
         })
         .sum();
-    let (hydrodynamics, flow_nodes) = match (&scene.scene.hydrodynamics, scene.periodic_box) {
-        (HydrodynamicsSpec::Fcm(settings), Some(edges)) => {
-            let a_min = scene
-                .worms
-                .iter()
-                .map(|w| w.bead_radius)
-                .chain(scene.spheres.iter().map(|s| s.radius))
-                .chain(scene.pillars.iter().map(|p| p.radius))
-                .fold(f64::INFINITY, f64::min);
-            // Saturating: a huge box must give a huge estimate, not a wrapped small one.
-            let cells = planned_cells(settings, edges, a_min).map(|c| c as u64);
-            let grid_points = cells.iter().fold(1u64, |n, &c| n.saturating_mul(c));
-            let flow_nodes = match scene.flow.as_ref().map(|f| &f.region) {
-                Some(FlowRegionSpec::Grid) => grid_points,
-                Some(FlowRegionSpec::PlaneZ(_)) => cells[0].saturating_mul(cells[1]),
-                None => 0,
-            };
-            (grid_points.saturating_mul(BYTES_PER_FCM_CELL), flow_nodes)
+    let backend = backend_memory(scene);
+    let hydrodynamics = backend.bytes;
+    let flow_nodes = match (backend.grid, scene.flow.as_ref().map(|f| &f.region)) {
+        (Some(cells), Some(FlowRegionSpec::Grid)) => {
+            cells.iter().fold(1u64, |n, &c| n.saturating_mul(c))
         }
-        _ => (0, 0),
+        (Some(cells), Some(FlowRegionSpec::PlaneZ(_))) => cells[0].saturating_mul(cells[1]),
+        _ => 0,
     };
     // Held pillars: M_pp and its inverse, 6P x 6P each.
     let pillar_block = 2 * (6 * scene.pillars.len() as u64).pow(2) * 8;

@@ -21,6 +21,16 @@ pub struct FlowField {
     pub nodes: Vec<([usize; 3], [f64; 3])>,
 }
 
+/// What a backend will allocate for a scene, known before it is built (for the memory
+/// check that runs before any allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MemoryEstimate {
+    /// Bytes of the backend's own workspace (grids, spectra, scratch), saturating.
+    pub bytes: u64,
+    /// Nodes per axis of the grid its flow field is sampled on, for a backend with one.
+    pub grid: Option<[u64; 3]>,
+}
+
 /// Loads on every particle of one mobility solve, in the engine's fixed particle order.
 #[derive(Debug, Clone, Copy)]
 pub struct Loads<'a> {

@@ -1,6 +1,7 @@
 //! The one hydrodynamics seam: `wormsim check` prints the report of the backend the
 //! engine builds for the scene (every particle radius with its count and spreading
-//! mode, the same grid) for every FCM scene shipped in `scenes/`; the backend's inner
+//! mode, the same grid) for every FCM scene shipped in `scenes/`, and the backend's static
+//! memory estimate is for the grid it then builds; the backend's inner
 //! solve reaches the step's diagnostics, and a stresslet solve stopped at its iteration
 //! limit fails the step with an error naming the stresslet solve.
 
@@ -10,7 +11,7 @@ use common::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use wormsim::Simulation;
-use wormsim::hydrodynamics::particle_radii;
+use wormsim::hydrodynamics::{Fcm, backend_memory, particle_radii};
 use wormsim::resources::Hydrodynamics;
 use wormsim::scene::schema::HydrodynamicsSpec;
 
@@ -60,6 +61,19 @@ fn check_prints_the_fcm_report_of_the_backend_the_engine_builds() {
         let simulation = Simulation::new(&resolved).unwrap();
         let built = simulation.world().resource::<Hydrodynamics>().0.report();
         assert_eq!(Some(printed.clone()), built, "{}", path.display());
+        let HydrodynamicsSpec::Fcm(settings) = &resolved.scene.hydrodynamics else {
+            unreachable!()
+        };
+        let edges = resolved.periodic_box.unwrap();
+        let fcm = Fcm::new(
+            settings,
+            resolved.viscosity,
+            edges,
+            &particle_radii(&resolved),
+        );
+        let cells = fcm.unwrap().cells().map(|c| c as u64);
+        let estimate = backend_memory(&resolved);
+        assert_eq!(estimate.grid, Some(cells), "{}", path.display());
         // Every particle (beads, spheres, pillars) is counted under its radius.
         let radii = particle_radii(&resolved);
         let mut distinct = radii.clone();

@@ -28,7 +28,9 @@ pub use settings::{ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
-use crate::mobility::{FlowField, Loads, Mobility, MobilityError, Motion, SolveStats, check_loads};
+use crate::mobility::{
+    FlowField, Loads, MemoryEstimate, Mobility, MobilityError, Motion, SolveStats, check_loads,
+};
 use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
@@ -212,12 +214,30 @@ pub struct Fcm {
     pending: SolveStats,
 }
 
-/// The grid cells (x, y, z) `Fcm::new` would choose, without building anything: for
-/// memory estimates before a run. Settings that `Fcm::new` rejects (reported by `check`)
-/// are estimated with the exact method's grid.
-pub fn planned_cells(settings: &FcmSettings, box_lengths: [f64; 3], a_min: f64) -> [usize; 3] {
+/// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
+/// (57.8 MiB for 160 x 160 x 45 points).
+const BYTES_PER_CELL: u64 = 56;
+
+/// What `Fcm::new` would allocate for this box and these particle radii, from the grid
+/// it would choose, without building anything: for the memory check before a run.
+/// Settings that `Fcm::new` rejects (reported by `check`) are estimated with the exact
+/// method's grid.
+pub fn estimated_memory(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    radii: &[f64],
+) -> MemoryEstimate {
+    let a_min = radii.iter().copied().fold(f64::INFINITY, f64::min);
     let fast = fast_plan(settings, box_lengths, a_min).ok().flatten();
-    physical_grid(settings, fast.as_ref(), box_lengths, a_min).cells
+    let cells = physical_grid(settings, fast.as_ref(), box_lengths, a_min)
+        .cells
+        .map(|c| c as u64);
+    // Saturating: a huge box must give a huge estimate, not a wrapped small one.
+    let grid_points = cells.iter().fold(1u64, |n, &c| n.saturating_mul(c));
+    MemoryEstimate {
+        bytes: grid_points.saturating_mul(BYTES_PER_CELL),
+        grid: Some(cells),
+    }
 }
 
 /// Whether `Fcm::new` would accept these settings for this box and smallest radius (the
