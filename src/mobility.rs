@@ -7,9 +7,29 @@
 
 use crate::Vec3;
 pub use crate::scene::schema::InitialJacobianSpec;
-pub use crate::systems::hydro::fcm::FlowField;
 use nalgebra::DMatrix;
 use thiserror::Error;
+
+/// The fluid velocity at grid nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowField {
+    /// Cells per axis (x, y, z).
+    pub cells: [usize; 3],
+    /// Grid spacing per axis: node (i, j, k) sits at (i dx, j dy, k dz).
+    pub spacing: [f64; 3],
+    /// Each sampled node's indices and velocity, in (i, j, k) order.
+    pub nodes: Vec<([usize; 3], [f64; 3])>,
+}
+
+/// What a backend will allocate for a scene, known before it is built (for the memory
+/// check that runs before any allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MemoryEstimate {
+    /// Bytes of the backend's own workspace (grids, spectra, scratch), saturating.
+    pub bytes: u64,
+    /// Nodes per axis of the grid its flow field is sampled on, for a backend with one.
+    pub grid: Option<[u64; 3]>,
+}
 
 /// Loads on every particle of one mobility solve, in the engine's fixed particle order.
 #[derive(Debug, Clone, Copy)]
