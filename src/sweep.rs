@@ -184,20 +184,10 @@ fn submit_array(plan: &Plan, options: &SlurmOptions) -> u8 {
 /// Split a `--set` value list at its top-level commas: `[1, 2]`, `Wave((a: 1, b: 2))`
 /// and `"a,b"` stay whole.
 pub fn split_values(text: &str) -> Vec<&str> {
-    let (mut depth, mut in_string, mut escaped, mut start) = (0i64, false, false, 0);
+    let (mut depth, mut start) = (0i64, 0);
     let mut parts = Vec::new();
-    for (i, c) in text.char_indices() {
-        if in_string {
-            match c {
-                _ if escaped => escaped = false,
-                '\\' => escaped = true,
-                '"' => in_string = false,
-                _ => {}
-            }
-            continue;
-        }
+    for (i, c) in overrides::unquoted_chars(text) {
         match c {
-            '"' => in_string = true,
             '(' | '[' | '{' => depth += 1,
             ')' | ']' | '}' => depth -= 1,
             ',' if depth == 0 => {

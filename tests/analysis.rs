@@ -10,21 +10,13 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const LATTICE_SCENE: &str = r#"Scene(
-    name: "tiny_lattice",
-    worms: [(beads: 6, bending: WormNumber(20.0),
-             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
-             placement: (head: (5.0, 20.0, 0.0), heading_degrees: 0.0))],
-    periodic_box: (40.0, 40.0, 4.16),
-    pillars: [
-        At(center: (10.0, 10.0, 0.0), radius: 2.0),
-        At(center: (30.0, 10.0, 0.0), radius: 2.0),
-        At(center: (10.0, 30.0, 0.0), radius: 2.0),
-        At(center: (30.0, 30.0, 0.0), radius: 2.0),
-    ],
-    hydrodynamics: Rpy,
-    time: (step: StepsPerPeriod(60), duration: Periods(3.0)),
-)"#;
+/// `tests/scenes/tiny_lattice.ron`.
+fn lattice_scene() -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/tiny_lattice.ron"),
+    )
+    .unwrap()
+}
 
 const FREE_SCENE: &str = r#"Scene(
     name: "tiny_free",
@@ -153,7 +145,7 @@ fn decode_png(path: &Path) -> (u32, u32, bool) {
 fn lattice_run_is_analysed_and_rendered() {
     let dir = scratch("analysis_lattice");
     let run = dir.join("run");
-    run_scene(LATTICE_SCENE, &dir, &run);
+    run_scene(&lattice_scene(), &dir, &run);
     let dissipation = read_f64(&run.join("steps"), &["dissipation"]).remove(0);
     assert_eq!(dissipation.len(), 180);
     let largest = dissipation.iter().copied().fold(0.0, f64::max);
@@ -233,7 +225,7 @@ fn free_swimmer_speed_and_efficiency() {
 fn sweep_root_gives_a_row_per_run_with_its_field() {
     let root = scratch("analysis_sweep");
     for a in ["1", "2"] {
-        run_scene(LATTICE_SCENE, &root, &root.join(format!("a={a}")));
+        run_scene(&lattice_scene(), &root, &root.join(format!("a={a}")));
     }
     let (code, text) = wormsim(&["analyze", root.to_str().unwrap()]);
     assert_eq!(code, 0, "{text}");

@@ -14,22 +14,17 @@ use wormsim::render::picture::Picture;
 use wormsim::render::runs::{Beads, outline_picture};
 use wormsim::render::style::BEAD;
 
-const SCENE: &str = r#"Scene(
-    name: "tiny_lattice",
-    worms: [(beads: 6, bending: WormNumber(20.0),
-             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
-             placement: (head: (5.0, 20.0, 0.0), heading_degrees: 0.0))],
-    periodic_box: (40.0, 40.0, 4.16),
-    pillars: [
-        At(center: (10.0, 10.0, 0.0), radius: 2.0),
-        At(center: (30.0, 10.0, 0.0), radius: 2.0),
-        At(center: (10.0, 30.0, 0.0), radius: 2.0),
-        At(center: (30.0, 30.0, 0.0), radius: 2.0),
-    ],
-    hydrodynamics: Rpy,
-    time: (step: StepsPerPeriod(60), duration: Periods(3.0)),
-    output: (frame_interval: Steps(6)),
-)"#;
+/// `tests/scenes/tiny_lattice.ron` with a frame every 6 steps.
+fn lattice_scene() -> String {
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/tiny_lattice.ron"),
+    )
+    .unwrap()
+    .replace(
+        "hydrodynamics: Rpy,",
+        "hydrodynamics: Rpy,\n    output: (frame_interval: Steps(6)),",
+    )
+}
 /// Frames of the run: 180 steps, one every 6, and the initial one.
 const FRAMES: usize = 31;
 /// Movie frame side.
@@ -53,7 +48,7 @@ fn lattice_run(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let scene = dir.join("scene.ron");
-    std::fs::write(&scene, SCENE).unwrap();
+    std::fs::write(&scene, lattice_scene()).unwrap();
     let run = dir.join("run");
     let (code, text) = wormsim(
         &[

@@ -212,9 +212,21 @@ fn check_one_value(value: &str) -> Result<(), String> {
             e.code
         ));
     }
+    let mut previous = None;
+    for (i, c) in unquoted_chars(value) {
+        if (c == '/' || c == '*') && previous == Some((i.wrapping_sub(1), '/')) {
+            return Err(format!("`{value}` holds a comment; give the value alone"));
+        }
+        previous = Some((i, c));
+    }
+    Ok(())
+}
+
+/// The characters of RON text outside its string literals (quotes included in what is
+/// skipped), with their byte offsets: what a scan for punctuation may look at.
+pub fn unquoted_chars(text: &str) -> impl Iterator<Item = (usize, char)> + '_ {
     let (mut in_string, mut escaped) = (false, false);
-    let mut previous = ' ';
-    for c in value.chars() {
+    text.char_indices().filter(move |&(_, c)| {
         if in_string {
             match c {
                 _ if escaped => escaped = false,
@@ -222,14 +234,14 @@ fn check_one_value(value: &str) -> Result<(), String> {
                 '"' => in_string = false,
                 _ => {}
             }
+            false
         } else if c == '"' {
             in_string = true;
-        } else if previous == '/' && (c == '/' || c == '*') {
-            return Err(format!("`{value}` holds a comment; give the value alone"));
+            false
+        } else {
+            true
         }
-        previous = c;
-    }
-    Ok(())
+    })
 }
 
 /// Why overrides could not be applied, or the scene they make does not load.
