@@ -59,8 +59,13 @@ pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String>
                 .periodic_box
                 .ok_or_else(|| "Fcm needs a periodic_box".to_string())?;
             Box::new(
-                Fcm::new(settings, scene.viscosity, edges, &particle_radii(scene))
-                    .map_err(|e| e.to_string())?,
+                Fcm::new(
+                    &settings.tied_to(scene.scene.solver.kinematic_tolerance),
+                    scene.viscosity,
+                    edges,
+                    &particle_radii(scene),
+                )
+                .map_err(|e| e.to_string())?,
             )
         }
     })

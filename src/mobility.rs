@@ -150,6 +150,16 @@ pub enum MobilityError {
     },
 }
 
+/// A backend's warm start: the inner unknowns of its last solve and the radii of the
+/// particles they belong to.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct WarmState {
+    /// Radii of the particles of the solve, in order.
+    pub radii: Vec<f64>,
+    /// The inner unknowns (FCM: 5 stresslet coordinates per particle).
+    pub unknowns: Vec<f64>,
+}
+
 /// Work a backend's own iterative solves took (FCM's stresslet conjugate gradients),
 /// summed over the solves since it was last taken; zero for direct backends.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -185,6 +195,23 @@ pub trait Mobility: Send + Sync {
     fn take_solve_stats(&mut self) -> SolveStats {
         SolveStats::default()
     }
+
+    /// Relative accuracy of one solve's motion: 0 for a backend whose solve is a fixed
+    /// linear map of the loads to round-off, the inner tolerance for one that iterates
+    /// (FCM's stresslets). The held-pillar iteration stops at a slip tied to it.
+    fn solve_tolerance(&self) -> f64 {
+        0.0
+    }
+
+    /// What the next solve starts from besides the loads (FCM's stresslets of the last
+    /// solve, its warm start), so that a restored run continues exactly; None when the
+    /// backend keeps nothing between solves.
+    fn warm_state(&self) -> Option<WarmState> {
+        None
+    }
+
+    /// Restore what `warm_state` returned (a state of other particles is ignored).
+    fn set_warm_state(&mut self, _state: &WarmState) {}
 
     /// Solve the mobility problem, overwriting `motion` (resized to the particle count).
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError>;

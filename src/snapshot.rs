@@ -8,7 +8,9 @@ use crate::Vec3;
 use crate::arrays::{History, SolverArrays};
 use crate::components::{AngularVelocity, Multipliers, ParticleIndex, Position, Tangent, Velocity};
 use crate::engine::Simulation;
-use crate::mobility::Motion;
+use crate::hydrodynamics::PillarHold;
+use crate::mobility::{Motion, WarmState};
+use crate::resources::Hydrodynamics;
 use crate::resources::SimClock;
 use crate::systems::implicit::JacobianCache;
 use nalgebra::DMatrix;
@@ -70,6 +72,21 @@ pub struct Snapshot {
     pub multiplier_history: Vec<Vec<Vec<[f64; 3]>>>,
     /// The implicit scheme's cached inverse Jacobian, if any.
     pub jacobian: Option<JacobianState>,
+    /// What the next mobility solve starts from (absent in older snapshots).
+    #[serde(default)]
+    pub hydrodynamics: Option<HydrodynamicsState>,
+}
+
+/// The hydrodynamics' warm start: the backend's inner unknowns of its last solve (FCM's
+/// stresslets) and the held pillars' last loads, which seed the next held solve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HydrodynamicsState {
+    /// The backend's warm start, if it keeps one.
+    pub warm: Option<WarmState>,
+    /// The force each held pillar exerted on the fluid in the last solve.
+    pub pillar_forces: Vec<[f64; 3]>,
+    /// The torque each held pillar exerted on the fluid in the last solve.
+    pub pillar_torques: Vec<[f64; 3]>,
 }
 
 /// A snapshot does not fit the simulation it is restored into.
@@ -135,6 +152,15 @@ impl Simulation {
                         .iter()
                         .map(|(range, m)| (range.start, range.len(), m.as_slice().to_vec()))
                         .collect(),
+                })
+            },
+            hydrodynamics: {
+                let warm = world.resource::<Hydrodynamics>().0.warm_state();
+                let hold = world.get_resource::<PillarHold>();
+                (warm.is_some() || hold.is_some()).then(|| HydrodynamicsState {
+                    warm,
+                    pillar_forces: hold.map(|h| plain(&h.forces)).unwrap_or_default(),
+                    pillar_torques: hold.map(|h| plain(&h.torques)).unwrap_or_default(),
                 })
             },
         }
@@ -225,6 +251,24 @@ impl Simulation {
             arrays.worms.clone()
         };
         *world.resource_mut::<JacobianCache>() = cache;
+        if let Some(state) = &snapshot.hydrodynamics {
+            if let Some(warm) = &state.warm {
+                world.resource_mut::<Hydrodynamics>().0.set_warm_state(warm);
+            }
+            if let Some(mut hold) = world.get_resource_mut::<PillarHold>() {
+                let count = hold.len();
+                let found = state.pillar_forces.len().min(state.pillar_torques.len());
+                if state.pillar_forces.len() != count || state.pillar_torques.len() != count {
+                    return Err(SnapshotMismatch {
+                        what: "held pillar loads",
+                        expected: count,
+                        found,
+                    });
+                }
+                hold.forces = vectors(&state.pillar_forces);
+                hold.torques = vectors(&state.pillar_torques);
+            }
+        }
         for (layout, history) in worms.iter().zip(&snapshot.multiplier_history) {
             if let Some(mut multipliers) = world.get_mut::<Multipliers>(layout.entity) {
                 multipliers.history = history.iter().map(|h| vectors(h)).collect();

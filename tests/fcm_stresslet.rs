@@ -21,7 +21,7 @@ const ETA: f64 = 1.0;
 fn rigid(tolerance: f64) -> FcmSettings {
     FcmSettings {
         stresslets: true,
-        stresslet_tolerance: tolerance,
+        stresslet_tolerance: Some(tolerance),
         stresslet_warm_start: false,
         ..FcmSettings::default()
     }

@@ -6,7 +6,12 @@
 //! pillars unloaded, which gives their slip V_p = M_pw F, and one with the loads
 //! F_p = -M_pp^{-1} V_p that cancel it. Backends whose pillar block depends on the other
 //! particles (FCM with stresslets) take further corrections of the same kind until the
-//! slip is below [`SLIP_TOLERANCE`] of the fastest particle's speed.
+//! slip is below [`SLIP_TOLERANCE`] of the fastest particle's speed, or, for a backend
+//! whose solve is itself accurate only to a tolerance (stresslets), below
+//! [`SLIP_PER_SOLVE_TOLERANCE`] times that tolerance: a tighter slip would be below the
+//! solve's own error. Such a backend's held solve also starts from the last solve's
+//! pillar loads, so that a constraint iterate close to the last one is often held by
+//! its first solve.
 
 use crate::Vec3;
 use crate::components::{Fixed, Holding};
@@ -21,6 +26,9 @@ use nalgebra::{DMatrix, DVector};
 /// Accept the held pillars when max(|V_p|, |Omega_p| R_p) is below this fraction of the
 /// fastest moving particle's speed.
 pub const SLIP_TOLERANCE: f64 = 1e-10;
+
+/// The held slip allowed per unit of the backend's own solve tolerance.
+pub const SLIP_PER_SOLVE_TOLERANCE: f64 = 0.3;
 
 /// Backend solves allowed per held solve (the first, unloaded one included).
 const MAX_SOLVES: usize = 8;
@@ -121,7 +129,14 @@ impl PillarHold {
         if self.inverse.is_some() {
             return Ok(());
         }
-        let matrix = assemble_mobility(backend, &self.centres, &self.radii)?;
+        // The unit-load solves of the pillars alone must not replace the warm start of
+        // the solves of every particle (a resumed run builds M_pp again mid-run).
+        let warm = backend.warm_state();
+        let matrix = assemble_mobility(backend, &self.centres, &self.radii);
+        if let Some(warm) = &warm {
+            backend.set_warm_state(warm);
+        }
+        let matrix = matrix?;
         let symmetric = (&matrix + matrix.transpose()) * 0.5;
         let inverse =
             symmetric
@@ -150,8 +165,11 @@ impl PillarHold {
         self.all_radii.clear();
         self.all_radii.extend_from_slice(loads.radii);
         self.all_radii.extend_from_slice(&self.radii);
-        self.forces.fill(Vec3::zeros());
-        self.torques.fill(Vec3::zeros());
+        let tolerance = SLIP_TOLERANCE.max(SLIP_PER_SOLVE_TOLERANCE * backend.solve_tolerance());
+        if tolerance == SLIP_TOLERANCE {
+            self.forces.fill(Vec3::zeros());
+            self.torques.fill(Vec3::zeros());
+        }
         let mut solves = 0;
         loop {
             self.all_forces.clear();
@@ -180,7 +198,7 @@ impl PillarHold {
                 })
                 .fold(0.0, f64::max);
             self.relative_slip = if speed > 0.0 { slip / speed } else { slip };
-            if slip == 0.0 || slip <= SLIP_TOLERANCE * speed {
+            if slip == 0.0 || slip <= tolerance * speed {
                 break;
             }
             if solves == MAX_SOLVES {

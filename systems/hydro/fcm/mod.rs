@@ -24,12 +24,15 @@ pub use fast::FastPlan;
 pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
 pub use report::{FastReport, FcmReport, RadiusReport};
-pub use settings::{ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings};
+pub use settings::{
+    ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings, STRESSLET_TOLERANCE_PER_KINEMATIC,
+};
 pub use transform::RealFft3d;
 
 use crate::Vec3;
 use crate::mobility::{
-    FlowField, Loads, MemoryEstimate, Mobility, MobilityError, Motion, SolveStats, check_loads,
+    FlowField, Loads, MemoryEstimate, Mobility, MobilityError, Motion, SolveStats, WarmState,
+    check_loads,
 };
 use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
@@ -395,7 +398,10 @@ impl Fcm {
                     ..r.clone()
                 })
                 .collect(),
-            stresslets: self.settings.stresslets,
+            stresslets: self
+                .settings
+                .stresslets
+                .then(|| self.settings.effective_stresslet_tolerance()),
             spread_points: self
                 .particles
                 .grid_stencils
@@ -677,8 +683,11 @@ impl Fcm {
                 *rhs = -v;
             }
         }
-        self.cg
-            .begin(self.settings.stresslet_tolerance, scale2.sqrt(), warm);
+        self.cg.begin(
+            self.settings.effective_stresslet_tolerance(),
+            scale2.sqrt(),
+            warm,
+        );
         while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
         {
             for p in 0..n {
@@ -781,6 +790,31 @@ impl Mobility for Fcm {
         std::mem::take(&mut self.pending)
     }
 
+    fn solve_tolerance(&self) -> f64 {
+        if self.settings.stresslets {
+            self.settings.effective_stresslet_tolerance()
+        } else {
+            0.0
+        }
+    }
+
+    fn warm_state(&self) -> Option<WarmState> {
+        (self.settings.stresslets && self.cg_has_solution).then(|| WarmState {
+            radii: self.particles.radii.clone(),
+            unknowns: self.cg.solution().to_vec(),
+        })
+    }
+
+    fn set_warm_state(&mut self, state: &WarmState) {
+        if !self.settings.stresslets || state.unknowns.len() != PER_PARTICLE * state.radii.len() {
+            return;
+        }
+        if self.match_radii(&state.radii).is_ok() {
+            self.cg.set_solution(&state.unknowns);
+            self.cg_has_solution = true;
+        }
+    }
+
     fn flow_field(
         &mut self,
         loads: &Loads<'_>,
@@ -819,7 +853,7 @@ impl Mobility for Fcm {
                     solve: "stresslet",
                     iterations: self.stats.stresslet_iterations,
                     residual: self.stats.stresslet_residual,
-                    tolerance: self.settings.stresslet_tolerance,
+                    tolerance: self.settings.effective_stresslet_tolerance(),
                 });
             }
         }

@@ -43,7 +43,8 @@ pub struct FcmReport {
     /// The fast split, None for the exact method.
     pub fast: Option<FastReport>,
     pub radii: Vec<RadiusReport>,
-    pub stresslets: bool,
+    /// The stresslet tolerance in force, None without stresslets.
+    pub stresslets: Option<f64>,
     /// Grid points and Fourier modes touched when every particle is spread once (the
     /// same count again is read back).
     pub spread_points: usize,
@@ -111,11 +112,10 @@ impl fmt::Display for FcmReport {
             "  spreading    {} grid points and {} Fourier modes per spread",
             self.spread_points, self.spread_modes
         )?;
-        writeln!(
-            f,
-            "  stresslets   {}",
-            if self.stresslets { "on" } else { "off" }
-        )?;
+        match self.stresslets {
+            Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:e}")?,
+            None => writeln!(f, "  stresslets   off")?,
+        }
         writeln!(
             f,
             "  blocks       {} slab, {} plane",

@@ -59,8 +59,10 @@ pub struct FcmSettings {
     /// Relative residual at which the stresslet conjugate-gradient iteration stops: the
     /// preconditioned norm of the remaining Xi-weighted strain rate over the larger of its
     /// first value and the strain-rate scale of the motion (|V_p|/a_p and |Omega_p| of
-    /// the solve without stresslets). Default: 1e-6.
-    pub stresslet_tolerance: f64,
+    /// the solve without stresslets). None (default): tied to the constraint solve,
+    /// [`STRESSLET_TOLERANCE_PER_KINEMATIC`] times the solver's `kinematic_tolerance`
+    /// (1e-5 at its default 1e-7; docs/fcm.md section 4 says why that suffices).
+    pub stresslet_tolerance: Option<f64>,
     /// Most conjugate-gradient iterations (each one Stokes solve) per mobility solve.
     /// Default: 100.
     pub stresslet_max_iterations: usize,
@@ -68,11 +70,20 @@ pub struct FcmSettings {
     /// same particles): they are spread with the forces and torques in the first Stokes
     /// solve, so the warm start costs nothing, and consecutive solves of a constraint
     /// iteration or a step need fewer iterations. The result then depends on the previous
-    /// solve at the level of `stresslet_tolerance`, which the held-pillar iteration (slip
-    /// tolerance 1e-10, far below it) does not tolerate: with held pillars it stalls at a
-    /// slip of about 1e-8. Default: false (every solve the same map).
+    /// solve at the level of `stresslet_tolerance` (the held-pillar iteration's slip
+    /// tolerance follows it; restarts carry the warm start, so they stay bit-identical).
+    /// Default: true.
     pub stresslet_warm_start: bool,
 }
+
+/// The stresslet tolerance per unit of the constraint solve's kinematic tolerance, when
+/// the scene leaves it to the solver: the motion's error is then far below what the
+/// kinematic residuals resolve (docs/fcm.md section 4).
+pub const STRESSLET_TOLERANCE_PER_KINEMATIC: f64 = 100.0;
+
+/// The kinematic tolerance that a backend built outside a scene ties its stresslet
+/// tolerance to (the solver's default).
+const DEFAULT_KINEMATIC_TOLERANCE: f64 = 1e-7;
 
 impl Default for FcmSettings {
     fn default() -> Self {
@@ -85,9 +96,9 @@ impl Default for FcmSettings {
             gaussian_tolerance: 1e-7,
             fourier_spreading: true,
             stresslets: false,
-            stresslet_tolerance: 1e-6,
+            stresslet_tolerance: None,
             stresslet_max_iterations: 100,
-            stresslet_warm_start: false,
+            stresslet_warm_start: true,
         }
     }
 }
@@ -195,6 +206,24 @@ impl FcmError {
 }
 
 impl FcmSettings {
+    /// These settings with an unset stresslet tolerance tied to `kinematic_tolerance`.
+    pub fn tied_to(&self, kinematic_tolerance: f64) -> Self {
+        Self {
+            stresslet_tolerance: Some(
+                self.stresslet_tolerance
+                    .unwrap_or(STRESSLET_TOLERANCE_PER_KINEMATIC * kinematic_tolerance),
+            ),
+            ..self.clone()
+        }
+    }
+
+    /// The stresslet tolerance in force: the set one, or the one tied to the solver's
+    /// default kinematic tolerance.
+    pub fn effective_stresslet_tolerance(&self) -> f64 {
+        self.stresslet_tolerance
+            .unwrap_or(STRESSLET_TOLERANCE_PER_KINEMATIC * DEFAULT_KINEMATIC_TOLERANCE)
+    }
+
     /// Check every field, returning the first offending value.
     pub fn validate(&self) -> Result<(), FcmError> {
         let f = self.grid_spacing_factor;
@@ -210,8 +239,9 @@ impl FcmSettings {
         if !(t > 0.0 && t < 1.0) {
             return Err(FcmError::GaussianTolerance(t));
         }
-        let s = self.stresslet_tolerance;
-        if !(s.is_finite() && s > 0.0) {
+        if let Some(s) = self.stresslet_tolerance
+            && !(s.is_finite() && s > 0.0)
+        {
             return Err(FcmError::StressletTolerance(s));
         }
         if self.stresslet_max_iterations == 0 {

@@ -130,6 +130,12 @@ impl Pcg {
         &self.x
     }
 
+    /// Replace the current iterate (a restored warm start); `x` must have the
+    /// workspace's length.
+    pub fn set_solution(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+
     /// Take one step given `ap`, the operator applied to `direction()`. Returns the step
     /// length alpha: the iterate moved by alpha times the direction.
     pub fn advance(&mut self, ap: &[f64]) -> f64 {
