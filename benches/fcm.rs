@@ -90,8 +90,9 @@ fn pool(threads: usize) -> rayon::ThreadPool {
         .expect("thread pool")
 }
 
-fn build(case: &Case, settings: &FcmSettings) -> Fcm {
-    Fcm::new(settings, 1.0, case.box_lengths, &case.radii).expect("valid case")
+/// The case's backend, its work split for `threads` workers (the pool it solves in).
+fn build(case: &Case, settings: &FcmSettings, threads: usize) -> Fcm {
+    Fcm::new(settings, 1.0, case.box_lengths, &case.radii, threads).expect("valid case")
 }
 
 /// The fast split at its default accuracy.
@@ -108,7 +109,7 @@ fn lattice_solve(c: &mut Criterion) {
     group.sample_size(20);
     for threads in [1, 2] {
         let pool = pool(threads);
-        let mut fcm = pool.install(|| build(&case, &fast()));
+        let mut fcm = build(&case, &fast(), threads);
         let mut motion = Motion::default();
         if threads == 1 {
             eprintln!("{}", fcm.report());
@@ -125,7 +126,7 @@ fn lattice_solve(c: &mut Criterion) {
         };
         for threads in [1, 2] {
             let pool = pool(threads);
-            let mut fcm = pool.install(|| build(&case, &settings));
+            let mut fcm = build(&case, &settings, threads);
             let mut motion = Motion::default();
             if threads == 1 && !stresslets {
                 eprintln!("{}", fcm.report());
@@ -177,7 +178,7 @@ fn grid_scaling(c: &mut Criterion) {
     for cells in [64usize, 96, 128, 192] {
         // dx = 0.3 a: the default rule for unit beads gives exactly `cells`.
         let case = beads(10, 0.3 * cells as f64);
-        let mut fcm = pool.install(|| build(&case, &FcmSettings::default()));
+        let mut fcm = build(&case, &FcmSettings::default(), pool.current_num_threads());
         assert_eq!(fcm.cells(), [cells; 3]);
         let mut motion = Motion::default();
         group.throughput(Throughput::Elements((cells * cells * cells) as u64));
@@ -196,14 +197,14 @@ fn particle_scaling(c: &mut Criterion) {
         let case = beads(count, 0.3 * 96.0);
         // The fast split's pair corrections are all-pairs (no cell list yet): up to 1000.
         if count <= 1000 {
-            let mut fcm = pool.install(|| build(&case, &fast()));
+            let mut fcm = build(&case, &fast(), pool.current_num_threads());
             eprintln!("fast, {count} beads: {:?}", fcm.report().cells);
             let mut motion = Motion::default();
             group.bench_function(BenchmarkId::new("fast", count), |b| {
                 pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
             });
         }
-        let mut fcm = pool.install(|| build(&case, &FcmSettings::default()));
+        let mut fcm = build(&case, &FcmSettings::default(), pool.current_num_threads());
         let report = fcm.report();
         // Kernel-point writes per solve: every point of every stencil is spread once and
         // read back once.

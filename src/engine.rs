@@ -1,7 +1,11 @@
 //! The simulation: a bevy_ecs `World` built from a resolved scene (bead, worm and pillar
 //! entities; clock, fluid, solver and backend resources) and the step schedule that
 //! advances it. This is the library's entry point for running, inspecting and extending
-//! a scene: `Simulation::add_systems` puts a user's system into a named stage.
+//! a scene: `Simulation::add_systems` puts a user's system into a named stage. A
+//! simulation owns its worker pool (the [`Workers`] resource), sized by the thread count
+//! it is built with (`Simulation::with_threads`; one per core by default): the backend
+//! is built for that count and its solves run inside that pool, never on rayon's global
+//! one.
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
@@ -22,6 +26,7 @@ use crate::systems::hydro::pillars::PillarHold;
 use crate::systems::implicit::{ImplicitStep, JacobianCache};
 use crate::systems::prepare::gather_configuration;
 use crate::systems::solve::ConstraintProgress;
+use crate::threads::{WorkerPool, default_threads};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use bevy_ecs::system::ScheduleSystem;
@@ -39,6 +44,14 @@ pub enum BuildError {
     /// same data in no defined order).
     #[error("schedule: {0}")]
     Schedule(String),
+    /// The worker pool cannot be built with this many threads.
+    #[error("threads = {threads}: {reason}")]
+    Threads {
+        /// The count asked for.
+        threads: usize,
+        /// Why it cannot be used.
+        reason: String,
+    },
 }
 
 /// The accepted state of the beads and spheres in particle order (worms' beads head
@@ -61,16 +74,37 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Build the world for `scene` with its hydrodynamics backend.
+    /// Build the world for `scene` with its hydrodynamics backend, on
+    /// [`default_threads`] workers (one per core this process may use).
     pub fn new(scene: &ResolvedScene) -> Result<Self, BuildError> {
-        let backend = build_backend(scene).map_err(BuildError::Hydrodynamics)?;
-        Self::with_backend(scene, backend)
+        Self::with_threads(scene, default_threads())
     }
 
-    /// Build the world for `scene` with a backend of the caller's choosing.
+    /// Build the world for `scene` with its hydrodynamics backend, on `threads` workers
+    /// (between 1 and [`crate::threads::max_threads`]). The results do not depend on
+    /// the count.
+    pub fn with_threads(scene: &ResolvedScene, threads: usize) -> Result<Self, BuildError> {
+        let pool = worker_pool(threads)?;
+        let backend = pool
+            .install(|| build_backend(scene, threads))
+            .map_err(BuildError::Hydrodynamics)?;
+        Self::build(scene, backend, pool)
+    }
+
+    /// Build the world for `scene` with a backend of the caller's choosing, on `threads`
+    /// workers.
     pub fn with_backend(
         scene: &ResolvedScene,
         backend: Box<dyn Mobility>,
+        threads: usize,
+    ) -> Result<Self, BuildError> {
+        Self::build(scene, backend, worker_pool(threads)?)
+    }
+
+    fn build(
+        scene: &ResolvedScene,
+        backend: Box<dyn Mobility>,
+        pool: WorkerPool,
     ) -> Result<Self, BuildError> {
         let mut world = World::new();
         let solver = &scene.scene.solver;
@@ -97,6 +131,7 @@ impl Simulation {
                 .unwrap_or_else(|| backend.default_jacobian_reuse_steps()),
         });
         world.insert_resource(Hydrodynamics(backend));
+        world.insert_resource(Workers(pool));
         world.insert_resource(StepDiagnostics::default());
         world.insert_resource(Failure::default());
         world.insert_resource(ConstraintProgress::default());
@@ -412,6 +447,11 @@ impl Simulation {
         &mut self.world
     }
 
+    /// The number of workers its backend solves on.
+    pub fn threads(&self) -> usize {
+        self.world.resource::<Workers>().0.threads()
+    }
+
     /// The clock.
     pub fn clock(&self) -> SimClock {
         *self.world.resource::<SimClock>()
@@ -463,4 +503,9 @@ impl Simulation {
         }
         state
     }
+}
+
+/// The pool of `threads` workers, or the error naming the count.
+fn worker_pool(threads: usize) -> Result<WorkerPool, BuildError> {
+    WorkerPool::new(threads).map_err(|reason| BuildError::Threads { threads, reason })
 }

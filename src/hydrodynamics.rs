@@ -45,9 +45,10 @@ pub fn backend_memory(scene: &ResolvedScene) -> MemoryEstimate {
     }
 }
 
-/// The backend `scene.hydrodynamics` names, for the scene's particles; the error says
-/// what the scene lacks.
-pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String> {
+/// The backend `scene.hydrodynamics` names, for the scene's particles, its parallel work
+/// sized for `threads` workers (the pool it will solve in); the error says what the
+/// scene lacks.
+pub fn build_backend(scene: &ResolvedScene, threads: usize) -> Result<Box<dyn Mobility>, String> {
     Ok(match &scene.scene.hydrodynamics {
         HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
         HydrodynamicsSpec::Rpy => {
@@ -59,8 +60,14 @@ pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String>
                 .periodic_box
                 .ok_or_else(|| "Fcm needs a periodic_box".to_string())?;
             Box::new(
-                Fcm::new(settings, scene.viscosity, edges, &particle_radii(scene))
-                    .map_err(|e| e.to_string())?,
+                Fcm::new(
+                    settings,
+                    scene.viscosity,
+                    edges,
+                    &particle_radii(scene),
+                    threads,
+                )
+                .map_err(|e| e.to_string())?,
             )
         }
     })

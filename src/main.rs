@@ -259,8 +259,8 @@ fn main() -> ExitCode {
             out,
             threads,
             force,
-        } => match set_threads(threads) {
-            Ok(()) => execute(run::resume(&out, force, None), &out),
+        } => match thread_count(threads) {
+            Ok(threads) => execute(run::resume(&out, force, threads, None), &out),
             Err(code) => code,
         },
     }
@@ -364,7 +364,7 @@ fn describe(scene: &ResolvedScene) -> String {
     // the scene fits.
     match memory::check_memory(scene, false) {
         Err(_) => lines.push("hydrodynamics: not built (the scene does not fit in memory)".into()),
-        Ok(()) => match hydrodynamics::build_backend(scene) {
+        Ok(()) => match hydrodynamics::build_backend(scene, wormsim::threads::default_threads()) {
             Ok(backend) => lines.extend(backend.report()),
             Err(e) => lines.push(format!("hydrodynamics: {e}")),
         },
@@ -387,7 +387,15 @@ fn emit(text: &str, success: ExitCode) -> ExitCode {
 }
 
 fn validate(full: bool) -> ExitCode {
-    let rows = wormsim::validate::run_validation(!full);
+    let threads = wormsim::threads::default_threads();
+    let pool = match wormsim::threads::WorkerPool::new(threads) {
+        Ok(pool) => pool,
+        Err(reason) => {
+            wormsim::note!("error: {threads} worker threads: {reason}");
+            return ExitCode::from(RUN_FAILED);
+        }
+    };
+    let rows = wormsim::validate::run_validation(!full, &pool);
     let code = if rows.iter().all(|r| r.passed()) {
         ExitCode::SUCCESS
     } else {
@@ -526,22 +534,13 @@ fn summary_text(scene: &ResolvedScene, summary: &RunSummary, out: &Path) -> Stri
     lines.join("\n")
 }
 
-/// Size rayon's global pool, if asked.
-fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
-    let Some(n) = threads else {
-        return Ok(());
-    };
-    if let Err(message) = wormsim::threads::check(n) {
-        wormsim::note!("error: {message}");
-        return Err(ExitCode::from(BAD_INPUT));
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(n)
-        .build_global()
-        .map_err(|e| {
-            wormsim::note!("error: --threads = {n}: {e}");
-            ExitCode::from(BAD_INPUT)
-        })
+/// The worker-thread count `--threads` asks for (one per core if it names none), checked.
+fn thread_count(threads: Option<usize>) -> Result<usize, ExitCode> {
+    let n = threads.unwrap_or_else(wormsim::threads::default_threads);
+    wormsim::threads::check(n).map_err(|reason| {
+        wormsim::note!("error: --threads = {n}: {reason}");
+        ExitCode::from(BAD_INPUT)
+    })
 }
 
 fn run_scene(
@@ -562,11 +561,12 @@ fn run_scene(
              written; use `wormsim sweep` to run its variants"
         );
     }
-    if let Err(code) = set_threads(threads) {
-        return code;
-    }
+    let threads = match thread_count(threads) {
+        Ok(threads) => threads,
+        Err(code) => return code,
+    };
     let out = out.unwrap_or_else(|| scene.output_directory.clone());
-    execute(run::start(scene, &out, existing, force), &out)
+    execute(run::start(scene, &out, existing, force, threads), &out)
 }
 
 fn report(e: &RunError) -> ExitCode {

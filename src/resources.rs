@@ -1,10 +1,12 @@
 //! The ECS resources: the clock, the fluid and box, the solver settings (with the scene
-//! types they hold), the hydrodynamics backend, per-step diagnostics, the run's failure
-//! slot and the constraint iteration's schedule label. Everything a
+//! types they hold), the hydrodynamics backend and the worker pool its solves run in,
+//! per-step diagnostics, the run's failure slot and the constraint iteration's schedule
+//! label. Everything a
 //! system needs that is not attached to a bead, worm or pillar lives here.
 
 use crate::mobility::Mobility;
 pub use crate::scene::schema::{InitialJacobianSpec, SchemeSpec};
+use crate::threads::WorkerPool;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use std::time::{Duration, Instant};
@@ -87,6 +89,11 @@ pub struct SolverConfig {
 /// The hydrodynamics backend, owned once and reused by every solve.
 #[derive(Resource)]
 pub struct Hydrodynamics(pub Box<dyn Mobility>);
+
+/// The simulation's worker pool, sized by its thread count: the backend's solves (the
+/// `Hydrodynamics` stage, the flow sampling) run inside it, not on rayon's global pool.
+#[derive(Resource, Debug, Clone)]
+pub struct Workers(pub WorkerPool);
 
 /// What the last accepted step cost and how well it converged, summed over its
 /// substeps and over the attempts that failed and were retried (their work is real).

@@ -335,13 +335,14 @@ fn preflight(directory: &Path, scene: &ResolvedScene, force: bool) -> Result<(),
     Ok(())
 }
 
-/// Set up a run of `scene` in `directory`; `existing` says what to do if the directory
-/// already holds a run, `force` skips the memory check.
+/// Set up a run of `scene` in `directory` on `threads` workers; `existing` says what to
+/// do if the directory already holds a run, `force` skips the memory check.
 pub fn start(
     scene: ResolvedScene,
     directory: &Path,
     existing: Existing,
     force: bool,
+    threads: usize,
 ) -> Result<Start, RunError> {
     if holds_run(directory) && existing == Existing::Refuse {
         return Err(RunError::OutputExists(directory.to_path_buf()));
@@ -350,12 +351,14 @@ pub fn start(
     if holds_run(directory) {
         match existing {
             Existing::Refuse => return Err(RunError::OutputExists(directory.to_path_buf())),
-            Existing::Resume => return resume_locked(lock, directory, force, Some(&scene)),
+            Existing::Resume => {
+                return resume_locked(lock, directory, force, threads, Some(&scene));
+            }
             Existing::Overwrite => clear_run(directory)?,
         }
     }
     preflight(directory, &scene, force)?;
-    let mut simulation = Simulation::new(&scene)?;
+    let mut simulation = Simulation::with_threads(&scene, threads)?;
     simulation.attach_output(directory, &scene)?;
     let totals = RunTotals::new(&simulation);
     Ok(Start::Ready(Box::new(Run {
@@ -371,18 +374,19 @@ pub fn start(
 /// Continue the run in `directory` from its checkpoint: the checkpoint's checksum and
 /// every part it counts are verified ([`output::verify`]) before anything is written,
 /// the scene is resolved from the text stored there, files provably written after the
-/// checkpoint are removed, the simulation is restored and the output continues with the
-/// next part of each table. `scene_file` is the scene a `run --resume` named, only to
-/// note whether it differs from the stored one.
+/// checkpoint are removed, the simulation is restored (on `threads` workers) and the
+/// output continues with the next part of each table. `scene_file` is the scene a
+/// `run --resume` named, only to note whether it differs from the stored one.
 pub fn resume(
     directory: &Path,
     force: bool,
+    threads: usize,
     scene_file: Option<&ResolvedScene>,
 ) -> Result<Start, RunError> {
     if !checkpoint::path(directory).exists() {
         return Err(RunError::NoCheckpoint(directory.to_path_buf()));
     }
-    resume_locked(lock(directory)?, directory, force, scene_file)
+    resume_locked(lock(directory)?, directory, force, threads, scene_file)
 }
 
 /// [`resume`] with the directory's lock already held.
@@ -390,6 +394,7 @@ fn resume_locked(
     lock: RunLock,
     directory: &Path,
     force: bool,
+    threads: usize,
     scene_file: Option<&ResolvedScene>,
 ) -> Result<Start, RunError> {
     let saved = checkpoint::read(directory)
@@ -422,7 +427,7 @@ fn resume_locked(
         .map_err(RunError::CheckpointRead)?;
     let scene = saved.scene().map_err(RunError::CheckpointScene)?;
     preflight(directory, &scene, force)?;
-    let mut simulation = Simulation::new(&scene)?;
+    let mut simulation = Simulation::with_threads(&scene, threads)?;
     simulation.restore(&saved.snapshot)?;
     for path in &removable {
         std::fs::remove_file(path).map_err(io_error(path))?;

@@ -313,7 +313,8 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
         return Err("--jobs = 0: must be at least 1".into());
     }
     if let Some(threads) = options.threads {
-        crate::threads::check(threads)?;
+        crate::threads::check(threads)
+            .map_err(|reason| format!("--threads = {threads}: {reason}"))?;
     }
     let mut variants = Vec::new();
     let mut problems = Vec::new();

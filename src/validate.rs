@@ -7,11 +7,13 @@
 //! cases for the fast split (method Fast at its default accuracy) and its grand mobility
 //! against the exact solve for particles of four radii, pillars included. The reference
 //! formulas and the dense assembly are public so that the tests use the same ones.
+//! The cases run in the worker pool they are given, each backend built for its size.
 
 use crate::Vec3;
 use crate::hydrodynamics::{Fcm, FcmMethod, FcmSettings, FcmUnbounded, erf, erfc, sigma_monopole};
 pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
+use crate::threads::WorkerPool;
 use nalgebra::{DMatrix, Matrix3};
 use std::f64::consts::PI;
 use std::fmt;
@@ -337,8 +339,14 @@ pub fn symmetric_eigenvalues(m: &DMatrix<f64>) -> Vec<f64> {
 }
 
 /// Run the validation cases; `quick` keeps fewer random positions and drops the largest
-/// box. Each row says what was compared; a row whose backend failed carries NaN.
-pub fn run_validation(quick: bool) -> Vec<ValidationRow> {
+/// box. Each row says what was compared; a row whose backend failed carries NaN. Every
+/// case runs in `pool`.
+pub fn run_validation(quick: bool, pool: &WorkerPool) -> Vec<ValidationRow> {
+    pool.install(|| validation_rows(quick, pool.threads()))
+}
+
+/// The rows of [`run_validation`], the backends built for `threads` workers.
+fn validation_rows(quick: bool, threads: usize) -> Vec<ValidationRow> {
     let mut rows = Vec::new();
     let eta = 1.0;
     let settings = FcmSettings::default();
@@ -346,7 +354,8 @@ pub fn run_validation(quick: bool) -> Vec<ValidationRow> {
     let samples = if quick { 2 } else { 6 };
     for (x, tol) in [(0.1, 3e-4), (0.05, 5e-5)] {
         let l = 1.0 / x;
-        let (worst, worst_rot) = self_mobility_extremes(&settings, eta, l, samples, &mut rng);
+        let (worst, worst_rot) =
+            self_mobility_extremes(&settings, eta, l, samples, &mut rng, threads);
         rows.push(row(
             format!("self-mobility vs Hasimoto, a/L = {x}"),
             hasimoto_translation(x),
@@ -368,9 +377,9 @@ pub fn run_validation(quick: bool) -> Vec<ValidationRow> {
             ));
         }
     }
-    pair_rows(&mut rows, &settings, "", 1e-3, eta, quick);
-    symmetry_rows(&mut rows, &settings, "", eta, quick, &mut rng);
-    fast_rows(&mut rows, eta, quick, &mut rng);
+    pair_rows(&mut rows, &settings, "", 1e-3, eta, quick, threads);
+    symmetry_rows(&mut rows, &settings, "", eta, quick, &mut rng, threads);
+    fast_rows(&mut rows, eta, quick, &mut rng, threads);
     rows
 }
 
@@ -399,14 +408,20 @@ pub fn mixed_radii_configuration(
 /// The fast split at its default accuracy: the exact-FCM self-mobilities, the pair
 /// against the closed form, its grand mobility against the exact solve for mixed radii,
 /// and its symmetry, positivity and translation invariance.
-fn fast_rows(rows: &mut Vec<ValidationRow>, eta: f64, quick: bool, rng: &mut SplitMix64) {
+fn fast_rows(
+    rows: &mut Vec<ValidationRow>,
+    eta: f64,
+    quick: bool,
+    rng: &mut SplitMix64,
+    threads: usize,
+) {
     let fast = FcmSettings {
         method: FcmMethod::Fast,
         ..FcmSettings::default()
     };
     let samples = if quick { 2 } else { 6 };
     for x in [0.1, 0.05] {
-        let (worst, worst_rot) = self_mobility_extremes(&fast, eta, 1.0 / x, samples, rng);
+        let (worst, worst_rot) = self_mobility_extremes(&fast, eta, 1.0 / x, samples, rng, threads);
         rows.push(row(
             format!("fast: self-mobility vs exact FCM 1 - c x + 4 x^3, a/L = {x}"),
             fcm_periodic_translation(x),
@@ -420,11 +435,11 @@ fn fast_rows(rows: &mut Vec<ValidationRow>, eta: f64, quick: bool, rng: &mut Spl
             1e-5,
         ));
     }
-    pair_rows(rows, &fast, "fast: ", 1e-5, eta, quick);
+    pair_rows(rows, &fast, "fast: ", 1e-5, eta, quick, threads);
     let lengths = [16.0, 18.0, 13.0];
     let (positions, radii) = mixed_radii_configuration(if quick { 4 } else { 8 }, lengths, rng);
     let assembled = |settings: &FcmSettings| {
-        Fcm::new(settings, eta, lengths, &radii)
+        Fcm::new(settings, eta, lengths, &radii, threads)
             .ok()
             .and_then(|mut fcm| assemble_mobility(&mut fcm, &positions, &radii).ok())
     };
@@ -443,7 +458,7 @@ fn fast_rows(rows: &mut Vec<ValidationRow>, eta: f64, quick: bool, rng: &mut Spl
         worst,
         1e-5,
     ));
-    symmetry_rows(rows, &fast, "fast: ", eta, quick, rng);
+    symmetry_rows(rows, &fast, "fast: ", eta, quick, rng, threads);
 }
 
 fn row(case: String, reference: f64, measured: f64, tolerance: f64) -> ValidationRow {
@@ -463,8 +478,9 @@ fn self_mobility_extremes(
     l: f64,
     samples: usize,
     rng: &mut SplitMix64,
+    threads: usize,
 ) -> (f64, f64) {
-    let Ok(mut fcm) = Fcm::new(settings, eta, [l; 3], &[1.0]) else {
+    let Ok(mut fcm) = Fcm::new(settings, eta, [l; 3], &[1.0], threads) else {
         return (f64::NAN, f64::NAN);
     };
     let mut trans = Vec::new();
@@ -498,13 +514,14 @@ fn pair_rows(
     tolerance: f64,
     eta: f64,
     quick: bool,
+    threads: usize,
 ) {
     let l = 16.0;
     let radii = [1.0, 1.0];
     let unbounded = FcmUnbounded::new(eta);
     let ewald = PeriodicStokeslet::new(l, eta);
     let s2 = 2.0 * sigma_monopole(1.0).powi(2);
-    let mut fcm = Fcm::new(settings, eta, [l; 3], &radii).ok();
+    let mut fcm = Fcm::new(settings, eta, [l; 3], &radii, threads).ok();
     let separations: &[f64] = if quick {
         &[2.2, 4.0]
     } else {
@@ -563,12 +580,13 @@ fn symmetry_rows(
     eta: f64,
     quick: bool,
     rng: &mut SplitMix64,
+    threads: usize,
 ) {
     let lengths = [12.0, 13.5, 15.0];
     let n = if quick { 8 } else { 20 };
     let radii: Vec<f64> = (0..n).map(|i| [1.0, 1.4, 2.0][i % 3]).collect();
     let positions: Vec<Vec3> = (0..n).map(|_| rng.point_in(lengths)).collect();
-    let Ok(mut fcm) = Fcm::new(settings, eta, lengths, &radii) else {
+    let Ok(mut fcm) = Fcm::new(settings, eta, lengths, &radii, threads) else {
         rows.push(row(
             format!("{prefix}grand mobility M = M^T (max |M - M^T| / max |M|)"),
             0.0,

@@ -9,6 +9,9 @@ use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmSettings};
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -43,7 +46,8 @@ fn repeated_solves_do_not_allocate() {
                 stresslets,
                 ..FcmSettings::default()
             };
-            let mut fcm = Fcm::new(&settings, 1.0, [12.0, 12.0, 15.0], &radii).expect("setup");
+            let mut fcm =
+                Fcm::new(&settings, 1.0, [12.0, 12.0, 15.0], &radii, THREADS).expect("setup");
             assert!(fcm.report().radii.iter().any(|r| r.fourier_modes.is_some()));
             let mut positions = [
                 Vec3::new(1.0, 2.0, 3.0),

@@ -12,6 +12,9 @@ use wormsim::validate::{
     mixed_radii_configuration, periodic_rotation, symmetric_eigenvalues,
 };
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 fn fast(accuracy: f64) -> FcmSettings {
     FcmSettings {
         method: FcmMethod::Fast,
@@ -45,7 +48,8 @@ fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
 #[test]
 fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
     let (lengths, positions, radii) = lattice();
-    let mut exact = Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii).expect("exact");
+    let mut exact =
+        Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("exact");
     let reference = assemble_mobility(&mut exact, &positions, &radii).expect("solve");
     // The default accuracy (1e-6) and a looser one: the error model must hold at both.
     for (settings, bound) in [
@@ -58,7 +62,7 @@ fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
         ),
         (fast(1e-4), 1e-4),
     ] {
-        let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii).expect("fast");
+        let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii, THREADS).expect("fast");
         let report = fcm.report();
         println!("{report}");
         let m = assemble_mobility(&mut fcm, &positions, &radii).expect("solve");
@@ -85,8 +89,9 @@ fn worst_random_error(count: usize) -> f64 {
     let lengths = [16.0, 18.0, 13.0];
     let mut rng = SplitMix64(0xFA57);
     let radii = mixed_radii_configuration(8, lengths, &mut rng).1;
-    let mut exact = Fcm::new(&FcmSettings::default(), 0.8, lengths, &radii).expect("exact");
-    let mut fcm = Fcm::new(&fast(1e-6), 0.8, lengths, &radii).expect("fast");
+    let mut exact =
+        Fcm::new(&FcmSettings::default(), 0.8, lengths, &radii, THREADS).expect("exact");
+    let mut fcm = Fcm::new(&fast(1e-6), 0.8, lengths, &radii, THREADS).expect("fast");
     let mut worst: f64 = 0.0;
     for _ in 0..count {
         let (positions, radii) = mixed_radii_configuration(8, lengths, &mut rng);
@@ -121,7 +126,7 @@ fn random_unequal_radii_match_the_exact_solve_100_configurations() {
 fn lone_particle_has_the_periodic_fcm_self_mobility() {
     let (l, a, eta) = (12.5, 1.25, 0.9);
     let x = a / l;
-    let mut fcm = Fcm::new(&fast(1e-6), eta, [l; 3], &[a]).expect("fast");
+    let mut fcm = Fcm::new(&fast(1e-6), eta, [l; 3], &[a], THREADS).expect("fast");
     let mut rng = SplitMix64(5);
     for _ in 0..3 {
         let m = assemble_mobility(&mut fcm, &[rng.point_in([l; 3])], &[a]).expect("solve");
@@ -145,7 +150,7 @@ fn fast_grand_mobility_is_symmetric_and_positive_definite() {
     let lengths = [15.0, 16.0, 14.0];
     let mut rng = SplitMix64(11);
     let (positions, radii) = mixed_radii_configuration(16, lengths, &mut rng);
-    let mut fcm = Fcm::new(&fast(1e-6), 1.1, lengths, &radii).expect("fast");
+    let mut fcm = Fcm::new(&fast(1e-6), 1.1, lengths, &radii, THREADS).expect("fast");
     let m = assemble_mobility(&mut fcm, &positions, &radii).expect("solve");
     let ev = symmetric_eigenvalues(&m);
     println!(
@@ -162,7 +167,8 @@ fn fast_grand_mobility_is_symmetric_and_positive_definite() {
 #[test]
 fn settings_the_split_cannot_honour_are_rejected() {
     let lengths = [20.0, 20.0, 12.0];
-    let err = |settings: FcmSettings| Fcm::new(&settings, 1.0, lengths, &[1.0, 5.84]).err();
+    let err =
+        |settings: FcmSettings| Fcm::new(&settings, 1.0, lengths, &[1.0, 5.84], THREADS).err();
     assert_eq!(err(fast(0.1)), Some(FcmError::Accuracy(0.1)));
     assert_eq!(err(fast(0.0)), Some(FcmError::Accuracy(0.0)));
     let with_sigma = |sigma| FcmSettings {
@@ -194,7 +200,7 @@ fn settings_the_split_cannot_honour_are_rejected() {
     };
     assert_eq!(err(rigid), Some(FcmError::FastStresslets));
     // A particle smaller than the one the grid was planned for is refused at the solve.
-    let mut fcm = Fcm::new(&fast(1e-6), 1.0, lengths, &[1.0, 5.84]).expect("fast");
+    let mut fcm = Fcm::new(&fast(1e-6), 1.0, lengths, &[1.0, 5.84], THREADS).expect("fast");
     let mut motion = wormsim::mobility::Motion::default();
     let loads = wormsim::mobility::Loads {
         positions: &[Vec3::new(1.0, 2.0, 3.0)],

@@ -10,6 +10,9 @@ use wormsim::systems::hydro::fcm::{Fcm, FcmSettings, sigma_monopole};
 use wormsim::systems::hydro::fcm_unbounded::FcmUnbounded;
 use wormsim::validate::{HASIMOTO_CONSTANT, PeriodicStokeslet, pair_blocks, rpy_pair};
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 const ETA: f64 = 1.0;
 
 #[test]
@@ -36,7 +39,7 @@ fn ewald_sum_gives_hasimoto_constant_and_is_independent_of_splitting() {
 fn translational_pair_mobility_matches_closed_form_plus_periodic_correction() {
     let l = 16.0;
     let radii = [1.0, 1.0];
-    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii).expect("setup");
+    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii, THREADS).expect("setup");
     let ewald = PeriodicStokeslet::new(l, ETA);
     let unbounded = FcmUnbounded::new(ETA);
     let s2 = 2.0 * sigma_monopole(1.0).powi(2);
@@ -65,7 +68,7 @@ fn translational_pair_mobility_matches_closed_form_plus_periodic_correction() {
 fn all_pair_blocks_of_unequal_radii_match_after_periodic_correction() {
     let l = 14.0;
     let radii = [1.0, 1.5];
-    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii).expect("setup");
+    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii, THREADS).expect("setup");
     let ewald = PeriodicStokeslet::new(l, ETA);
     let unbounded = FcmUnbounded::new(ETA);
     let s2 = sigma_monopole(1.0).powi(2) + sigma_monopole(1.5).powi(2);
@@ -110,7 +113,7 @@ fn all_pair_blocks_of_unequal_radii_match_after_periodic_correction() {
 fn periodic_pair_beyond_six_radii_is_rpy_after_correction() {
     let l = 20.0;
     let radii = [1.0, 1.0];
-    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii).expect("setup");
+    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii, THREADS).expect("setup");
     let ewald = PeriodicStokeslet::new(l, ETA);
     let s2 = 2.0 * sigma_monopole(1.0).powi(2);
     for r in [6.5, 8.0] {

@@ -11,6 +11,9 @@ use wormsim::validate::{
     periodic_rotation,
 };
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 /// Translational (over 1/(6 pi eta a)) and rotational (over 1/(8 pi eta a^3)) diagonal
 /// self-mobilities at `samples` random positions, three directions each, and the largest
 /// off-diagonal entry relative to the diagonal (zero by the symmetry of one particle).
@@ -29,7 +32,7 @@ fn self_mobilities(
     seed: u64,
 ) -> SelfMobilities {
     let eta = 0.8;
-    let mut fcm = Fcm::new(settings, eta, [box_edge; 3], &[radius]).expect("valid setup");
+    let mut fcm = Fcm::new(settings, eta, [box_edge; 3], &[radius], THREADS).expect("valid setup");
     let mut rng = SplitMix64(seed);
     let (mut t, mut r, mut off) = (Vec::new(), Vec::new(), 0.0f64);
     for _ in 0..samples {

@@ -6,6 +6,9 @@ use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, MobilityError, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmError, FcmSettings, is_fft_friendly, sigma_dipole};
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 /// 15 beads a = 1 and 9 pillars R = 5.84 in the box 3q x 3q x 2.08 R, q = 0.47 * 33.
 fn lattice() -> ([f64; 3], Vec<f64>) {
     let q = 0.47 * 33.0;
@@ -16,7 +19,7 @@ fn lattice() -> ([f64; 3], Vec<f64>) {
 #[test]
 fn lattice_grid_follows_the_spacing_rule() {
     let (lengths, radii) = lattice();
-    let fcm = Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii).expect("setup");
+    let fcm = Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("setup");
     let report = fcm.report();
     println!("{report}");
     assert_eq!(report.cells, [160, 160, 45]);
@@ -71,8 +74,9 @@ fn settings_round_trip_and_reject_unknown_fields() {
 #[test]
 fn errors_name_the_offending_value() {
     let ok = FcmSettings::default();
-    let build =
-        |s: &FcmSettings, eta: f64, l: [f64; 3], radii: &[f64]| Fcm::new(s, eta, l, radii).err();
+    let build = |s: &FcmSettings, eta: f64, l: [f64; 3], radii: &[f64]| {
+        Fcm::new(s, eta, l, radii, THREADS).err()
+    };
     assert_eq!(
         build(&ok, -1.0, [10.0; 3], &[1.0]),
         Some(FcmError::Viscosity(-1.0))
@@ -117,7 +121,14 @@ fn errors_name_the_offending_value() {
 
 #[test]
 fn apply_checks_loads_and_follows_new_radii() {
-    let mut fcm = Fcm::new(&FcmSettings::default(), 1.0, [10.0; 3], &[1.0, 1.0]).expect("setup");
+    let mut fcm = Fcm::new(
+        &FcmSettings::default(),
+        1.0,
+        [10.0; 3],
+        &[1.0, 1.0],
+        THREADS,
+    )
+    .expect("setup");
     let positions = [Vec3::new(1.0, 1.0, 1.0), Vec3::new(5.0, 5.0, 5.0)];
     let forces = [Vec3::x(), Vec3::zeros()];
     let torques = [Vec3::zeros(); 2];

@@ -15,6 +15,9 @@ use wormsim::validate::{
     PeriodicStokeslet, SplitMix64, assemble_mobility, asymmetry, symmetric_eigenvalues,
 };
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 const ETA: f64 = 1.0;
 
 /// Rigid particles, every solve started cold (the same linear map each time).
@@ -41,12 +44,12 @@ fn warm_start_agrees_with_cold_solves_and_saves_stokes_solves() {
         .collect();
     let forces: Vec<Vec3> = drift.iter().map(|d| d * 3.0 + Vec3::x()).collect();
     let torques: Vec<Vec3> = drift.iter().map(|d| d.cross(&Vec3::z())).collect();
-    let mut cold = Fcm::new(&rigid(1e-6), ETA, lengths, &radii).expect("cold");
+    let mut cold = Fcm::new(&rigid(1e-6), ETA, lengths, &radii, THREADS).expect("cold");
     let warm_settings = FcmSettings {
         stresslet_warm_start: true,
         ..rigid(1e-6)
     };
-    let mut warm = Fcm::new(&warm_settings, ETA, lengths, &radii).expect("warm");
+    let mut warm = Fcm::new(&warm_settings, ETA, lengths, &radii, THREADS).expect("warm");
     let (mut cold_solves, mut warm_solves) = (0, 0);
     for step in 0..8 {
         let positions: Vec<Vec3> = start
@@ -103,8 +106,9 @@ fn push(fcm: &mut Fcm, positions: &[Vec3], radii: &[f64], force_on_first: Vec3) 
 fn isolated_particle_needs_no_stresslet() {
     let radii = [1.0];
     let positions = [Vec3::new(1.0, 2.0, 3.0)];
-    let mut plain = Fcm::new(&FcmSettings::default(), ETA, [10.0; 3], &radii).expect("setup");
-    let mut rigid = Fcm::new(&rigid(1e-8), ETA, [10.0; 3], &radii).expect("setup");
+    let mut plain =
+        Fcm::new(&FcmSettings::default(), ETA, [10.0; 3], &radii, THREADS).expect("setup");
+    let mut rigid = Fcm::new(&rigid(1e-8), ETA, [10.0; 3], &radii, THREADS).expect("setup");
     let f = Vec3::new(0.3, -1.0, 0.7);
     let (a, b) = (
         push(&mut plain, &positions, &radii, f),
@@ -152,8 +156,8 @@ fn pair_stresslet_matches_rigid_sphere_response_and_batchelor() {
     let l = 24.0;
     let radii = [1.0, 1.0];
     let ewald = PeriodicStokeslet::new(l, ETA);
-    let mut plain = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii).expect("setup");
-    let mut rigid = Fcm::new(&rigid(1e-9), ETA, [l; 3], &radii).expect("setup");
+    let mut plain = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii, THREADS).expect("setup");
+    let mut rigid = Fcm::new(&rigid(1e-9), ETA, [l; 3], &radii, THREADS).expect("setup");
     let resistance = 20.0 / 3.0 * PI * ETA;
     for r in [6.0, 8.0] {
         let positions = [Vec3::new(3.0, 5.0, 7.0), Vec3::new(3.0 + r, 5.0, 7.0)];
@@ -208,8 +212,8 @@ fn rigid_mobility_is_symmetric_and_below_the_unconstrained_one() {
     let radii = [1.0, 1.0, 1.5, 1.0];
     let mut rng = SplitMix64(5);
     let positions: Vec<Vec3> = (0..4).map(|_| rng.point_in(l)).collect();
-    let mut plain = Fcm::new(&FcmSettings::default(), ETA, l, &radii).expect("setup");
-    let mut rigid = Fcm::new(&rigid(1e-11), ETA, l, &radii).expect("setup");
+    let mut plain = Fcm::new(&FcmSettings::default(), ETA, l, &radii, THREADS).expect("setup");
+    let mut rigid = Fcm::new(&rigid(1e-11), ETA, l, &radii, THREADS).expect("setup");
     let m0 = assemble_mobility(&mut plain, &positions, &radii).expect("solve");
     let m1 = assemble_mobility(&mut rigid, &positions, &radii).expect("solve");
     let asym = asymmetry(&m1);

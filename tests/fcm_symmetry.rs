@@ -10,6 +10,9 @@ use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmSettings};
 use wormsim::validate::{SplitMix64, assemble_mobility, asymmetry, symmetric_eigenvalues};
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 const LENGTHS: [f64; 3] = [12.0, 14.0, 17.0];
 const ETA: f64 = 1.3;
 
@@ -27,7 +30,7 @@ fn assemble(fcm: &mut Fcm, positions: &[Vec3], radii: &[f64]) -> DMatrix<f64> {
 #[test]
 fn grand_mobility_is_symmetric_positive_definite_and_translation_invariant() {
     let (positions, radii) = configuration(20, 7);
-    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, LENGTHS, &radii).expect("setup");
+    let mut fcm = Fcm::new(&FcmSettings::default(), ETA, LENGTHS, &radii, THREADS).expect("setup");
     let report = fcm.report();
     assert!(
         report.radii.iter().any(|r| r.fourier_modes.is_some()),
@@ -75,12 +78,12 @@ fn grand_mobility_is_symmetric_positive_definite_and_translation_invariant() {
 #[test]
 fn grid_and_fourier_routes_agree() {
     let (positions, radii) = configuration(6, 8);
-    let mut both = Fcm::new(&FcmSettings::default(), ETA, LENGTHS, &radii).expect("setup");
+    let mut both = Fcm::new(&FcmSettings::default(), ETA, LENGTHS, &radii, THREADS).expect("setup");
     let grid_only = FcmSettings {
         fourier_spreading: false,
         ..FcmSettings::default()
     };
-    let mut grid = Fcm::new(&grid_only, ETA, LENGTHS, &radii).expect("setup");
+    let mut grid = Fcm::new(&grid_only, ETA, LENGTHS, &radii, THREADS).expect("setup");
     assert!(
         grid.report()
             .radii
@@ -109,7 +112,7 @@ fn solve_in_pool(
             .expect("pool")
     };
     let mut fcm = pool(build_threads)
-        .install(|| Fcm::new(settings, ETA, LENGTHS, loads.radii).expect("setup"));
+        .install(|| Fcm::new(settings, ETA, LENGTHS, loads.radii, build_threads).expect("setup"));
     let mut motion = Motion::default();
     pool(threads)
         .install(|| fcm.apply(loads, &mut motion))
@@ -163,8 +166,8 @@ fn storage_axis_order_does_not_change_the_physics() {
     let (positions, radii) = configuration(5, 10);
     let cyclic = |v: &Vec3| Vec3::new(v.z, v.x, v.y);
     let b_positions: Vec<Vec3> = positions.iter().map(cyclic).collect();
-    let mut a = Fcm::new(&FcmSettings::default(), ETA, a_box, &radii).expect("setup");
-    let mut b = Fcm::new(&FcmSettings::default(), ETA, b_box, &radii).expect("setup");
+    let mut a = Fcm::new(&FcmSettings::default(), ETA, a_box, &radii, THREADS).expect("setup");
+    let mut b = Fcm::new(&FcmSettings::default(), ETA, b_box, &radii, THREADS).expect("setup");
     assert_eq!(a.cells(), [40, 48, 45]);
     assert_eq!(b.cells(), [45, 40, 48]);
     let ma = assemble(&mut a, &positions, &radii);

@@ -14,6 +14,9 @@ use wormsim::validate::{
     symmetric_eigenvalues,
 };
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 const ETA: f64 = 0.9;
 
 #[test]
@@ -102,7 +105,8 @@ fn periodic_solver_approaches_unbounded_as_the_box_grows() {
     let s2 = sigma_monopole(1.0).powi(2) + sigma_monopole(1.2).powi(2);
     let mut previous = f64::INFINITY;
     for l in [10.0, 16.0, 24.0] {
-        let mut fcm = Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii).expect("setup");
+        let mut fcm =
+            Fcm::new(&FcmSettings::default(), ETA, [l; 3], &radii, THREADS).expect("setup");
         let positions = [Vec3::new(4.0, 4.0, 4.0), Vec3::new(4.0, 4.0, 4.0) - sep];
         let blocks = pair_blocks(&mut fcm, &positions, &radii, 0, 1).expect("solve");
         let raw = (blocks[0] - unbounded.translation).amax() / unbounded.translation.amax();

@@ -1,11 +1,12 @@
 //! `run_validation`, the table behind `wormsim validate`: every row passes, the table
 //! prints a row per case and a closing count, and a row judges itself honestly.
 
+use wormsim::threads::{WorkerPool, default_threads};
 use wormsim::validate::{ValidationRow, ValidationTable, run_validation};
 
 #[test]
 fn quick_validation_passes_and_prints_a_table() {
-    let rows = run_validation(true);
+    let rows = run_validation(true, &WorkerPool::new(default_threads()).expect("pool"));
     let table = ValidationTable(&rows).to_string();
     println!("{table}");
     assert!(rows.len() >= 12);

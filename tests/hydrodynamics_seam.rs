@@ -15,6 +15,9 @@ use wormsim::hydrodynamics::{Fcm, backend_memory, particle_radii};
 use wormsim::resources::Hydrodynamics;
 use wormsim::scene::schema::HydrodynamicsSpec;
 
+/// Workers the backends' grid passes are split for (the results do not depend on it).
+const THREADS: usize = 1;
+
 fn scenes(directory: &Path, found: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(directory).unwrap() {
         let path = entry.unwrap().path();
@@ -70,6 +73,7 @@ fn check_prints_the_fcm_report_of_the_backend_the_engine_builds() {
             resolved.viscosity,
             edges,
             &particle_radii(&resolved),
+            THREADS,
         );
         let cells = fcm.unwrap().cells().map(|c| c as u64);
         let estimate = backend_memory(&resolved);

@@ -3,14 +3,14 @@
 //! streamlines and flow maps. The velocity is recomputed by one extra Stokes solve of
 //! the loads of the step's accepted solve (the held pillars' included), at the positions
 //! that solve used: the frame's configuration for the implicit scheme, the step's start
-//! for the explicit ones.
+//! for the explicit ones. The solve runs in the simulation's worker pool.
 
 use super::tables::Cell;
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::hydrodynamics::PillarHold;
 use crate::mobility::{FlowField, Loads, MobilityError};
-use crate::resources::Hydrodynamics;
+use crate::resources::{Hydrodynamics, Workers};
 use crate::scene::schema::{FlowOutputSpec, FlowRegionSpec};
 use bevy_ecs::prelude::*;
 
@@ -37,11 +37,11 @@ pub fn sample(world: &mut World, spec: &FlowOutputSpec) -> Result<FlowField, Mob
         forces: &forces,
         torques: &torques,
     };
-    let mut backend = world.resource_mut::<Hydrodynamics>();
-    let name = backend.0.name();
-    backend
-        .0
-        .flow_field(&loads, plane)
+    let workers = world.resource::<Workers>().0.clone();
+    let backend = &mut world.resource_mut::<Hydrodynamics>().into_inner().0;
+    let name = backend.name();
+    workers
+        .install(|| backend.flow_field(&loads, plane))
         .unwrap_or(Err(MobilityError::NoFlowField { backend: name }))
 }
 

@@ -2,14 +2,17 @@
 //! current iterate's total loads, at the accepted positions for the explicit schemes and
 //! at the iterate's positions for the implicit one, through whichever backend the scene
 //! chose, with the pillars held still when the scene has any, and projected onto planar
-//! motion when the scene asks for it. The backend's inner-solve work goes to the step's
+//! motion when the scene asks for it. The solve runs in the simulation's worker pool
+//! (`Workers`). The backend's inner-solve work goes to the step's
 //! diagnostics; an inner solve that missed its tolerance (FCM's stresslets) fails the
 //! step with the backend's error.
 
 use crate::arrays::{SolverArrays, pick};
 use crate::failure::StepFailure;
 use crate::mobility::Loads;
-use crate::resources::{Failure, Hydrodynamics, PeriodicBox, PlanarMotion, StepDiagnostics};
+use crate::resources::{
+    Failure, Hydrodynamics, PeriodicBox, PlanarMotion, StepDiagnostics, Workers,
+};
 use crate::systems::hydro::pillars::PillarHold;
 use bevy_ecs::prelude::*;
 
@@ -18,6 +21,7 @@ use bevy_ecs::prelude::*;
 pub fn mobility_solve(
     mut arrays: ResMut<SolverArrays>,
     mut backend: ResMut<Hydrodynamics>,
+    workers: Res<Workers>,
     hold: Option<ResMut<PillarHold>>,
     periodic_box: Res<PeriodicBox>,
     planar: Res<PlanarMotion>,
@@ -50,9 +54,13 @@ pub fn mobility_solve(
                 failure.0 = Some(contact);
                 return;
             }
-            hold.solve(backend.0.as_mut(), &loads, motion)
+            workers
+                .0
+                .install(|| hold.solve(backend.0.as_mut(), &loads, motion))
         }
-        None => backend.0.apply(&loads, motion).map(|()| 1),
+        None => workers
+            .0
+            .install(|| backend.0.apply(&loads, motion).map(|()| 1)),
     };
     diagnostics.hydrodynamics_iterations += backend.0.take_solve_stats().iterations;
     match solved {

@@ -299,12 +299,15 @@ fn truncation(settings: &FcmSettings, fast: Option<&FastPlan>) -> f64 {
 
 impl Fcm {
     /// Build the grid, FFT plans, stencils and every buffer for particles of the given
-    /// radii in a box of edges `box_lengths` with fluid viscosity eta.
+    /// radii in a box of edges `box_lengths` with fluid viscosity eta. The grid passes
+    /// are split into blocks for `threads` workers (the pool its solves run in); the
+    /// results do not depend on the split.
     pub fn new(
         settings: &FcmSettings,
         viscosity: f64,
         box_lengths: [f64; 3],
         radii: &[f64],
+        threads: usize,
     ) -> Result<Self, FcmError> {
         settings.validate()?;
         if !(viscosity.is_finite() && viscosity > 0.0) {
@@ -327,7 +330,7 @@ impl Fcm {
             order.to_storage(box_lengths),
             order.to_storage(physical.cells),
         );
-        let blocks = (4 * rayon::current_num_threads()).max(8);
+        let blocks = (4 * threads).max(8);
         let laplacian = fast.as_ref().map_or(0.0, |plan| plan.laplacian);
         let solver = SpectralStokes::new(&grid, viscosity, laplacian, blocks);
         let particles = Particles::new(&grid, settings, fast.as_ref(), radii);
