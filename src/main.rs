@@ -6,8 +6,12 @@
 //! too-small output location, an unusable checkpoint), 130 and 143 a run stopped by
 //! SIGINT or SIGTERM (128 + the signal's number) with its checkpoint written, 3 the work is
 //! done (the run's data closed on disk) but standard output could not take the result.
+//! The codes and the sweep's child processes are this binary's own ([`cli`]).
+
+mod cli;
 
 use clap::{Parser, Subcommand};
+use cli::{BAD_INPUT, RUN_FAILED};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -199,11 +203,6 @@ impl SlurmArgs {
     }
 }
 
-/// Exit code for bad input.
-const BAD_INPUT: u8 = 2;
-/// Exit code for a run that failed.
-const RUN_FAILED: u8 = 1;
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -215,7 +214,7 @@ fn main() -> ExitCode {
             jobs,
             threads,
             slurm,
-        } => ExitCode::from(wormsim::sweep::sweep(&wormsim::sweep::SweepOptions {
+        } => ExitCode::from(cli::sweep::sweep(&wormsim::sweep::SweepOptions {
             scene,
             set,
             out,

@@ -5,7 +5,8 @@
 //! output has just closed its parts, stops cleanly when a signal asks, closes the output
 //! whatever happens (so what was computed stays readable) and summarises: mean swimming
 //! speed over the last period as V/(f L), the worst constraint residual, iterations and
-//! mobility solves per step.
+//! mobility solves per step. The summary is computed from the final checkpoint, so that
+//! [`finished_summary`] reads the same one back from a run's directory alone.
 
 use crate::Vec3;
 use crate::checkpoint::{self, Checkpoint, CheckpointError};
@@ -223,13 +224,32 @@ impl RunSummary {
     }
 }
 
-/// The speeds in the [`RunSummary::speed_lines`] of a run's printed output, as printed.
-pub fn printed_speeds(text: &str) -> Vec<&str> {
-    text.lines()
-        .filter(|line| line.starts_with("worm "))
-        .filter_map(|line| line.split_once(SPEED_LABEL))
-        .map(|(_, speed)| speed.trim())
-        .collect()
+/// The summary of the finished run in `directory`, from its checkpoint alone (the
+/// numbers its `wormsim run` printed); the error says why there is none.
+pub fn finished_summary(directory: &Path) -> Result<RunSummary, String> {
+    let path = checkpoint::path(directory);
+    let saved = checkpoint::read(directory)
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("{}: no checkpoint", path.display()))?;
+    if !saved.finished {
+        return Err(format!(
+            "{}: the run is not finished (step {})",
+            path.display(),
+            saved.snapshot.step
+        ));
+    }
+    let scene = saved
+        .scene()
+        .map_err(|e| format!("{}: the stored scene: {e}", path.display()))?;
+    let beads: usize = scene.worms.iter().map(|w| w.beads).sum();
+    if saved.snapshot.positions.len() < beads {
+        return Err(format!(
+            "{}: holds {} positions for the {beads} beads of its scene",
+            path.display(),
+            saved.snapshot.positions.len()
+        ));
+    }
+    Ok(summarise(&scene, &saved))
 }
 
 /// How [`run_to_end`] ended, when no step failed.
@@ -506,7 +526,9 @@ fn step_to_end(
     let save = |simulation: &Simulation, totals: &mut RunTotals, finished| {
         totals.wall_seconds = wall_before + started.elapsed().as_secs_f64();
         let saved = Checkpoint::capture(scene, simulation, totals, finished);
-        checkpoint::write(directory, &saved).map_err(RunError::CheckpointWrite)
+        checkpoint::write(directory, &saved)
+            .map(|()| saved)
+            .map_err(RunError::CheckpointWrite)
     };
     // A checkpoint needs parts closed at the end of a step, when every row up to that
     // step is written; one closed by the initial frame (frames_per_part = 1) is not.
@@ -535,36 +557,41 @@ fn step_to_end(
     let closed = simulation.close_output();
     let signal = stepped?;
     closed?;
-    save(simulation, totals, signal.is_none())?;
-    let clock = simulation.clock();
+    let saved = save(simulation, totals, signal.is_none())?;
     Ok(match signal {
         Some(signal) => RunOutcome::Stopped {
             signal,
-            step: clock.step,
-            time: clock.time,
+            step: saved.snapshot.step,
+            time: saved.snapshot.time,
         },
-        None => RunOutcome::Finished(summarise(scene, simulation, totals)),
+        None => RunOutcome::Finished(summarise(scene, &saved)),
     })
 }
 
-fn summarise(scene: &ResolvedScene, simulation: &Simulation, totals: &RunTotals) -> RunSummary {
-    let end = centres_of_mass(simulation);
+/// The summary of the run checkpoint `saved` of `scene` records: the speeds from each
+/// worm's centre of mass at the end (the snapshot's positions, worms' beads first in
+/// particle order) and at the window's start (its totals).
+fn summarise(scene: &ResolvedScene, saved: &Checkpoint) -> RunSummary {
+    let (snapshot, totals) = (&saved.snapshot, &saved.totals);
     let window_time = window_steps(scene) as f64 * scene.dt;
+    let mut first_bead = 0;
     let speeds_over_fl = scene
         .worms
         .iter()
-        .zip(end.iter().zip(&totals.window_start))
-        .map(|(worm, (a, b))| {
+        .zip(&totals.window_start)
+        .map(|(worm, start)| {
+            let beads = &snapshot.positions[first_bead..first_bead + worm.beads];
+            first_bead += worm.beads;
+            let end = beads.iter().map(|&p| Vec3::from(p)).sum::<Vec3>() / worm.beads as f64;
             worm.gait
                 .frequency()
-                .map(|f| (a - Vec3::from(*b)).norm() / window_time / (f * worm.length))
+                .map(|f| (end - Vec3::from(*start)).norm() / window_time / (f * worm.length))
         })
         .collect();
-    let clock = simulation.clock();
-    let steps = clock.step.max(1) as f64;
+    let steps = snapshot.step.max(1) as f64;
     RunSummary {
-        steps: clock.step,
-        time: clock.time,
+        steps: snapshot.step,
+        time: snapshot.time,
         speeds_over_fl,
         max_residual_over_dl: totals.max_residual_over_dl,
         mean_iterations: totals.iterations as f64 / steps,
