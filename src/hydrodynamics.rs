@@ -45,9 +45,10 @@ pub fn backend_memory(scene: &ResolvedScene) -> MemoryEstimate {
     }
 }
 
-/// The backend `scene.hydrodynamics` names, for the scene's particles; the error says
-/// what the scene lacks.
-pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String> {
+/// The backend `scene.hydrodynamics` names, for the scene's particles, its parallel work
+/// sized for `threads` workers (the pool it will solve in); the error says what the
+/// scene lacks.
+pub fn build_backend(scene: &ResolvedScene, threads: usize) -> Result<Box<dyn Mobility>, String> {
     Ok(match &scene.scene.hydrodynamics {
         HydrodynamicsSpec::LocalDrag => Box::new(LocalDrag::new(scene.viscosity)),
         HydrodynamicsSpec::Rpy => {
@@ -64,6 +65,7 @@ pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String>
                     scene.viscosity,
                     edges,
                     &particle_radii(scene),
+                    threads,
                 )
                 .map_err(|e| e.to_string())?,
             )
