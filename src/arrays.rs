@@ -7,12 +7,19 @@
 //! beads `layout.beads`. The load stages read the configuration the scheme evaluates its
 //! loads at through [`SolverArrays::load_positions`] and [`SolverArrays::load_tangents`]
 //! and add to [`SolverArrays::applied_forces`] and [`SolverArrays::applied_torques`].
+//! The held pillars, which never move, have their own one view, [`PillarView`]: their
+//! centres and radii in `Fixed::pillar_index` order, gathered once from the pillar
+//! entities and shared (not copied) by the held-pillar solve, the barrier, the flow
+//! sampling and the contact checks.
 
 use crate::Vec3;
-use crate::components::Gait;
+use crate::components::{Fixed, Gait, Position, Radius};
+use crate::failure::StepFailure;
+use crate::geometry::separation;
 use crate::mobility::Motion;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
+use std::sync::Arc;
 
 /// Where one worm sits in the arrays.
 #[derive(Debug, Clone, PartialEq)]
@@ -229,5 +236,90 @@ impl SolverArrays {
                     .map(move |g| g.norm() / w.link_length)
             })
             .fold(0.0, f64::max)
+    }
+}
+
+/// Centres and radii of the pillars, in pillar order.
+#[derive(Debug, Default, PartialEq)]
+pub struct PillarGeometry {
+    /// Pillar centres.
+    pub centres: Vec<Vec3>,
+    /// Pillar radii R_p.
+    pub radii: Vec<f64>,
+}
+
+/// The pillars' geometry as a resource, shared by everything that reads it.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct PillarView(pub Arc<PillarGeometry>);
+
+impl PillarView {
+    /// Gather the pillar entities of `world` (`Fixed`, `Position`, `Radius`).
+    pub fn from_world(world: &mut World) -> Self {
+        let mut pillars: Vec<(usize, Vec3, f64)> = world
+            .query::<(&Fixed, &Position, &Radius)>()
+            .iter(world)
+            .map(|(f, y, r)| (f.pillar_index, y.0, r.0))
+            .collect();
+        pillars.sort_by_key(|(index, _, _)| *index);
+        Self(Arc::new(PillarGeometry {
+            centres: pillars.iter().map(|(_, y, _)| *y).collect(),
+            radii: pillars.iter().map(|(_, _, r)| *r).collect(),
+        }))
+    }
+
+    /// Pillars with these centres and radii (for tests and tools outside a world).
+    pub fn new(centres: Vec<Vec3>, radii: Vec<f64>) -> Self {
+        Self(Arc::new(PillarGeometry { centres, radii }))
+    }
+
+    /// The pillar centres.
+    pub fn centres(&self) -> &[Vec3] {
+        &self.0.centres
+    }
+
+    /// The pillar radii.
+    pub fn radii(&self) -> &[f64] {
+        &self.0.radii
+    }
+
+    /// Number of pillars.
+    pub fn len(&self) -> usize {
+        self.0.centres.len()
+    }
+
+    /// Whether there are no pillars.
+    pub fn is_empty(&self) -> bool {
+        self.0.centres.is_empty()
+    }
+
+    /// The deepest overlap of a particle at `positions` (radii `radii`, nearest images in
+    /// `periodic_box`) with a pillar, centre distance below a + R, reported as found by
+    /// `stage`.
+    pub fn deepest_contact(
+        &self,
+        stage: &'static str,
+        positions: &[Vec3],
+        radii: &[f64],
+        periodic_box: Option<[f64; 3]>,
+    ) -> Option<StepFailure> {
+        let mut deepest = None;
+        let mut depth = 0.0;
+        for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
+            for (pillar, (centre, radius)) in self.centres().iter().zip(self.radii()).enumerate() {
+                let distance = separation(*y, *centre, periodic_box).norm();
+                let contact = a + radius;
+                if contact - distance > depth {
+                    depth = contact - distance;
+                    deepest = Some(StepFailure::PillarContact {
+                        stage,
+                        particle,
+                        pillar,
+                        distance,
+                        contact,
+                    });
+                }
+            }
+        }
+        deepest
     }
 }

@@ -8,6 +8,7 @@
 //! one.
 
 use crate::Vec3;
+use crate::arrays::PillarView;
 use crate::arrays::SolverArrays;
 use crate::arrays::WormLayout;
 use crate::components::*;
@@ -220,12 +221,11 @@ impl Simulation {
                 },
             ));
         }
-        if !scene.pillars.is_empty() {
-            world.insert_resource(PillarHold::new(
-                scene.pillars.iter().map(|p| Vec3::from(p.center)).collect(),
-                scene.pillars.iter().map(|p| p.radius).collect(),
-            ));
+        let pillars = PillarView::from_world(&mut world);
+        if !pillars.is_empty() {
+            world.insert_resource(PillarHold::new(pillars.clone()));
         }
+        world.insert_resource(pillars);
         world.insert_resource(SolverArrays::new(&layouts, &spheres));
         world
             .run_system_cached(gather_configuration)

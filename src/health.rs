@@ -5,9 +5,8 @@
 //! output ends with the last sound step.
 
 use crate::Vec3;
-use crate::arrays::SolverArrays;
+use crate::arrays::{PillarView, SolverArrays};
 use crate::failure::StepFailure;
-use crate::hydrodynamics::PillarHold;
 use crate::resources::{Failure, PeriodicBox};
 use bevy_ecs::prelude::*;
 
@@ -34,18 +33,16 @@ fn first_non_finite(positions: &[Vec3], tangents: &[Vec3]) -> Option<StepFailure
 pub fn check_converged_iterate(
     arrays: Res<SolverArrays>,
     periodic_box: Res<PeriodicBox>,
-    pillars: Option<Res<PillarHold>>,
+    pillars: Res<PillarView>,
     mut failure: ResMut<Failure>,
 ) {
     let found = first_non_finite(&arrays.trial_positions, &arrays.trial_tangents).or_else(|| {
-        pillars.and_then(|pillars| {
-            pillars.deepest_contact(
-                "Commit",
-                &arrays.trial_positions,
-                &arrays.radii,
-                periodic_box.0,
-            )
-        })
+        pillars.deepest_contact(
+            "Commit",
+            &arrays.trial_positions,
+            &arrays.radii,
+            periodic_box.0,
+        )
     });
     if found.is_some() {
         failure.0 = found;
@@ -79,7 +76,7 @@ mod tests {
     /// Of two overlapping beads the deeper one is reported; touching is not an overlap.
     #[test]
     fn the_deepest_pillar_overlap_is_reported() {
-        let pillars = PillarHold::new(vec![Vec3::zeros()], vec![2.0]);
+        let pillars = PillarView::new(vec![Vec3::zeros()], vec![2.0]);
         let radii = [1.0; 3];
         let positions = [
             Vec3::new(3.0, 0.0, 0.0),

@@ -12,8 +12,8 @@
 //! the barrier from that step on.
 
 use crate::Vec3;
-use crate::arrays::SolverArrays;
-use crate::components::{BarrierStrength, BeadOf, Fixed, ParticleIndex, Position, Radius, Sphere};
+use crate::arrays::{PillarView, SolverArrays};
+use crate::components::{BarrierStrength, BeadOf, ParticleIndex, Sphere};
 use crate::geometry::separation;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
@@ -69,8 +69,7 @@ pub struct BarrierBodies {
     /// The entity whose `BarrierStrength` is F_ref of each moving body (particle order):
     /// a bead's worm, or the sphere itself.
     strength_holders: Vec<Entity>,
-    pillar_centres: Vec<Vec3>,
-    pillar_radii: Vec<f64>,
+    pillars: PillarView,
     range: f64,
     periodic_box: Option<[f64; 3]>,
     /// The barrier's reaction on each pillar (pillar order) at the last evaluation.
@@ -78,8 +77,8 @@ pub struct BarrierBodies {
 }
 
 impl BarrierBodies {
-    /// The bodies of `world`: beads and spheres by `ParticleIndex`, pillars by
-    /// `Fixed::pillar_index`.
+    /// The bodies of `world`: beads and spheres by `ParticleIndex`, pillars from the
+    /// world's `PillarView`.
     pub fn from_world(world: &mut World, range: f64, periodic_box: Option<[f64; 3]>) -> Self {
         let mut beads = world.query::<(&ParticleIndex, &BeadOf)>();
         let mut moving: Vec<(usize, Kind, Entity)> = beads
@@ -97,23 +96,17 @@ impl BarrierBodies {
                 .map(|(e, p, s)| (p.0, Kind::Sphere(s.0), e)),
         );
         moving.sort_by_key(|(p, _, _)| *p);
-        let mut pillars: Vec<(usize, Vec3, f64)> = world
-            .query::<(&Fixed, &Position, &Radius)>()
-            .iter(world)
-            .map(|(f, y, r)| (f.pillar_index, y.0, r.0))
-            .collect();
-        pillars.sort_by_key(|(index, _, _)| *index);
+        let pillars = world.resource::<PillarView>().clone();
         let strength_holders = moving.iter().map(|(_, _, holder)| *holder).collect();
         let mut kinds: Vec<Kind> = moving.into_iter().map(|(_, kind, _)| kind).collect();
-        kinds.extend(pillars.iter().map(|_| Kind::Pillar));
+        kinds.extend((0..pillars.len()).map(|_| Kind::Pillar));
         Self {
             kinds,
             strength_holders,
-            pillar_centres: pillars.iter().map(|(_, y, _)| *y).collect(),
-            pillar_radii: pillars.iter().map(|(_, _, r)| *r).collect(),
+            pillar_reactions: vec![Vec3::zeros(); pillars.len()],
+            pillars,
             range,
             periodic_box,
-            pillar_reactions: vec![Vec3::zeros(); pillars.len()],
         }
     }
 
@@ -155,13 +148,17 @@ impl BarrierBodies {
         forces: &mut [Vec3],
         mut reactions: Option<&mut [Vec3]>,
     ) {
-        let count = moving.len() + self.pillar_centres.len();
+        let count = moving.len() + self.pillars.len();
         let body = |k: usize| -> (Kind, Vec3, f64) {
             match moving.get(k) {
                 Some(kind) => (*kind, positions[k], radii[k]),
                 None => {
                     let p = k - moving.len();
-                    (Kind::Pillar, self.pillar_centres[p], self.pillar_radii[p])
+                    (
+                        Kind::Pillar,
+                        self.pillars.centres()[p],
+                        self.pillars.radii()[p],
+                    )
                 }
             }
         };

@@ -7,7 +7,7 @@
 
 use super::tables::Cell;
 use crate::Vec3;
-use crate::arrays::SolverArrays;
+use crate::arrays::{PillarView, SolverArrays};
 use crate::hydrodynamics::PillarHold;
 use crate::mobility::{FlowField, Loads, MobilityError};
 use crate::resources::{Hydrodynamics, Workers};
@@ -22,8 +22,9 @@ pub fn sample(world: &mut World, spec: &FlowOutputSpec) -> Result<FlowField, Mob
     let mut forces = arrays.forces.clone();
     let mut torques = arrays.torques.clone();
     if let Some(hold) = world.get_resource::<PillarHold>() {
-        positions.extend_from_slice(hold.centres());
-        radii.extend_from_slice(hold.radii());
+        let pillars = world.resource::<PillarView>();
+        positions.extend_from_slice(pillars.centres());
+        radii.extend_from_slice(pillars.radii());
         forces.extend_from_slice(&hold.forces);
         torques.extend_from_slice(&hold.torques);
     }

@@ -14,9 +14,8 @@
 //! its first solve.
 
 use crate::Vec3;
+use crate::arrays::PillarView;
 use crate::components::{Fixed, Holding};
-use crate::failure::StepFailure;
-use crate::geometry::separation;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, assemble_mobility};
 use crate::resources::StepDiagnostics;
 use crate::systems::barrier::BarrierBodies;
@@ -36,8 +35,7 @@ const MAX_SOLVES: usize = 8;
 /// The pillars of a scene and what is known about them.
 #[derive(Resource, Debug, Clone)]
 pub struct PillarHold {
-    centres: Vec<Vec3>,
-    radii: Vec<f64>,
+    pillars: PillarView,
     /// (M_pp)^{-1}, generalized vectors ordered [F_0..F_{P-1}, T_0..T_{P-1}].
     inverse: Option<DMatrix<f64>>,
     /// Force F_p each pillar exerts on the fluid in the last solve.
@@ -55,12 +53,11 @@ pub struct PillarHold {
 }
 
 impl PillarHold {
-    /// Pillars with these centres and radii.
-    pub fn new(centres: Vec<Vec3>, radii: Vec<f64>) -> Self {
-        let count = centres.len();
+    /// Hold the pillars of `pillars`.
+    pub fn new(pillars: PillarView) -> Self {
+        let count = pillars.len();
         Self {
-            centres,
-            radii,
+            pillars,
             inverse: None,
             forces: vec![Vec3::zeros(); count],
             torques: vec![Vec3::zeros(); count],
@@ -75,53 +72,12 @@ impl PillarHold {
 
     /// Number of pillars.
     pub fn len(&self) -> usize {
-        self.centres.len()
-    }
-
-    /// The pillar centres.
-    pub fn centres(&self) -> &[Vec3] {
-        &self.centres
-    }
-
-    /// The pillar radii.
-    pub fn radii(&self) -> &[f64] {
-        &self.radii
-    }
-
-    /// The deepest overlap of a particle at `positions` (radii `radii`, nearest images in
-    /// `periodic_box`) with a pillar, centre distance below a + R, reported as found by
-    /// `stage`.
-    pub fn deepest_contact(
-        &self,
-        stage: &'static str,
-        positions: &[Vec3],
-        radii: &[f64],
-        periodic_box: Option<[f64; 3]>,
-    ) -> Option<StepFailure> {
-        let mut deepest = None;
-        let mut depth = 0.0;
-        for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
-            for (pillar, (centre, radius)) in self.centres.iter().zip(&self.radii).enumerate() {
-                let distance = separation(*y, *centre, periodic_box).norm();
-                let contact = a + radius;
-                if contact - distance > depth {
-                    depth = contact - distance;
-                    deepest = Some(StepFailure::PillarContact {
-                        stage,
-                        particle,
-                        pillar,
-                        distance,
-                        contact,
-                    });
-                }
-            }
-        }
-        deepest
+        self.pillars.len()
     }
 
     /// Whether there are no pillars.
     pub fn is_empty(&self) -> bool {
-        self.centres.is_empty()
+        self.pillars.is_empty()
     }
 
     /// Build (M_pp)^{-1} once.
@@ -132,7 +88,7 @@ impl PillarHold {
         // The unit-load solves of the pillars alone must not replace the warm start of
         // the solves of every particle (a resumed run builds M_pp again mid-run).
         let warm = backend.warm_state();
-        let matrix = assemble_mobility(backend, &self.centres, &self.radii);
+        let matrix = assemble_mobility(backend, self.pillars.centres(), self.pillars.radii());
         if let Some(warm) = &warm {
             backend.set_warm_state(warm);
         }
@@ -161,10 +117,10 @@ impl PillarHold {
         let moving = loads.len();
         self.positions.clear();
         self.positions.extend_from_slice(loads.positions);
-        self.positions.extend_from_slice(&self.centres);
+        self.positions.extend_from_slice(self.pillars.centres());
         self.all_radii.clear();
         self.all_radii.extend_from_slice(loads.radii);
-        self.all_radii.extend_from_slice(&self.radii);
+        self.all_radii.extend_from_slice(self.pillars.radii());
         let tolerance = SLIP_TOLERANCE.max(SLIP_PER_SOLVE_TOLERANCE * backend.solve_tolerance());
         if tolerance == SLIP_TOLERANCE {
             self.forces.fill(Vec3::zeros());
@@ -193,7 +149,8 @@ impl PillarHold {
             let slip = (0..self.len())
                 .map(|p| {
                     let v = self.motion.velocities[moving + p].norm();
-                    let w = self.motion.angular_velocities[moving + p].norm() * self.radii[p];
+                    let w =
+                        self.motion.angular_velocities[moving + p].norm() * self.pillars.radii()[p];
                     v.max(w)
                 })
                 .fold(0.0, f64::max);
@@ -271,7 +228,7 @@ mod tests {
     fn held_pillar_is_still_and_slows_a_towed_sphere() {
         let mut backend = Rpy::new(1.0);
         let pillar = Vec3::new(0.0, 0.0, 0.0);
-        let mut hold = PillarHold::new(vec![pillar], vec![3.0]);
+        let mut hold = PillarHold::new(PillarView::new(vec![pillar], vec![3.0]));
         let sphere = Vec3::new(5.0, 1.0, 0.0);
         let force = Vec3::new(-1.0, 0.2, 0.1);
         let loads = Loads {

@@ -7,7 +7,7 @@
 //! diagnostics; an inner solve that missed its tolerance (FCM's stresslets) fails the
 //! step with the backend's error.
 
-use crate::arrays::{SolverArrays, pick};
+use crate::arrays::{PillarView, SolverArrays, pick};
 use crate::failure::StepFailure;
 use crate::mobility::Loads;
 use crate::resources::{
@@ -23,6 +23,7 @@ pub fn mobility_solve(
     mut backend: ResMut<Hydrodynamics>,
     workers: Res<Workers>,
     hold: Option<ResMut<PillarHold>>,
+    pillars: Res<PillarView>,
     periodic_box: Res<PeriodicBox>,
     planar: Res<PlanarMotion>,
     mut diagnostics: ResMut<StepDiagnostics>,
@@ -49,7 +50,7 @@ pub fn mobility_solve(
             // A particle inside a pillar has no meaningful mobility: the step was too long
             // for the barrier to act (it is retried in substeps).
             if let Some(contact) =
-                hold.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
+                pillars.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
             {
                 failure.0 = Some(contact);
                 return;
