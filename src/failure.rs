@@ -17,13 +17,17 @@ pub enum StepFailure {
     /// Broyden's method did not bring the constraints below tolerance.
     #[error(
         "stage Constraint: Broyden's method did not converge in {iterations} iterations \
-         (max |g_j|/dL = {max_residual_over_dl:.3e}); the time step is probably too large"
+         (max |g_j|/dL = {max_residual_over_dl:.3e}, largest kinematic residual = \
+         {kinematic_residual:.3e}); the time step is probably too large"
     )]
     NotConverged {
         /// Iterations allowed.
         iterations: usize,
         /// The last residual.
         max_residual_over_dl: f64,
+        /// The last iterate's largest kinematic residual (`Bdf2`: position residuals in
+        /// units of dL, rotation residuals in radians; 0 for the explicit schemes).
+        kinematic_residual: f64,
     },
     /// Writing the output failed.
     #[error("stage Output: {0}")]

@@ -545,6 +545,7 @@ pub fn implicit_residual_and_update(
         .chain(&residual.as_slice()[step.sphere_offset..])
         .fold(0.0f64, |m, r| m.max(r.abs()));
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
+    progress.kinematic_residual = kinematic;
     record_evaluation(&mut progress, &mut diagnostics, residual.amax());
     progress.converged =
         progress.max_residual_over_dl < config.tolerance && kinematic < config.kinematic_tolerance;

@@ -30,6 +30,8 @@ pub struct ConstraintProgress {
     pub last: Option<(DVector<f64>, DVector<f64>)>,
     /// max_j |g_j| / dL of the latest iterate.
     pub max_residual_over_dl: f64,
+    /// The latest iterate's largest kinematic residual (`Bdf2` only, else 0).
+    pub kinematic_residual: f64,
     /// Whether the latest iterate is accepted.
     pub converged: bool,
 }
@@ -92,9 +94,11 @@ pub fn solve_constraints(world: &mut World) {
         // evaluations counts the initial guess, so Broyden iterations = evaluations - 1.
         if progress.evaluations > max_iterations {
             let residual = progress.max_residual_over_dl;
+            let kinematic_residual = progress.kinematic_residual;
             world.resource_mut::<Failure>().0 = Some(StepFailure::NotConverged {
                 iterations: max_iterations,
                 max_residual_over_dl: residual,
+                kinematic_residual,
             });
             return;
         }
