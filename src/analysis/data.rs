@@ -3,7 +3,8 @@
 //! first frame (pillars are fixed) with the lattice they form.
 
 use super::AnalysisError;
-use super::lattice::{self, Lattice};
+use super::gait::CellPath;
+use super::lattice::{self, Lattice, LatticeKind};
 use super::settings::RunSettings;
 use super::tables::read_table;
 use std::path::{Path, PathBuf};
@@ -93,6 +94,20 @@ impl RunData {
         let dt = self.times[to] - self.times[from];
         let (a, b) = (self.coms[from], self.coms[to]);
         [0, 1, 2].map(|k| (b[k] - a[k]) / dt)
+    }
+
+    /// The centre-of-mass path in cells of the pillars' lattice, when it is square.
+    pub fn cell_path(&self) -> Option<CellPath> {
+        let lattice = self.lattice.filter(|l| l.kind == LatticeKind::Square)?;
+        let xy: Vec<[f64; 2]> = self.coms.iter().map(|c| [c[0], c[1]]).collect();
+        Some(CellPath::from_plane(
+            self.times.clone(),
+            &xy,
+            self.period,
+            lattice.origin,
+            lattice.axis,
+            lattice.spacing,
+        ))
     }
 
     /// The frame whose time is nearest `t`.

@@ -3,10 +3,12 @@
 //! V/(f L), the heading of the mean displacement (from +x, and folded by the lattice's
 //! symmetry), the locking test against V/(f L) = sqrt(2) q/L along a square lattice's
 //! diagonal, and the efficiency E = eta L V^2 / D with D the mean dissipation rate of the
-//! window's steps.
+//! window's steps; on a square lattice, the gait over the same window
+//! ([`super::gait`]).
 
 use super::AnalysisError;
 use super::data::RunData;
+use super::gait::{self, GaitMetrics};
 use super::lattice::{Lattice, LatticeKind};
 use super::tables::read_table;
 use std::path::Path;
@@ -46,6 +48,8 @@ pub struct Metrics {
     pub dissipation: f64,
     /// E = eta L V^2 / D.
     pub efficiency: f64,
+    /// The gait over the window (square lattices only).
+    pub gait: Option<GaitMetrics>,
 }
 
 /// The window of the last `periods` whole periods of `run` (default: the second half of
@@ -107,6 +111,7 @@ pub fn analyze_run(dir: &Path, periods: Option<u32>) -> Result<Metrics, Analysis
         (folded - 45.0).abs() <= LOCK_HEADING_DEGREES
             && (speed_over_fl - v_lock).abs() <= LOCK_SPEED_FRACTION * v_lock
     });
+    let gait = run.cell_path().map(|path| gait::classify(&path, t_start, k));
     Ok(Metrics {
         periods: k,
         t_start,
@@ -120,6 +125,7 @@ pub fn analyze_run(dir: &Path, periods: Option<u32>) -> Result<Metrics, Analysis
         locked,
         dissipation,
         efficiency,
+        gait,
     })
 }
 

@@ -10,6 +10,7 @@
 
 pub mod completeness;
 pub mod data;
+pub mod gait;
 pub mod lattice;
 pub mod metrics;
 pub mod report;

@@ -1,10 +1,12 @@
 //! The analysis table: one row per run, the swept fields first, then the metrics, each
 //! column with its unit. The same columns are printed as an aligned text table and
 //! written to `OUT/analysis.parquet` (the unit in each field's metadata under `unit`, as
-//! in the run tables); a null (no lattice, no V0) prints as `-`.
+//! in the run tables; `q` is the lattice spacing, `period` a beat); a null (no lattice,
+//! no V0, no gait off a square lattice) prints as `-`.
 
 use super::AnalysisError;
 use super::completeness::Completeness;
+use super::gait::GaitMetrics;
 use super::metrics::Metrics;
 use super::runs::{FieldValue, RunDir};
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array};
@@ -122,6 +124,19 @@ fn number(name: &str, unit: &'static str, values: Vec<Option<f64>>) -> Column {
     }
 }
 
+/// A text column from the rows' gait (null without one).
+fn text(name: &str, rows: &[Row], f: fn(&GaitMetrics) -> Option<String>) -> Column {
+    Column {
+        name: name.into(),
+        unit: "1",
+        cells: Cells::Text(
+            rows.iter()
+                .map(|r| r.metrics.gait.as_ref().and_then(f))
+                .collect(),
+        ),
+    }
+}
+
 /// A count column from the rows' completeness (saturating at u32::MAX).
 fn count(name: &str, rows: &[Row], f: fn(&Completeness) -> u64) -> Column {
     Column {
@@ -176,7 +191,7 @@ fn field_column(rows: &[Row], name: &str) -> Column {
 }
 
 /// The metric columns' names (a swept field may not reuse one).
-const METRIC_COLUMNS: [&str; 17] = [
+const METRIC_COLUMNS: [&str; 28] = [
     "run",
     "finished",
     "missing_frames",
@@ -194,10 +209,26 @@ const METRIC_COLUMNS: [&str; 17] = [
     "locked",
     "dissipation",
     "efficiency",
+    "gait",
+    "gait_mode",
+    "gait_beats",
+    "cells_per_beat_u",
+    "cells_per_beat_v",
+    "path_per_beat_cells",
+    "repeat_beats",
+    "repeat_cells_u",
+    "repeat_cells_v",
+    "winding_turns",
+    "line_offset_cells",
 ];
 
 fn columns(rows: &[Row], root: &Path) -> Result<Vec<Column>, AnalysisError> {
     let m = |f: fn(&Metrics) -> Option<f64>| rows.iter().map(|r| f(&r.metrics)).collect();
+    let g = |f: fn(&GaitMetrics) -> Option<f64>| {
+        rows.iter()
+            .map(|r| r.metrics.gait.as_ref().and_then(f))
+            .collect()
+    };
     let mut out = vec![Column {
         name: "run".into(),
         unit: "1",
@@ -254,6 +285,17 @@ fn columns(rows: &[Row], root: &Path) -> Result<Vec<Column>, AnalysisError> {
             m(|x| Some(x.dissipation)),
         ),
         number("efficiency", "1", m(|x| Some(x.efficiency))),
+        text("gait", rows, |g| Some(g.gait.name().to_string())),
+        text("gait_mode", rows, |g| g.mode.clone()),
+        number("gait_beats", "period", g(|x| Some(f64::from(x.beats)))),
+        number("cells_per_beat_u", "q", g(|x| Some(x.cells_per_beat[0]))),
+        number("cells_per_beat_v", "q", g(|x| Some(x.cells_per_beat[1]))),
+        number("path_per_beat_cells", "q", g(|x| Some(x.path_per_beat))),
+        number("repeat_beats", "period", g(|x| x.repeat_beats.map(f64::from))),
+        number("repeat_cells_u", "q", g(|x| x.repeat_cells.map(|d| d[0]))),
+        number("repeat_cells_v", "q", g(|x| x.repeat_cells.map(|d| d[1]))),
+        number("winding_turns", "1", g(|x| Some(x.winding_turns))),
+        number("line_offset_cells", "q", g(|x| Some(x.line_offset_cells))),
         Column {
             name: "finished".into(),
             unit: "1",

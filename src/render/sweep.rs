@@ -269,6 +269,7 @@ mod tests {
                         locked: Some(false),
                         dissipation: 1.0,
                         efficiency: 0.1,
+                        gait: None,
                     },
                     speed_over_free: None,
                     completeness: crate::analysis::completeness::Completeness {
