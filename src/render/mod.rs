@@ -3,11 +3,13 @@
 //! beads at six instants among the periodically tiled pillars, [`map`]),
 //! `trajectory.png` (the unwrapped centre-of-mass path) and `speed.png`/`.svg` (V/(f L)
 //! over a sliding one-period window against t/T), from [`runs`]; a sweep root also gets
-//! `render/speed_vs_<field>.png`/`.svg` from [`sweep`]; with a movie asked for, each run
+//! `render/speed_vs_<field>.png`/`.svg` from [`sweep`] and, over two numeric fields, the
+//! phase diagrams `render/phase_*.png` from [`phase`]; with a movie asked for, each run
 //! gets `render/movie.gif` (and `movie.mp4`) from [`movie`].
 
 pub mod map;
 pub mod movie;
+pub mod phase;
 pub mod picture;
 pub mod runs;
 pub mod style;
@@ -50,6 +52,7 @@ pub fn render(
     }
     if found.iter().any(|r| !r.fields.is_empty()) {
         written.extend(sweep::render_sweep(out)?);
+        written.extend(phase::render_phase(out)?);
     }
     Ok(written
         .iter()
