@@ -148,6 +148,10 @@ enum Command {
         /// Also write render/movie.mp4 with `ffmpeg` (which must be on the PATH).
         #[arg(long, requires = "movie")]
         mp4: bool,
+        /// The worm number W0 at the reference frequency f0: a swept W is also plotted
+        /// as f/f0 = W / W0 (render/speed_vs_frequency.png).
+        #[arg(long)]
+        frequency_reference: Option<f64>,
     },
 }
 
@@ -238,7 +242,12 @@ fn main() -> ExitCode {
             fps,
             size,
             mp4,
-        } => render(&out, movie.then_some(MovieOptions { fps, size, mp4 })),
+            frequency_reference,
+        } => render(
+            &out,
+            movie.then_some(MovieOptions { fps, size, mp4 }),
+            frequency_reference,
+        ),
         Command::Run {
             scene,
             out,
@@ -439,7 +448,7 @@ fn finish_report(result: Result<String, impl std::fmt::Display>) -> ExitCode {
 }
 
 /// `wormsim render`, with a progress bar over the movie frames on a terminal.
-fn render(out: &Path, movie: Option<MovieOptions>) -> ExitCode {
+fn render(out: &Path, movie: Option<MovieOptions>, frequency_reference: Option<f64>) -> ExitCode {
     let bar = ProgressBar::new(0);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
@@ -455,7 +464,7 @@ fn render(out: &Path, movie: Option<MovieOptions>) -> ExitCode {
         bar.set_length(total);
         bar.set_position(done);
     };
-    let result = wormsim::render::render(out, movie.as_ref(), &mut progress);
+    let result = wormsim::render::render(out, movie.as_ref(), frequency_reference, &mut progress);
     bar.finish_and_clear();
     finish_report(result.map(|written| written.join("\n")))
 }

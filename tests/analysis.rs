@@ -3,7 +3,9 @@
 //! V/(f L) agree with the `worms/` table read independently, the lattice spacing is
 //! recovered, the efficiency is positive, the `steps.dissipation` column is >= 0, the
 //! PNGs decode; a sweep root gives one row per run with its swept field; a directory
-//! that is not a run is an error naming it (exit 2).
+//! that is not a run is an error naming it (exit 2); a real lattice run locked on the
+//! diagonal is classified as the one-stroke diagonal gait, and a sweep root over two
+//! fields gets its three phase diagrams.
 
 use arrow_array::{Array, Float64Array, StringArray, UInt32Array};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -265,4 +267,78 @@ fn a_directory_that_is_not_a_run_is_an_error_naming_it() {
     assert_eq!(code, 2, "{text}");
     assert!(text.contains(dir.to_str().unwrap()), "{text}");
     assert!(text.contains("not a run directory"), "{text}");
+}
+
+/// The text cell of column `name` in row `row` of `OUT/analysis.parquet`.
+fn analysis_text(out: &Path, name: &str, row: usize) -> Option<String> {
+    let batch = analysis_batch(out);
+    let column = batch.column_by_name(name).unwrap();
+    let text = column.as_any().downcast_ref::<StringArray>().unwrap();
+    (!text.is_null(row)).then(|| text.value(row).to_string())
+}
+
+#[test]
+fn a_real_lattice_run_locked_on_the_diagonal_is_the_one_stroke_gait() {
+    // The paper's lattice with RPY (q/L = 0.47, R/L = 0.177, W = 11.3), 5 periods: the
+    // worm leaves its row within about a beat and then moves one lattice diagonal per
+    // beat; the classifier sees that in the last 3 periods from the output tables alone.
+    let dir = scratch("analysis_gait");
+    let run = dir.join("run");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/lattice_rpy.ron");
+    let (code, text) = wormsim(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--set",
+        "time.duration=Periods(5.0)",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{text}");
+    let (code, text) = wormsim(&["analyze", run.to_str().unwrap(), "--periods", "3"]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(
+        analysis_text(&run, "gait", 0).as_deref(),
+        Some("diagonal_one_stroke"),
+        "{text}"
+    );
+    for axis in ["cells_per_beat_u", "cells_per_beat_v"] {
+        let cells = analysis_value(&run, axis)[0];
+        assert!((cells.abs() - 1.0).abs() < 1e-3, "{axis} = {cells}");
+    }
+    assert_eq!(analysis_value(&run, "repeat_beats")[0], 1.0);
+    assert!(analysis_value(&run, "winding_turns")[0].abs() < 0.05);
+    // The lock's speed sqrt(2) q f, within 1 %.
+    let speed = analysis_value(&run, "speed_over_fl")[0];
+    let locked = 2f64.sqrt() * 0.47;
+    assert!(
+        (speed - locked).abs() < 0.01 * locked,
+        "{speed} vs {locked}"
+    );
+    // No lattice, no gait: the free swimmer's row has a null gait.
+    let free = dir.join("free");
+    run_scene(FREE_SCENE, &dir, &free);
+    let (code, text) = wormsim(&["analyze", free.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(analysis_text(&free, "gait", 0), None);
+}
+
+#[test]
+fn a_sweep_root_over_two_fields_gets_its_phase_diagrams() {
+    let root = scratch("analysis_phase");
+    for a in ["1", "2"] {
+        for b in ["3", "4", "5"] {
+            run_scene(&lattice_scene(), &root, &root.join(format!("a={a}/b={b}")));
+        }
+    }
+    let (code, text) = wormsim(&["render", root.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    for name in [
+        "phase_speed_over_qf.png",
+        "phase_efficiency.png",
+        "phase_gait.png",
+    ] {
+        let (w, h, varied) = decode_png(&root.join("render").join(name));
+        assert_eq!((w, h), (900, 600), "{name}");
+        assert!(varied, "{name} is a single colour");
+    }
 }

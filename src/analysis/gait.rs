@@ -247,7 +247,10 @@ fn repeat(steps: &[[f64; 2]], longest: usize) -> Option<usize> {
 /// The lattice vector within [`LATTICE_CELLS`] of `d`, if any.
 fn lattice_vector(d: [f64; 2]) -> Option<[i64; 2]> {
     let r = d.map(f64::round);
-    (d.iter().zip(&r).all(|(x, n)| (x - n).abs() <= LATTICE_CELLS)).then(|| r.map(|x| x as i64))
+    (d.iter()
+        .zip(&r)
+        .all(|(x, n)| (x - n).abs() <= LATTICE_CELLS))
+    .then(|| r.map(|x| x as i64))
 }
 
 /// Classify `path` over the window of `beats` whole beats starting at `t_start`.
@@ -300,9 +303,7 @@ pub fn classify(path: &CellPath, t_start: f64, beats: u32) -> GaitMetrics {
         match lattice_vector(d).map(|s| s.map(i64::abs)) {
             Some([1, 1]) if m == 1 => Gait::DiagonalOneStroke,
             Some([a, b]) if a == b && a > 0 && m > a => Gait::DiagonalSeveralStrokes,
-            Some([a, b]) if a > 0 && b > 0 && (a == 2 * b || b == 2 * a) => {
-                Gait::DiagonalTwoOne
-            }
+            Some([a, b]) if a > 0 && b > 0 && (a == 2 * b || b == 2 * a) => Gait::DiagonalTwoOne,
             Some([a, b]) if (a == 0) != (b == 0) => {
                 if on_line {
                     metrics.mode = Some(format!("{}-{m}", a + b));
@@ -336,7 +337,11 @@ pub fn segments(path: &CellPath, window: u32) -> Vec<(f64, f64, Gait)> {
     let mut out: Vec<(f64, f64, Gait)> = Vec::new();
     for n in 0..=total - window {
         let gait = classify(path, t(n), window).gait;
-        let to = if n == total - window { t(total) } else { t(n + 1) };
+        let to = if n == total - window {
+            t(total)
+        } else {
+            t(n + 1)
+        };
         match out.last_mut() {
             Some(last) if last.2 == gait => last.1 = to,
             _ => out.push((t(n), to, gait)),
@@ -394,7 +399,9 @@ mod tests {
         let m = gait_of(&stepping(12, [0.5, 0.5], &[[1.0, -1.0]]));
         assert_eq!(m.gait, Gait::DiagonalOneStroke, "{m:?}");
         assert_eq!(m.repeat_beats, Some(1));
-        assert!((m.cells_per_beat[0] - 1.0).abs() < 1e-12 && (m.cells_per_beat[1] + 1.0).abs() < 1e-12);
+        assert!(
+            (m.cells_per_beat[0] - 1.0).abs() < 1e-12 && (m.cells_per_beat[1] + 1.0).abs() < 1e-12
+        );
         assert!(m.winding_turns.abs() < 0.01, "{m:?}");
     }
 

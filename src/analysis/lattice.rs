@@ -131,7 +131,11 @@ mod tests {
         assert_eq!(found.kind, LatticeKind::Square);
         assert!((found.spacing - 1.0).abs() < 1e-12);
         assert_eq!(found.origin, [0.0, 0.0]);
-        assert!(found.axis[0].abs() + found.axis[1].abs() == 1.0, "{:?}", found.axis);
+        assert!(
+            found.axis[0].abs() + found.axis[1].abs() == 1.0,
+            "{:?}",
+            found.axis
+        );
         // A square lattice turned by 30 degrees: the axis is a bond, at 30 + k 90 degrees.
         let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
         let turned: Vec<[f64; 2]> = (-2..=2)
@@ -141,7 +145,13 @@ mod tests {
         let found = infer(&turned, None).unwrap();
         assert_eq!(found.kind, LatticeKind::Square);
         let angle = found.axis[1].atan2(found.axis[0]).to_degrees();
-        assert!((angle - 30.0).rem_euclid(90.0).min((30.0 - angle).rem_euclid(90.0)) < 1e-9, "{angle}");
+        assert!(
+            (angle - 30.0)
+                .rem_euclid(90.0)
+                .min((30.0 - angle).rem_euclid(90.0))
+                < 1e-9,
+            "{angle}"
+        );
         let h = 3f64.sqrt() / 2.0;
         let hex = [[0.0, 0.0], [0.5, h]];
         let found = infer(&hex, Some([1.0, 2.0 * h])).unwrap();

@@ -111,7 +111,9 @@ pub fn analyze_run(dir: &Path, periods: Option<u32>) -> Result<Metrics, Analysis
         (folded - 45.0).abs() <= LOCK_HEADING_DEGREES
             && (speed_over_fl - v_lock).abs() <= LOCK_SPEED_FRACTION * v_lock
     });
-    let gait = run.cell_path().map(|path| gait::classify(&path, t_start, k));
+    let gait = run
+        .cell_path()
+        .map(|path| gait::classify(&path, t_start, k));
     Ok(Metrics {
         periods: k,
         t_start,

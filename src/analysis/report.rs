@@ -291,7 +291,11 @@ fn columns(rows: &[Row], root: &Path) -> Result<Vec<Column>, AnalysisError> {
         number("cells_per_beat_u", "q", g(|x| Some(x.cells_per_beat[0]))),
         number("cells_per_beat_v", "q", g(|x| Some(x.cells_per_beat[1]))),
         number("path_per_beat_cells", "q", g(|x| Some(x.path_per_beat))),
-        number("repeat_beats", "period", g(|x| x.repeat_beats.map(f64::from))),
+        number(
+            "repeat_beats",
+            "period",
+            g(|x| x.repeat_beats.map(f64::from)),
+        ),
         number("repeat_cells_u", "q", g(|x| x.repeat_cells.map(|d| d[0]))),
         number("repeat_cells_v", "q", g(|x| x.repeat_cells.map(|d| d[1]))),
         number("winding_turns", "1", g(|x| Some(x.winding_turns))),

@@ -2,7 +2,8 @@
 //! embedded font and colours of [`style`]). Each run gets `render/outline.png` (the worm's
 //! beads at six instants among the periodically tiled pillars, [`map`]),
 //! `trajectory.png` (the unwrapped centre-of-mass path) and `speed.png`/`.svg` (V/(f L)
-//! over a sliding one-period window against t/T), from [`runs`]; a sweep root also gets
+//! over a sliding one-period window against t/T), from [`runs`], and in a square lattice
+//! `gaits.png` (the same with the classified gait's stretches marked, [`segments`]); a sweep root also gets
 //! `render/speed_vs_<field>.png`/`.svg` from [`sweep`] and, over two numeric fields, the
 //! phase diagrams `render/phase_*.png` from [`phase`]; with a movie asked for, each run
 //! gets `render/movie.gif` (and `movie.mp4`) from [`movie`].
@@ -12,6 +13,7 @@ pub mod movie;
 pub mod phase;
 pub mod picture;
 pub mod runs;
+pub mod segments;
 pub mod style;
 pub mod sweep;
 
@@ -23,17 +25,26 @@ use std::path::{Path, PathBuf};
 /// The folder the pictures go into, inside a run or a sweep root.
 pub const RENDER_DIR: &str = "render";
 
-/// Draw every run under `out` (and the sweep's plots when it has swept fields), and with
-/// `movie` each run's movie, calling `progress(done, total)` after each movie frame; the
+/// Draw every run under `out` (and the sweep's plots when it has swept fields, against
+/// f/f0 = W / W0 too with `frequency_reference` W0), and with `movie` each run's movie, calling `progress(done, total)` after each movie frame; the
 /// paths written, then a note for each unfinished run. A run with missing frames or
 /// steps is refused (see [`crate::analysis::completeness`]).
 pub fn render(
     out: &Path,
     movie: Option<&MovieOptions>,
+    frequency_reference: Option<f64>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Vec<String>, AnalysisError> {
     if let Some(options) = movie {
         options.check().map_err(|e| AnalysisError::new(out, e))?;
+    }
+    if let Some(w0) = frequency_reference.filter(|w0| !(w0.is_finite() && *w0 > 0.0)) {
+        return Err(AnalysisError::new(
+            out,
+            format!(
+                "--frequency-reference = {w0}: the reference worm number must be a positive number"
+            ),
+        ));
     }
     let found = find_runs(out)?;
     let mut written = Vec::new();
@@ -51,7 +62,7 @@ pub fn render(
         }
     }
     if found.iter().any(|r| !r.fields.is_empty()) {
-        written.extend(sweep::render_sweep(out)?);
+        written.extend(sweep::render_sweep(out, frequency_reference)?);
         written.extend(phase::render_phase(out)?);
     }
     Ok(written

@@ -118,7 +118,11 @@ fn edges(values: &mut Vec<f64>) -> Vec<[f64; 2]> {
         .map(|i| {
             let gap = |a: usize, b: usize| values[b] - values[a];
             let below = if i > 0 { gap(i - 1, i) } else { gap(0, 1) };
-            let above = if i + 1 < n { gap(i, i + 1) } else { gap(n - 2, n - 1) };
+            let above = if i + 1 < n {
+                gap(i, i + 1)
+            } else {
+                gap(n - 2, n - 1)
+            };
             [values[i] - below / 2.0, values[i] + above / 2.0]
         })
         .collect()
@@ -198,7 +202,8 @@ pub fn phase_map<DB: Backend>(
     let mut xs: Vec<f64> = rows.iter().filter_map(|r| value(r, across)).collect();
     let mut ys: Vec<f64> = rows.iter().filter_map(|r| value(r, up)).collect();
     let (x_edges, y_edges) = (edges(&mut xs), edges(&mut ys));
-    let index = |values: &[f64], v: Option<f64>| v.and_then(|v| values.iter().position(|x| *x == v));
+    let index =
+        |values: &[f64], v: Option<f64>| v.and_then(|v| values.iter().position(|x| *x == v));
     let cell_of = |r: &Row| Some((index(&xs, value(r, across))?, index(&ys, value(r, up))?));
     let numbers: Vec<f64> = rows.iter().filter_map(|r| quantity.value(r)).collect();
     let low = numbers.iter().copied().fold(f64::INFINITY, f64::min);
@@ -240,9 +245,7 @@ pub fn phase_map<DB: Backend>(
             [(x0, y0), (x1, y1)],
             colour.filled(),
         )))?;
-        layout
-            .cells
-            .push(chart.backend_coord(&(xs[i], ys[j])));
+        layout.cells.push(chart.backend_coord(&(xs[i], ys[j])));
         grid[i][j] = Some(in_lock(row));
     }
     if quantity != Quantity::Gait {
@@ -250,7 +253,8 @@ pub fn phase_map<DB: Backend>(
         for i in 0..xs.len() {
             for j in 0..ys.len() {
                 let here = grid[i][j];
-                let differs = |other: Option<bool>| here.is_some() && other.is_some() && here != other;
+                let differs =
+                    |other: Option<bool>| here.is_some() && other.is_some() && here != other;
                 if i + 1 < xs.len() && differs(grid[i + 1][j]) {
                     let x = x_edges[i][1];
                     segments.push([(x, y_edges[j][0]), (x, y_edges[j][1])]);
@@ -319,7 +323,10 @@ fn gait_key<DB: Backend>(area: &Area<DB>, rows: &[Row]) -> DrawResult<()> {
     const TOP: i32 = 60;
     let found: Vec<Gait> = Gait::ALL
         .into_iter()
-        .filter(|g| rows.iter().any(|r| r.metrics.gait.as_ref().is_some_and(|m| m.gait == *g)))
+        .filter(|g| {
+            rows.iter()
+                .any(|r| r.metrics.gait.as_ref().is_some_and(|m| m.gait == *g))
+        })
         .collect();
     for (k, gait) in found.iter().enumerate() {
         let y = TOP + ROW * k as i32;
@@ -351,13 +358,24 @@ mod tests {
         for w in [5.0, 10.0, 15.0] {
             for q in [0.45, 0.48, 0.51, 0.54] {
                 let locked = q <= if w < 12.0 { 0.48 } else { 0.45 };
-                let v = if locked { std::f64::consts::SQRT_2 * q } else { 0.5 * q };
-                let gait = if locked { Gait::DiagonalOneStroke } else { Gait::Switching };
+                let v = if locked {
+                    std::f64::consts::SQRT_2 * q
+                } else {
+                    0.5 * q
+                };
+                let gait = if locked {
+                    Gait::DiagonalOneStroke
+                } else {
+                    Gait::Switching
+                };
                 rows.push(Row {
                     run: format!("W={w}/q={q}"),
                     fields: vec![
                         ("worms.0.bending.WormNumber".into(), FieldValue::Number(w)),
-                        ("pillars.0.spacing_over_length".into(), FieldValue::Number(q)),
+                        (
+                            "pillars.0.spacing_over_length".into(),
+                            FieldValue::Number(q),
+                        ),
                     ],
                     metrics: Metrics {
                         periods: 4,
@@ -413,7 +431,10 @@ mod tests {
     #[test]
     fn the_separatrix_runs_along_the_edges_where_the_lock_ends() {
         let rows = rows();
-        let fields = ("pillars.0.spacing_over_length", "worms.0.bending.WormNumber");
+        let fields = (
+            "pillars.0.spacing_over_length",
+            "worms.0.bending.WormNumber",
+        );
         let (w, h) = SIZE;
         let (picture, layout) =
             Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::SpeedOverQf)).unwrap();
@@ -425,9 +446,7 @@ mod tests {
         let cell = |q: f64, w: f64| {
             let i = rows
                 .iter()
-                .position(|r| {
-                    value(r, fields.0) == Some(q) && value(r, fields.1) == Some(w)
-                })
+                .position(|r| value(r, fields.0) == Some(q) && value(r, fields.1) == Some(w))
                 .unwrap();
             layout.cells[i]
         };
@@ -452,7 +471,10 @@ mod tests {
     #[test]
     fn the_gait_map_colours_each_cell_by_its_gait_without_a_separatrix() {
         let rows = rows();
-        let fields = ("pillars.0.spacing_over_length", "worms.0.bending.WormNumber");
+        let fields = (
+            "pillars.0.spacing_over_length",
+            "worms.0.bending.WormNumber",
+        );
         let (w, h) = SIZE;
         let (picture, layout) =
             Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::Gait)).unwrap();
@@ -469,12 +491,16 @@ mod tests {
         std::fs::create_dir_all(&folder).unwrap();
         let rows = rows();
         let png = folder.join("phase.png");
-        let fields = ("pillars.0.spacing_over_length", "worms.0.bending.WormNumber");
+        let fields = (
+            "pillars.0.spacing_over_length",
+            "worms.0.bending.WormNumber",
+        );
         let (w, h) = SIZE;
         let (picture, _) =
             Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::Efficiency)).unwrap();
         picture.write_png(&png).unwrap();
-        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
         let reader = decoder.read_info().unwrap();
         assert_eq!((reader.info().width, reader.info().height), SIZE);
         std::fs::remove_dir_all(&folder).unwrap();

@@ -6,9 +6,10 @@
 use super::map::{MapView, bounds};
 use super::picture::{Area, Backend, DrawResult, Picture, write_svg};
 use super::style::{BEAD, FONT, LABEL_SIZE, START, TICK_SIZE, TRAIL};
-use super::{drawing_error, render_dir};
+use super::{drawing_error, render_dir, segments};
 use crate::analysis::AnalysisError;
 use crate::analysis::data::RunData;
+use crate::analysis::gait;
 use crate::analysis::tables::read_table;
 use plotters::prelude::{ChartBuilder, Color, IntoFont, LineSeries, RGBColor, WHITE};
 use std::path::{Path, PathBuf};
@@ -105,6 +106,21 @@ pub fn render_run(dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
     let svg = folder.join("speed.svg");
     write_svg(&svg, w, h, |a| speed(a, &points)).map_err(|e| drawing_error(&svg, &e))?;
     written.push(svg);
+    let periods = |(from, to, gait): (f64, f64, _)| (from / run.period, to / run.period, gait);
+    let gaits: Vec<_> = run
+        .cell_path()
+        .map(|path| gait::segments(&path, segments::WINDOW_BEATS))
+        .unwrap_or_default()
+        .into_iter()
+        .map(periods)
+        .collect();
+    if !gaits.is_empty() {
+        let path = folder.join("gaits.png");
+        segments::picture(&points, &gaits)
+            .and_then(|(p, _)| p.write_png(&path))
+            .map_err(|e| drawing_error(&path, &e))?;
+        written.push(path);
+    }
     Ok(written)
 }
 

@@ -3,7 +3,10 @@
 //! the sweep), with the locked speed sqrt(2) q/L of a square lattice (MODEL.md section 5):
 //! a line when q/L is proportional to the field (the field is the spacing), a hollow
 //! marker per run otherwise. Fields are named by their physical symbol (`W`, `q/L`) and
-//! the legend has its own column right of the plot, so it never covers data.
+//! the legend has its own column right of the plot, so it never covers data. Given the
+//! worm number W0 of a reference frequency f0, a swept W is also plotted as f/f0 =
+//! W / W0 (`speed_vs_frequency.png`): W = f eta L^4 / K_b, so at fixed K_b the
+//! frequency is proportional to W.
 
 use super::picture::{Area, Backend, DrawResult, Picture, write_svg};
 use super::style::{FONT, LABEL_SIZE, REFERENCE, TICK_SIZE, series_colour};
@@ -90,19 +93,60 @@ fn numeric_fields(rows: &[Row]) -> Vec<String> {
     names
 }
 
-/// Write `OUT/render/speed_vs_<field>.png` and `.svg` for every numeric swept field.
-pub fn render_sweep(out: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
+/// The name of the frequency axis f/f0.
+pub const FREQUENCY: &str = "f/f0";
+
+/// `rows` with the swept worm number W replaced by f/f0 = W / `w0` (None without W).
+pub fn as_frequency(rows: &[Row], w0: f64) -> Option<Vec<Row>> {
+    let name = numeric_fields(rows)
+        .into_iter()
+        .find(|n| field_symbol(n) == "W")?;
+    Some(
+        rows.iter()
+            .map(|r| {
+                let mut row = r.clone();
+                for (n, v) in &mut row.fields {
+                    if *n == name
+                        && let FieldValue::Number(w) = v
+                    {
+                        *n = FREQUENCY.to_string();
+                        *v = FieldValue::Number(*w / w0);
+                    }
+                }
+                row
+            })
+            .collect(),
+    )
+}
+
+/// Write `OUT/render/speed_vs_<field>.png` and `.svg` for every numeric swept field, and
+/// with `frequency_reference` W0 `speed_vs_frequency.png`/`.svg` against f/f0 = W / W0.
+pub fn render_sweep(
+    out: &Path,
+    frequency_reference: Option<f64>,
+) -> Result<Vec<PathBuf>, AnalysisError> {
     let rows = analyze(out, &AnalyzeOptions::default())?;
     let folder = render_dir(out)?;
+    let mut plots: Vec<(String, Vec<Row>, String)> = numeric_fields(&rows)
+        .into_iter()
+        .map(|name| (format!("speed_vs_{name}"), rows.clone(), name))
+        .collect();
+    if let Some(frequency_rows) = frequency_reference.and_then(|w0| as_frequency(&rows, w0)) {
+        plots.push((
+            "speed_vs_frequency".to_string(),
+            frequency_rows,
+            FREQUENCY.to_string(),
+        ));
+    }
     let mut written = Vec::new();
-    for name in numeric_fields(&rows) {
+    for (stem, rows, name) in &plots {
         let (w, h) = SIZE;
-        let png = folder.join(format!("speed_vs_{name}.png"));
-        Picture::draw(w, h, |a| speed_against(a, &rows, &name))
+        let png = folder.join(format!("{stem}.png"));
+        Picture::draw(w, h, |a| speed_against(a, rows, name))
             .and_then(|(picture, _)| picture.write_png(&png))
             .map_err(|e| drawing_error(&png, &e))?;
         let svg = png.with_extension("svg");
-        write_svg(&svg, w, h, |a| speed_against(a, &rows, &name))
+        write_svg(&svg, w, h, |a| speed_against(a, rows, name))
             .map_err(|e| drawing_error(&svg, &e))?;
         written.extend([png, svg]);
     }
@@ -338,6 +382,20 @@ mod tests {
         assert!(ys.windows(2).all(|w| w[1] < w[0]), "{ys:?}");
         // Outside the plot, right of the legend box, the picture is blank.
         assert_eq!(picture.pixel(right + 4, bottom + 40), Some([255, 255, 255]));
+    }
+
+    #[test]
+    fn a_swept_worm_number_becomes_the_frequency_over_its_reference() {
+        let rows = as_frequency(&rows(), 22.6).unwrap();
+        assert_eq!(value(&rows[0], FREQUENCY), Some(11.3 / 22.6));
+        assert_eq!(value(&rows[9], FREQUENCY), Some(15.1 / 22.6));
+        assert_eq!(series_key(&rows[0], FREQUENCY), "q/L = 0.43");
+        assert!(numeric_fields(&rows).contains(&FREQUENCY.to_string()));
+        let without_w: Vec<Row> = rows.clone();
+        assert!(
+            as_frequency(&without_w, 22.6).is_none(),
+            "W is already gone"
+        );
     }
 
     #[test]
