@@ -30,8 +30,10 @@ pub const LOOP_TURNS: f64 = 1.0;
 pub const MAX_REPEAT: u32 = 4;
 /// Beat displacements that differ by at most this many cells (each axis) repeat.
 pub const REPEAT_CELLS: f64 = 0.1;
-/// A displacement within this many cells (each axis) of a lattice vector is one.
-pub const LATTICE_CELLS: f64 = 0.1;
+/// A displacement within this many cells (each axis) of a lattice vector is one: a gait
+/// locked to the lattice repeats exactly once settled, so 1 % of a cell separates a lock
+/// (V = sqrt(2) q f within 1 % for the 1-1 diagonal) from a slow slip.
+pub const LATTICE_CELLS: f64 = 0.01;
 /// A path whose mean offset from the nearest pillar line is at most this many cells
 /// runs along that line (weaving through the column); otherwise between two lines.
 pub const COLUMN_OFFSET_CELLS: f64 = 0.25;

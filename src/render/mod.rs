@@ -1,6 +1,7 @@
 //! `wormsim render`: the pictures of runs, drawn with plotters ([`picture`], with the
 //! embedded font and colours of [`style`]). Each run gets `render/outline.png` (the worm's
-//! beads at six instants among the periodically tiled pillars, [`map`]),
+//! beads at six instants among the periodically tiled pillars, [`map`]; `outline_last.png`
+//! the same over the last two beats),
 //! `trajectory.png` (the unwrapped centre-of-mass path) and `speed.png`/`.svg` (V/(f L)
 //! over a sliding one-period window against t/T), from [`runs`], and in a square lattice
 //! `gaits.png` (the same with the classified gait's stretches marked, [`segments`]); a sweep root also gets

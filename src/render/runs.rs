@@ -94,6 +94,10 @@ pub fn render_run(dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
         Ok::<_, AnalysisError>(())
     };
     png("outline.png", outline_picture(&run, &beads).map(|(p, _)| p))?;
+    png(
+        "outline_last.png",
+        last_beats_picture(&run, &beads).map(|(p, _)| p),
+    )?;
     let (w, h) = MAP_SIZE;
     let trajectory = Picture::draw(w, h, |a| trajectory(a, &run));
     png("trajectory.png", trajectory.map(|(p, ())| p))?;
@@ -127,23 +131,39 @@ pub fn render_run(dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
 /// The outline picture of `run` (`render/outline.png`) and the pixel centres of the
 /// beads of its last instant, drawn in the bead colour.
 pub fn outline_picture(run: &RunData, beads: &Beads) -> DrawResult<(Picture, Vec<(i32, i32)>)> {
-    Picture::draw(MAP_SIZE.0, MAP_SIZE.1, |a| outline(a, run, beads))
+    Picture::draw(MAP_SIZE.0, MAP_SIZE.1, |a| outline(a, run, beads, 0))
 }
 
-/// The beads at a few instants, light to dark, among the tiled pillars; the pixel
-/// centres of the last instant's beads.
+/// Beats at the end of a run that `outline_last.png` shows.
+pub const LAST_BEATS: f64 = 2.0;
+
+/// `render/outline_last.png`: as [`outline_picture`] over the frames of the last
+/// [`LAST_BEATS`] beats only (the settled gait's shape, in a view fitted to them).
+pub fn last_beats_picture(run: &RunData, beads: &Beads) -> DrawResult<(Picture, Vec<(i32, i32)>)> {
+    let end = beads.times.last().copied().unwrap_or(0.0);
+    let first = beads
+        .times
+        .partition_point(|&t| t < end - LAST_BEATS * run.period * (1.0 + 1e-9));
+    Picture::draw(MAP_SIZE.0, MAP_SIZE.1, |a| outline(a, run, beads, first))
+}
+
+/// The beads at a few instants from frame `first` on, light to dark, among the tiled
+/// pillars, in a view fitted to those frames; the pixel centres of the last instant's
+/// beads.
 fn outline<DB: Backend>(
     area: &Area<DB>,
     run: &RunData,
     beads: &Beads,
+    first: usize,
 ) -> DrawResult<Vec<(i32, i32)>> {
     area.fill(&WHITE)?;
-    let count = beads.frames.len();
+    let count = beads.frames.len() - first;
     let n = count.min(OUTLINE_FRAMES);
     let chosen: Vec<usize> = (0..n)
-        .map(|i| (i * (count - 1)).checked_div(n - 1).unwrap_or(0))
+        .map(|i| first + (i * (count - 1)).checked_div(n - 1).unwrap_or(0))
         .collect();
-    let (x, y) = bounds(beads.positions(), 0.25 * run.length);
+    let shown = beads.frames[first..].iter().flatten().map(|(_, p)| *p);
+    let (x, y) = bounds(shown, 0.25 * run.length);
     let view = MapView::new(x, y, MAP_SIZE, &run.pillars, run.settings.periodic_box);
     let t = |f: usize| beads.times[f] / run.period;
     let caption = format!(
