@@ -9,12 +9,16 @@
 //! (with the other loads of the new time level, so a step cannot overrun the barrier's
 //! stiffness). Each step's `Prepare` reads every F_ref from its `BarrierStrength`
 //! component ([`gather_barrier_strengths`]), so a `Control` system that edits one changes
-//! the barrier from that step on.
+//! the barrier from that step on. Near pairs are found with cell lists (the pillars' built
+//! once, the moving bodies' at each evaluation), so an evaluation costs time linear in the
+//! body count; each particle's pair forces are still summed in the all-pairs order (by
+//! partner index), so the sums are those of the all-pairs loop.
 
 use crate::Vec3;
 use crate::arrays::SolverArrays;
 use crate::components::{BarrierStrength, BeadOf, Fixed, ParticleIndex, Position, Radius, Sphere};
 use crate::geometry::separation;
+use crate::neighbours::CellList;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
 
@@ -73,6 +77,8 @@ pub struct BarrierBodies {
     pillar_radii: Vec<f64>,
     range: f64,
     periodic_box: Option<[f64; 3]>,
+    /// The pillars binned for pairs with moving bodies no larger than `pillar_cells.1`.
+    pillar_cells: (CellList, f64),
     /// The barrier's reaction on each pillar (pillar order) at the last evaluation.
     pub pillar_reactions: Vec<Vec3>,
 }
@@ -81,21 +87,22 @@ impl BarrierBodies {
     /// The bodies of `world`: beads and spheres by `ParticleIndex`, pillars by
     /// `Fixed::pillar_index`.
     pub fn from_world(world: &mut World, range: f64, periodic_box: Option<[f64; 3]>) -> Self {
-        let mut beads = world.query::<(&ParticleIndex, &BeadOf)>();
+        let mut beads = world.query::<(&ParticleIndex, &BeadOf, &Radius)>();
+        let mut largest_moving = 0.0f64;
         let mut moving: Vec<(usize, Kind, Entity)> = beads
             .iter(world)
-            .map(|(p, of)| {
+            .map(|(p, of, radius)| {
+                largest_moving = largest_moving.max(radius.0);
                 let force = world.get::<BarrierStrength>(of.worm).map_or(0.0, |s| s.0);
                 (p.0, Kind::Bead(of.worm_index, of.index, force), of.worm)
             })
             .collect();
-        let mut spheres =
-            world.query_filtered::<(Entity, &ParticleIndex, &BarrierStrength), With<Sphere>>();
-        moving.extend(
-            spheres
-                .iter(world)
-                .map(|(e, p, s)| (p.0, Kind::Sphere(s.0), e)),
-        );
+        let mut spheres = world
+            .query_filtered::<(Entity, &ParticleIndex, &BarrierStrength, &Radius), With<Sphere>>();
+        moving.extend(spheres.iter(world).map(|(e, p, s, radius)| {
+            largest_moving = largest_moving.max(radius.0);
+            (p.0, Kind::Sphere(s.0), e)
+        }));
         moving.sort_by_key(|(p, _, _)| *p);
         let mut pillars: Vec<(usize, Vec3, f64)> = world
             .query::<(&Fixed, &Position, &Radius)>()
@@ -104,16 +111,47 @@ impl BarrierBodies {
             .collect();
         pillars.sort_by_key(|(index, _, _)| *index);
         let strength_holders = moving.iter().map(|(_, _, holder)| *holder).collect();
-        let mut kinds: Vec<Kind> = moving.into_iter().map(|(_, kind, _)| kind).collect();
+        let kinds: Vec<Kind> = moving.into_iter().map(|(_, kind, _)| kind).collect();
+        Self::new(
+            kinds,
+            strength_holders,
+            pillars.iter().map(|(_, y, r)| (*y, *r)).collect(),
+            largest_moving,
+            range,
+            periodic_box,
+        )
+    }
+
+    /// The bodies `moving` (with their F_ref holders) and `pillars` (centre, radius), the
+    /// pillars binned for moving bodies up to radius `largest_moving`.
+    fn new(
+        mut kinds: Vec<Kind>,
+        strength_holders: Vec<Entity>,
+        pillars: Vec<(Vec3, f64)>,
+        largest_moving: f64,
+        range: f64,
+        periodic_box: Option<[f64; 3]>,
+    ) -> Self {
         kinds.extend(pillars.iter().map(|_| Kind::Pillar));
+        let pillar_centres: Vec<Vec3> = pillars.iter().map(|(y, _)| *y).collect();
+        let pillar_radii: Vec<f64> = pillars.iter().map(|(_, r)| *r).collect();
+        let pillar_cells = (
+            CellList::of(
+                &pillar_centres,
+                pair_reach(range, largest_moving, &pillar_radii),
+                periodic_box,
+            ),
+            largest_moving,
+        );
         Self {
             kinds,
             strength_holders,
-            pillar_centres: pillars.iter().map(|(_, y, _)| *y).collect(),
-            pillar_radii: pillars.iter().map(|(_, _, r)| *r).collect(),
+            pillar_reactions: vec![Vec3::zeros(); pillars.len()],
+            pillar_centres,
+            pillar_radii,
             range,
             periodic_box,
-            pillar_reactions: vec![Vec3::zeros(); pillars.len()],
+            pillar_cells,
         }
     }
 
@@ -122,11 +160,14 @@ impl BarrierBodies {
     pub fn add_forces(&mut self, positions: &[Vec3], radii: &[f64], forces: &mut [Vec3]) {
         let mut reactions = std::mem::take(&mut self.pillar_reactions);
         reactions.fill(Vec3::zeros());
+        let reach = pair_reach(self.range, largest(radii), radii);
+        let moving = Partners::Near(CellList::of(positions, reach, self.periodic_box));
         self.accumulate(
             &self.kinds[..positions.len()],
             positions,
             radii,
             forces,
+            &moving,
             Some(&mut reactions),
         );
         self.pillar_reactions = reactions;
@@ -142,34 +183,62 @@ impl BarrierBodies {
         radii: &[f64],
         forces: &mut [Vec3],
     ) {
-        self.accumulate(&self.kinds[particles], positions, radii, forces, None);
+        self.accumulate(
+            &self.kinds[particles],
+            positions,
+            radii,
+            forces,
+            &Partners::All,
+            None,
+        );
     }
 
-    /// The barrier among the moving bodies `moving` (at `positions`) and between them
-    /// and every pillar.
+    /// The barrier among the moving bodies `moving` (at `positions`; each one's partners
+    /// among them from `partners`) and between them and every pillar near them.
     fn accumulate(
         &self,
         moving: &[Kind],
         positions: &[Vec3],
         radii: &[f64],
         forces: &mut [Vec3],
+        partners: &Partners,
         mut reactions: Option<&mut [Vec3]>,
     ) {
-        let count = moving.len() + self.pillar_centres.len();
-        let body = |k: usize| -> (Kind, Vec3, f64) {
-            match moving.get(k) {
-                Some(kind) => (*kind, positions[k], radii[k]),
-                None => {
-                    let p = k - moving.len();
-                    (Kind::Pillar, self.pillar_centres[p], self.pillar_radii[p])
+        let largest_moving = largest(radii);
+        let rebinned;
+        let pillar_cells = if largest_moving <= self.pillar_cells.1 {
+            &self.pillar_cells.0
+        } else {
+            let reach = pair_reach(self.range, largest_moving, &self.pillar_radii);
+            rebinned = CellList::of(&self.pillar_centres, reach, self.periodic_box);
+            &rebinned
+        };
+        let mut near = Vec::new();
+        let mut near_pillars = Vec::new();
+        for (n, force_on_n) in forces.iter_mut().enumerate().take(moving.len()) {
+            let (kind, position, radius) = (moving[n], positions[n], radii[n]);
+            match partners {
+                Partners::Near(cells) => cells.sorted_candidates(position, &mut near),
+                Partners::All => {
+                    near.clear();
+                    near.extend(0..moving.len());
                 }
             }
-        };
-        for (n, force_on_n) in forces.iter_mut().enumerate().take(moving.len()) {
-            let (kind, position, radius) = body(n);
+            pillar_cells.sorted_candidates(position, &mut near_pillars);
             let mut total = Vec3::zeros();
-            for m in (0..count).filter(|&m| m != n) {
-                let (other, other_position, other_radius) = body(m);
+            let others = near
+                .iter()
+                .filter(|&&m| m != n)
+                .map(|&m| (m, moving[m], positions[m], radii[m]));
+            let pillars = near_pillars.iter().map(|&p| {
+                (
+                    moving.len() + p,
+                    Kind::Pillar,
+                    self.pillar_centres[p],
+                    self.pillar_radii[p],
+                )
+            });
+            for (m, other, other_position, other_radius) in others.chain(pillars) {
                 let Some(force_ref) = pair_force_ref(kind, other) else {
                     continue;
                 };
@@ -185,6 +254,25 @@ impl BarrierBodies {
             *force_on_n += total;
         }
     }
+}
+
+/// Where a moving body's partners among the moving bodies are looked for.
+enum Partners {
+    /// Every moving body (one worm's few beads).
+    All,
+    /// The moving bodies binned in these cells.
+    Near(CellList),
+}
+
+/// The largest of `radii` (0 for none).
+fn largest(radii: &[f64]) -> f64 {
+    radii.iter().copied().fold(0.0, f64::max)
+}
+
+/// The barrier's reach R_ref = range (a_n + a_m) for a body of radius `radius` against
+/// the largest of `others`.
+fn pair_reach(range: f64, radius: f64, others: &[f64]) -> f64 {
+    range * (radius + largest(others))
 }
 
 /// `Prepare`: read each moving body's F_ref from its `BarrierStrength` (a body whose
@@ -207,4 +295,121 @@ pub fn gather_barrier_strengths(
 pub fn barrier_forces(mut bodies: ResMut<BarrierBodies>, mut arrays: ResMut<SolverArrays>) {
     let load = arrays.load_point();
     bodies.add_forces(load.positions, load.radii, load.forces);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reproducible stream of numbers in [0, 1) (xorshift).
+    fn uniform(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The all-pairs barrier: every ordered pair of bodies, nearest image.
+    fn all_pairs(
+        bodies: &BarrierBodies,
+        positions: &[Vec3],
+        radii: &[f64],
+    ) -> (Vec<Vec3>, Vec<Vec3>) {
+        let moving = positions.len();
+        let body = |k: usize| match k < moving {
+            true => (bodies.kinds[k], positions[k], radii[k]),
+            false => (
+                Kind::Pillar,
+                bodies.pillar_centres[k - moving],
+                bodies.pillar_radii[k - moving],
+            ),
+        };
+        let mut forces = vec![Vec3::zeros(); moving];
+        let mut reactions = vec![Vec3::zeros(); bodies.pillar_centres.len()];
+        for (n, force) in forces.iter_mut().enumerate() {
+            for m in (0..bodies.kinds.len()).filter(|&m| m != n) {
+                let ((a, y, r), (b, z, s)) = (body(n), body(m));
+                if let Some(force_ref) = pair_force_ref(a, b) {
+                    let f =
+                        barrier_force(separation(y, z, bodies.periodic_box), r + s, 1.1, force_ref);
+                    *force += f;
+                    if m >= moving {
+                        reactions[m - moving] -= f;
+                    }
+                }
+            }
+        }
+        (forces, reactions)
+    }
+
+    /// Random dense configurations in periodic boxes (one short axis of one or two cells,
+    /// positions unwrapped up to a box length away, worms straddling the box edges) and in
+    /// free space: the cell-listed barrier equals the all-pairs sum to 1e-12 of the
+    /// largest force, pillars' reactions included, and pairs across the box edge act.
+    #[test]
+    fn cell_lists_give_the_all_pairs_barrier() {
+        let mut state = 0x2545_f491_4f6c_dd1d;
+        for periodic_box in [Some([24.0, 21.0, 2.5]), Some([18.0, 18.0, 9.0]), None] {
+            let edges = periodic_box.unwrap_or([20.0; 3]);
+            let mut kinds = Vec::new();
+            let mut positions = Vec::new();
+            let mut radii = Vec::new();
+            // 40 worms of 6 beads: a random start, links of 2.2 in random directions.
+            for w in 0..40 {
+                let mut y = Vec3::from_fn(|d, _| (uniform(&mut state) * 3.0 - 1.0) * edges[d]);
+                if w < 4 {
+                    // Heads just inside the lower x edge, swimming out of the box.
+                    y.x = 0.3;
+                }
+                for i in 0..6 {
+                    kinds.push(Kind::Bead(w, i, 50.0 + w as f64));
+                    positions.push(y);
+                    radii.push(1.0);
+                    let step = Vec3::from_fn(|_, _| uniform(&mut state) - 0.5).normalize();
+                    y += 2.2 * if w < 4 { -Vec3::x() } else { step };
+                }
+            }
+            for _ in 0..10 {
+                kinds.push(Kind::Sphere(80.0));
+                positions.push(Vec3::from_fn(|d, _| uniform(&mut state) * edges[d]));
+                radii.push(1.7);
+            }
+            let pillars: Vec<(Vec3, f64)> = (0..6)
+                .map(|_| (Vec3::from_fn(|d, _| uniform(&mut state) * edges[d]), 3.0))
+                .collect();
+            let holders = vec![Entity::PLACEHOLDER; kinds.len()];
+            let mut bodies = BarrierBodies::new(kinds, holders, pillars, 1.7, 1.1, periodic_box);
+            let mut forces = vec![Vec3::zeros(); positions.len()];
+            bodies.add_forces(&positions, &radii, &mut forces);
+            let (expected, reactions) = all_pairs(&bodies, &positions, &radii);
+            let scale = expected.iter().map(|f| f.norm()).fold(0.0, f64::max);
+            assert!(scale > 0.0);
+            for (n, (got, want)) in forces.iter().zip(&expected).enumerate() {
+                assert!(
+                    (got - want).norm() <= 1e-12 * scale,
+                    "{periodic_box:?} {n}: {got} vs {want}"
+                );
+            }
+            for (got, want) in bodies.pillar_reactions.iter().zip(&reactions) {
+                assert!((got - want).norm() <= 1e-12 * scale, "{got} vs {want}");
+            }
+            if let Some(edges) = periodic_box {
+                // Some interacting pair meets only through a periodic image: its raw
+                // separation is more than half a box in x.
+                let across = (0..positions.len()).any(|n| {
+                    (0..positions.len()).any(|m| {
+                        let direct = positions[n] - positions[m];
+                        let image = separation(positions[n], positions[m], periodic_box);
+                        (direct.x - image.x).abs() > 0.5 * edges[0]
+                            && pair_force_ref(bodies.kinds[n], bodies.kinds[m]).is_some()
+                            && image.norm() < 1.1 * (radii[n] + radii[m])
+                    })
+                });
+                assert!(
+                    across,
+                    "{periodic_box:?}: no interacting pair across the box edge"
+                );
+            }
+        }
+    }
 }

@@ -13,6 +13,7 @@ use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
 use crate::Vec3;
 use crate::mobility::{Loads, Motion};
+use crate::neighbours::CellList;
 use crate::systems::hydro::fcm_unbounded::{
     PairMobility, cross_matrix, potential_slope, rotation_kernel, translation_kernel,
 };
@@ -205,7 +206,9 @@ impl GaussianTerms {
 
 /// Add the closed-form correction of every pair (i, j) and periodic image within the
 /// pair's cutoff, self terms included, to the grid's motion. `lengths` are the physical
-/// box edges; positions may be unwrapped.
+/// box edges; positions may be unwrapped. The partners j of each i come from a cell list
+/// as wide as the largest pair's cutoff (so the cost is linear in the particle count) and
+/// are summed in index order, as an all-pairs loop would.
 pub fn add_corrections(
     plan: &FastPlan,
     eta: f64,
@@ -213,15 +216,17 @@ pub fn add_corrections(
     loads: &Loads<'_>,
     motion: &mut Motion,
 ) {
-    let n = loads.len();
     let (positions, radii) = (loads.positions, loads.radii);
+    let largest = radii.iter().copied().fold(0.0, f64::max);
+    let cells = CellList::of(positions, plan.cutoff(largest, largest), Some(lengths));
     motion
         .velocities
         .par_iter_mut()
         .zip(motion.angular_velocities.par_iter_mut())
         .enumerate()
-        .for_each(|(i, (v, w))| {
-            for j in 0..n {
+        .for_each_init(Vec::new, |partners, (i, (v, w))| {
+            cells.sorted_candidates(positions[i], partners);
+            for &j in partners.iter() {
                 let cutoff = plan.cutoff(radii[i], radii[j]);
                 let mut nearest = positions[i] - positions[j];
                 for d in 0..3 {
@@ -295,5 +300,76 @@ mod tests {
                 assert!(block.norm() < plan.accuracy * scale, "{a_i} {a_j}: {block}");
             }
         }
+    }
+
+    /// The cell-listed corrections equal an all-pairs sum over every image within the
+    /// cutoff on a random dense mix of beads and pillar-sized particles, unwrapped, in a
+    /// box whose short axis holds a single cell (several images of one pair).
+    #[test]
+    fn cell_listed_corrections_equal_the_all_pairs_sum() {
+        let mut state: u64 = 0x853c_49e6_748f_ea9b;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let lengths = [60.0, 45.0, 12.0];
+        let plan = FastPlan::new(&FcmSettings::default(), lengths, 1.0).expect("plan");
+        let count = 300;
+        let positions: Vec<Vec3> = (0..count)
+            .map(|_| Vec3::from_fn(|d, _| (uniform() * 3.0 - 1.0) * lengths[d]))
+            .collect();
+        let radii: Vec<f64> = (0..count)
+            .map(|p| if p % 50 == 0 { 5.84 } else { 1.0 })
+            .collect();
+        let forces: Vec<Vec3> = (0..count)
+            .map(|_| Vec3::from_fn(|_, _| uniform() - 0.5))
+            .collect();
+        let torques: Vec<Vec3> = (0..count)
+            .map(|_| Vec3::from_fn(|_, _| uniform() - 0.5))
+            .collect();
+        let loads = Loads {
+            positions: &positions,
+            radii: &radii,
+            forces: &forces,
+            torques: &torques,
+        };
+        let mut motion = Motion::zeros(count);
+        add_corrections(&plan, 1.0, lengths, &loads, &mut motion);
+        let mut pairs = 0;
+        for i in 0..count {
+            let (mut v, mut w) = (Vec3::zeros(), Vec3::zeros());
+            for j in 0..count {
+                let cutoff = plan.cutoff(radii[i], radii[j]);
+                for image in (-3..=3)
+                    .flat_map(|x| (-3..=3).flat_map(move |y| (-5..=5).map(move |z| [x, y, z])))
+                {
+                    let r = positions[i] - positions[j]
+                        + Vec3::from_fn(|d, _| {
+                            (image[d] as f64
+                                - ((positions[i] - positions[j])[d] / lengths[d]).round())
+                                * lengths[d]
+                        });
+                    if r.norm() < cutoff {
+                        pairs += usize::from(i != j);
+                        let m = pair_correction(&plan, r, radii[i], radii[j], 1.0);
+                        v += m.translation * forces[j] + m.translation_from_torque * torques[j];
+                        w += m.rotation_from_force * forces[j] + m.rotation * torques[j];
+                    }
+                }
+            }
+            let scale = v.norm().max(w.norm());
+            assert!(
+                (motion.velocities[i] - v).norm() <= 1e-12 * scale,
+                "{i}: {} vs {v}",
+                motion.velocities[i]
+            );
+            assert!(
+                (motion.angular_velocities[i] - w).norm() <= 1e-12 * scale,
+                "{i}"
+            );
+        }
+        assert!(pairs > 10 * count, "only {pairs} pairs within the cutoff");
     }
 }
