@@ -45,6 +45,33 @@ pub fn backend_memory(scene: &ResolvedScene) -> MemoryEstimate {
     }
 }
 
+/// Particles beyond which a pairwise backend's solve (every pair, O(P^2)) costs more than
+/// the fast FCM split's (linear in P) at the paper's densities.
+pub const PAIRWISE_PARTICLE_LIMIT: usize = 2000;
+
+/// For the pairwise backends (`Rpy`, `FcmUnbounded`), what a solve costs: P^2 pair
+/// evaluations over the P beads, spheres and pillars, with the advice to use the fast FCM
+/// split beyond [`PAIRWISE_PARTICLE_LIMIT`]. `None` for the other backends.
+pub fn pairwise_cost_note(scene: &ResolvedScene) -> Option<String> {
+    let name = match scene.scene.hydrodynamics {
+        HydrodynamicsSpec::Rpy => "Rpy",
+        HydrodynamicsSpec::FcmUnbounded => "FcmUnbounded",
+        _ => return None,
+    };
+    let particles = particle_radii(scene).len();
+    let advice = if particles > PAIRWISE_PARTICLE_LIMIT {
+        "; beyond about 2000 particles use Fcm((method: Fast, accuracy: 1e-6)) in a periodic \
+         box (cost linear in P)"
+    } else {
+        ""
+    };
+    Some(format!(
+        "{name}: sums over every pair, O(P^2): P = {particles} particles, {:.3e} pair \
+         evaluations per solve{advice}",
+        (particles as f64).powi(2)
+    ))
+}
+
 /// The backend `scene.hydrodynamics` names, for the scene's particles; the error says
 /// what the scene lacks.
 pub fn build_backend(scene: &ResolvedScene) -> Result<Box<dyn Mobility>, String> {

@@ -277,6 +277,24 @@ fn load(path: &Path, set: &[String]) -> Result<ResolvedScene, ExitCode> {
         })
 }
 
+/// One worm's derived numbers.
+fn describe_worm(w: &wormsim::scene::ResolvedWorm) -> String {
+    let worm_number = w
+        .worm_number
+        .map(|x| format!("{x:.4}"))
+        .unwrap_or_else(|| "-".into());
+    format!(
+        "N = {}, a = {}, dL = {} ({:.3} a), L = {}, K_b = {:.6e}, W = {worm_number}, F_ref = {:.6e}",
+        w.beads,
+        w.bead_radius,
+        w.link_length,
+        w.link_length / w.bead_radius,
+        w.length,
+        w.bending_modulus,
+        w.barrier_force
+    )
+}
+
 /// The derived numbers a user checks before a run.
 fn describe(scene: &ResolvedScene) -> String {
     let mut lines = vec![format!(
@@ -284,20 +302,33 @@ fn describe(scene: &ResolvedScene) -> String {
         scene.name,
         scene.source_path.display()
     )];
+    lines.push(format!(
+        "worms: {} ({} beads); overlaps: none",
+        scene.worms.len(),
+        scene.bead_count()
+    ));
     for (i, w) in scene.worms.iter().enumerate() {
-        let worm_number = w
-            .worm_number
-            .map(|x| format!("{x:.4}"))
-            .unwrap_or_else(|| "-".into());
+        if w.names.member.is_some() {
+            continue;
+        }
+        lines.push(format!("worm {i}: {}", describe_worm(w)));
+    }
+    for (s, swarm) in scene.scene.swarms.iter().enumerate() {
+        let spec = format!("swarms[{s}].worm");
+        let members: Vec<&wormsim::scene::ResolvedWorm> = scene
+            .worms
+            .iter()
+            .filter(|w| w.names.spec == spec)
+            .collect();
+        let first = members
+            .first()
+            .map(|w| describe_worm(w))
+            .unwrap_or_default();
         lines.push(format!(
-            "worm {i}: N = {}, a = {}, dL = {} ({:.3} a), L = {}, K_b = {:.6e}, W = {worm_number}, F_ref = {:.6e}",
-            w.beads,
-            w.bead_radius,
-            w.link_length,
-            w.link_length / w.bead_radius,
-            w.length,
-            w.bending_modulus,
-            w.barrier_force
+            "swarms[{s}]: {} worms ({:?}, seed {}), the first: {first}",
+            members.len(),
+            swarm.layout,
+            swarm.seed
         ));
     }
     if let Some(lattice) = &scene.lattice {
@@ -365,6 +396,10 @@ fn describe(scene: &ResolvedScene) -> String {
     match memory::check_memory(scene, false) {
         Err(_) => lines.push("hydrodynamics: not built (the scene does not fit in memory)".into()),
         Ok(()) => match hydrodynamics::build_backend(scene) {
+            Ok(backend) if hydrodynamics::pairwise_cost_note(scene).is_some() => {
+                lines.extend(backend.report());
+                lines.extend(hydrodynamics::pairwise_cost_note(scene));
+            }
             Ok(backend) => lines.extend(backend.report()),
             Err(e) => lines.push(format!("hydrodynamics: {e}")),
         },

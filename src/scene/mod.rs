@@ -7,6 +7,7 @@ mod overlap;
 pub mod overrides;
 pub mod resolve;
 pub mod schema;
+pub mod swarm;
 mod syntax;
 
 use std::fmt;

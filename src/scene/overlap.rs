@@ -2,11 +2,13 @@
 //! pillar, beads of two worms, non-adjacent beads of one worm) and bodies too wide for
 //! the periodic box, which would overlap their own images. Each offending pillar or worm
 //! gets one problem naming its first overlap and how many beads or pillars overlap in
-//! all, so a badly placed scene yields a short list rather than a line per pair. The
-//! pair loops are bounded by the scene's particle limit.
+//! all, so a badly placed scene yields a short list rather than a line per pair. Beads
+//! find their near beads of earlier worms and their near pillars through cell lists, so
+//! the checks cost time linear in the bead count.
 
 use super::resolve::{Checker, Number, ResolvedPillar, ResolvedSphere, ResolvedWorm, separation};
 use crate::Vec3;
+use crate::neighbours::CellList;
 
 /// Report every overlap among `worms` and `pillars` (nearest images with a box) and
 /// every body wider than the box.
@@ -20,10 +22,21 @@ pub(super) fn check_geometry(
         check_fit(check, worms, pillars, edges);
     }
     check_pillar_pairs(check, pillars, periodic_box);
+    let largest_bead = worms.iter().map(|w| w.bead_radius).fold(0.0, f64::max);
+    let largest_pillar = pillars.iter().map(|p| p.radius).fold(0.0, f64::max);
+    let centres: Vec<Vec3> = pillars.iter().map(|p| Vec3::from(p.center)).collect();
+    let pillar_cells = CellList::of(&centres, largest_bead + largest_pillar, periodic_box);
+    let mut earlier = CellList::new(2.0 * largest_bead, periodic_box);
+    // (worm, bead) of each bead inserted into `earlier`, by insertion index.
+    let mut owners = Vec::new();
     for (w, worm) in worms.iter().enumerate() {
-        check_inside_pillars(check, w, worm, pillars, periodic_box);
-        check_self_overlap(check, w, worm, periodic_box);
-        check_earlier_worms(check, w, &worms[..w], worm, periodic_box);
+        check_inside_pillars(check, worm, pillars, &pillar_cells, periodic_box);
+        check_self_overlap(check, worm, periodic_box);
+        check_earlier_worms(check, worms, &owners, &earlier, worm, periodic_box);
+        for (n, y) in worm.positions.iter().enumerate() {
+            earlier.insert(owners.len(), *y);
+            owners.push((w, n));
+        }
     }
 }
 
@@ -89,10 +102,10 @@ fn check_fit(
             );
         }
     }
-    for (w, worm) in worms.iter().enumerate() {
+    for worm in worms {
         if 2.0 * worm.bead_radius > edge {
             check.fail(
-                &format!("worms[{w}].bead_radius"),
+                &format!("{}.bead_radius", worm.names.spec),
                 Number(worm.bead_radius),
                 reason(2.0 * worm.bead_radius),
             );
@@ -159,11 +172,14 @@ pub(super) fn check_spheres(
             .iter()
             .enumerate()
             .map(|(j, p)| (format!("pillars[{j}]"), Vec3::from(p.center), p.radius))
-            .chain(worms.iter().enumerate().flat_map(|(w, worm)| {
-                worm.positions
-                    .iter()
-                    .enumerate()
-                    .map(move |(n, y)| (format!("bead {n} of worms[{w}]"), *y, worm.bead_radius))
+            .chain(worms.iter().flat_map(|worm| {
+                worm.positions.iter().enumerate().map(move |(n, y)| {
+                    (
+                        format!("bead {n} of {}", worm.names.label),
+                        *y,
+                        worm.bead_radius,
+                    )
+                })
             }))
             .chain(
                 spheres[..s]
@@ -191,15 +207,18 @@ pub(super) fn check_spheres(
 
 fn check_inside_pillars(
     check: &mut Checker<'_>,
-    w: usize,
     worm: &ResolvedWorm,
     pillars: &[ResolvedPillar],
+    pillar_cells: &CellList,
     periodic_box: Option<[f64; 3]>,
 ) {
     let mut first = None;
     let mut count = 0;
+    let mut near = Vec::new();
     for (n, y) in worm.positions.iter().enumerate() {
-        let inside = pillars.iter().enumerate().find_map(|(j, p)| {
+        pillar_cells.sorted_candidates(*y, &mut near);
+        let inside = near.iter().find_map(|&j| {
+            let p = &pillars[j];
             let r = separation(*y, Vec3::from(p.center), periodic_box).norm();
             (r < worm.bead_radius + p.radius).then_some((j, r, worm.bead_radius + p.radius))
         });
@@ -210,8 +229,8 @@ fn check_inside_pillars(
     }
     if let Some((n, (j, r, contact))) = first {
         check.fail(
-            &format!("worms[{w}].placement"),
-            format!("bead {n} at {}", show_point(&worm.positions[n])),
+            &worm.names.placement,
+            worm.names.bead(n, &show_point(&worm.positions[n])),
             format!(
                 "starts inside pillars[{j}] (distance {} < a + R = {}){}",
                 show(r),
@@ -224,7 +243,6 @@ fn check_inside_pillars(
 
 fn check_self_overlap(
     check: &mut Checker<'_>,
-    w: usize,
     worm: &ResolvedWorm,
     periodic_box: Option<[f64; 3]>,
 ) {
@@ -246,8 +264,8 @@ fn check_self_overlap(
     }
     if let Some((m, (n, r))) = first {
         check.fail(
-            &format!("worms[{w}].placement"),
-            format!("bead {m} at {}", show_point(&worm.positions[m])),
+            &worm.names.placement,
+            worm.names.bead(m, &show_point(&worm.positions[m])),
             format!(
                 "overlaps bead {n} of the same worm (distance {} < 2a = {}): the initial \
                  shape folds onto itself{}{}",
@@ -264,22 +282,26 @@ fn check_self_overlap(
     }
 }
 
+/// Report the first bead of `worm` that overlaps a bead of an earlier worm: `earlier`
+/// holds the earlier worms' beads, `owners` each one's (worm, bead).
 fn check_earlier_worms(
     check: &mut Checker<'_>,
-    v: usize,
-    earlier: &[ResolvedWorm],
+    worms: &[ResolvedWorm],
+    owners: &[(usize, usize)],
+    earlier: &CellList,
     worm: &ResolvedWorm,
     periodic_box: Option<[f64; 3]>,
 ) {
     let mut first = None;
     let mut count = 0;
+    let mut near = Vec::new();
     for (m, z) in worm.positions.iter().enumerate() {
-        let hit = earlier.iter().enumerate().find_map(|(w, other)| {
-            let contact = worm.bead_radius + other.bead_radius;
-            other.positions.iter().enumerate().find_map(|(n, y)| {
-                let r = separation(*z, *y, periodic_box).norm();
-                (r < contact).then_some((w, n, r))
-            })
+        earlier.sorted_candidates(*z, &mut near);
+        let hit = near.iter().find_map(|&k| {
+            let (w, n) = owners[k];
+            let other = &worms[w];
+            let r = separation(*z, other.positions[n], periodic_box).norm();
+            (r < worm.bead_radius + other.bead_radius).then_some((w, n, r))
         });
         if let Some(hit) = hit {
             count += 1;
@@ -288,12 +310,13 @@ fn check_earlier_worms(
     }
     if let Some((m, (w, n, r))) = first {
         check.fail(
-            &format!("worms[{v}].placement"),
-            format!("bead {m} at {}", show_point(&worm.positions[m])),
+            &worm.names.placement,
+            worm.names.bead(m, &show_point(&worm.positions[m])),
             format!(
-                "overlaps bead {n} of worms[{w}] (distance {} < a + a' = {}){}",
+                "overlaps bead {n} of {} (distance {} < a + a' = {}){}",
+                worms[w].names.label,
                 show(r),
-                show(worm.bead_radius + earlier[w].bead_radius),
+                show(worm.bead_radius + worms[w].bead_radius),
                 in_all(count, "beads overlap earlier worms")
             ),
         );

@@ -10,6 +10,7 @@ use super::locate::{Position, SourceMap};
 use super::overlap::{check_geometry, check_spheres};
 use super::overrides::Edits;
 use super::schema::*;
+use super::swarm::{Surroundings, add_swarms};
 use super::{Problem, SceneError, SceneSource};
 use crate::Vec3;
 use crate::components::{Envelope, Gait};
@@ -45,6 +46,53 @@ pub struct ResolvedWorm {
     /// Initial unit tangents.
     #[serde(skip)]
     pub tangents: Vec<Vec3>,
+    /// How problems name the worm and where they point.
+    #[serde(skip)]
+    pub names: WormNames,
+}
+
+/// How a worm is named in problems: listed in `worms`, or a member of a swarm.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct WormNames {
+    /// The worm as a reader finds it: `worms[3]`, or `worms[12] (swarms[0] member 9)`.
+    pub label: String,
+    /// The field path of its spec: `worms[3]`, or `swarms[0].worm`.
+    pub spec: String,
+    /// Where its placement is written: `worms[3].placement`, or `swarms[0].layout`.
+    pub placement: String,
+    /// Its index in its swarm, if it is a swarm's.
+    pub member: Option<usize>,
+}
+
+impl WormNames {
+    /// The names of `worms[index]`.
+    pub fn listed(index: usize) -> Self {
+        Self {
+            label: format!("worms[{index}]"),
+            spec: format!("worms[{index}]"),
+            placement: format!("worms[{index}].placement"),
+            member: None,
+        }
+    }
+
+    /// The names of member `member` of `swarms[swarm]`, which is worm `index` of the scene.
+    pub fn member(swarm: usize, member: usize, index: usize) -> Self {
+        Self {
+            label: format!("worms[{index}] (swarms[{swarm}] member {member})"),
+            spec: format!("swarms[{swarm}].worm"),
+            placement: format!("swarms[{swarm}].layout"),
+            member: Some(member),
+        }
+    }
+
+    /// A bead of this worm as a problem's value: `bead 3 at (x, y, z)`, for a swarm's
+    /// member `member 9, bead 3 at (x, y, z)`.
+    pub fn bead(&self, n: usize, at: &str) -> String {
+        match self.member {
+            Some(member) => format!("member {member}, bead {n} at {at}"),
+            None => format!("bead {n} at {at}"),
+        }
+    }
 }
 
 /// A pillar ready to spawn.
@@ -239,6 +287,11 @@ impl Checker<'_> {
             .collect()
     }
 
+    /// How many problems have been found so far.
+    pub(super) fn problem_count(&self) -> usize {
+        self.problems.len()
+    }
+
     /// Require a finite, strictly positive number.
     fn positive(&mut self, field: &str, value: f64) -> bool {
         let ok = is_positive(value);
@@ -267,7 +320,7 @@ impl Checker<'_> {
     }
 
     /// Require a finite number.
-    fn finite(&mut self, field: &str, value: f64) -> bool {
+    pub(super) fn finite(&mut self, field: &str, value: f64) -> bool {
         let ok = value.is_finite();
         if !ok {
             self.fail(field, Number(value), "must be finite");
@@ -276,7 +329,7 @@ impl Checker<'_> {
     }
 
     /// Require a whole number of at least `min`.
-    fn at_least(&mut self, field: &str, value: usize, min: usize) -> bool {
+    pub(super) fn at_least(&mut self, field: &str, value: usize, min: usize) -> bool {
         let ok = value >= min;
         if !ok {
             self.fail(field, value, format!("must be at least {min}"));
@@ -300,7 +353,7 @@ pub const MAX_BEADS_PER_WORM: usize = 1000;
 
 /// Beads and pillars in a scene at most: the barrier, the RPY mobility and the
 /// placement checks cost a pair evaluation per pair of particles.
-pub const MAX_PARTICLES: usize = 10_000;
+pub const MAX_PARTICLES: usize = 50_000;
 
 /// Time steps in a run at most (10^9 steps of a millisecond each take eleven days).
 pub const MAX_STEPS: u64 = 1_000_000_000;
@@ -325,28 +378,40 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
     let scene = &source.scene;
     let viscosity = scene.fluid.viscosity;
     let viscosity_ok = check.positive("fluid.viscosity", viscosity);
-    let reference_length = scene.worms.first().map(|w| w.beads as f64 * w.link_length);
+    let reference_length = first_worm(scene).map(|w| w.beads as f64 * w.link_length);
     let (pillars, lattice) = resolve_pillars(&mut check, &scene.pillars, reference_length);
     let periodic_box = resolve_box(&mut check, scene, lattice.as_ref());
     let box_ok = check_box(&mut check, periodic_box);
     check_barrier_solver_output(&mut check, scene, periodic_box);
 
     // The reference frequency: the first worm that beats.
-    let frequency = scene.worms.iter().find_map(|w| match &w.gait {
+    let frequency = worm_gaits(scene).find_map(|gait| match gait {
         GaitSpec::Wave(wave) => Some(wave.frequency),
         _ => None,
     });
     let period = frequency.map(|f| 1.0 / f).filter(|p| is_positive(*p));
 
     let lay_out = check_particle_count(&mut check, scene);
-    let worms: Vec<ResolvedWorm> = scene
+    let mut worms: Vec<ResolvedWorm> = scene
         .worms
         .iter()
         .enumerate()
         .filter_map(|(index, spec)| {
-            resolve_worm(&mut check, index, spec, scene, lattice.as_ref(), lay_out)
+            let names = WormNames::listed(index);
+            let path = |name: &str| format!("{}.{name}", names.spec);
+            let worm = resolve_worm(&mut check, &path, spec, scene, lattice.as_ref(), lay_out)?;
+            Some(ResolvedWorm { names, ..worm })
         })
         .collect();
+    if box_ok && lay_out && worms.len() == scene.worms.len() {
+        let around = Surroundings {
+            scene,
+            lattice: lattice.as_ref(),
+            periodic_box,
+            pillars: &pillars,
+        };
+        add_swarms(&mut check, &around, &mut worms);
+    }
     let spheres = resolve_spheres(&mut check, &scene.spheres, &worms);
     if box_ok && let Some(edges) = periodic_box {
         let smallest_radius = worms
@@ -450,7 +515,7 @@ fn check_fcm_grid(
         .chain(pillars.iter().map(|p| p.radius))
         .fold(f64::INFINITY, f64::min);
     // Judge the grid only with every particle resolved (a rejected worm has no radius).
-    let all_resolved = worms.len() == scene.worms.len() && spheres.len() == scene.spheres.len();
+    let all_resolved = worms.len() == declared_worms(scene) && spheres.len() == scene.spheres.len();
     if all_resolved
         && settings.validate().is_ok()
         && a_min.is_finite()
@@ -653,11 +718,11 @@ fn check_barrier_solver_output(
         );
     }
     check.at_least("output.frames_per_part", scene.output.frames_per_part, 1);
-    if scene.worms.is_empty() && scene.spheres.is_empty() {
+    if scene.worms.is_empty() && scene.swarms.is_empty() && scene.spheres.is_empty() {
         check.fail(
             "worms",
             "[]",
-            "a scene needs at least one worm or passive sphere",
+            "a scene needs at least one worm, swarm or passive sphere",
         );
     }
     match &scene.output.directory {
@@ -696,6 +761,13 @@ fn check_particle_count(check: &mut Checker<'_>, scene: &Scene) -> bool {
         .iter()
         .map(|w| w.beads)
         .filter(|&n| n <= MAX_BEADS_PER_WORM)
+        .chain(
+            scene
+                .swarms
+                .iter()
+                .filter(|s| s.worm.beads <= MAX_BEADS_PER_WORM)
+                .map(|s| s.count.saturating_mul(s.worm.beads)),
+        )
         .fold(0usize, usize::saturating_add);
     let pillars = scene
         .pillars
@@ -881,15 +953,14 @@ const STIFF_MODE_FACTOR: f64 = 16.0;
 
 /// Validate one worm and, when it is valid and `lay_out` allows (the scene is within
 /// its particle limit), build it with its initial shape.
-fn resolve_worm(
+pub(super) fn resolve_worm(
     check: &mut Checker<'_>,
-    index: usize,
+    field: &dyn Fn(&str) -> String,
     spec: &WormSpec,
     scene: &Scene,
     lattice: Option<&ResolvedLattice>,
     lay_out: bool,
 ) -> Option<ResolvedWorm> {
-    let field = |name: &str| format!("worms[{index}].{name}");
     let before = check.problems.len();
     if check.at_least(&field("beads"), spec.beads, 2) {
         check.at_most(
@@ -1007,7 +1078,7 @@ fn resolve_worm(
     };
     let barrier_force = scene.barrier.strength * bending_modulus / (length * length);
     if check.problems.len() == before && is_positive(scene.fluid.viscosity) {
-        check_derived(check, index, bending_modulus, barrier_force);
+        check_derived(check, field, bending_modulus, barrier_force);
     }
     let centre = placement.lattice_position.and_then(|[u, v]| {
         let field = field("placement.lattice_position");
@@ -1070,21 +1141,56 @@ fn resolve_worm(
         gait,
         positions,
         tangents,
+        names: WormNames::default(),
     })
 }
 
+/// The first worm of the scene: the first listed, else the first swarm's.
+fn first_worm(scene: &Scene) -> Option<&WormSpec> {
+    scene
+        .worms
+        .first()
+        .or_else(|| scene.swarms.first().map(|s| &s.worm))
+}
+
+/// Every gait a worm of the scene may take, in output order of the worms that take them.
+fn worm_gaits(scene: &Scene) -> impl Iterator<Item = &GaitSpec> {
+    scene
+        .worms
+        .iter()
+        .map(|w| &w.gait)
+        .chain(scene.swarms.iter().flat_map(|s| match &s.vary.gait {
+            Some(gaits) => gaits.iter().collect::<Vec<_>>(),
+            None => vec![&s.worm.gait],
+        }))
+}
+
+/// Worms listed and in swarms.
+fn declared_worms(scene: &Scene) -> usize {
+    scene
+        .swarms
+        .iter()
+        .map(|s| s.count)
+        .fold(scene.worms.len(), usize::saturating_add)
+}
+
 /// The numbers derived from valid inputs can still overflow (a huge L^4, a tiny W).
-fn check_derived(check: &mut Checker<'_>, index: usize, bending_modulus: f64, barrier_force: f64) {
+fn check_derived(
+    check: &mut Checker<'_>,
+    field: &dyn Fn(&str) -> String,
+    bending_modulus: f64,
+    barrier_force: f64,
+) {
     if !is_positive(bending_modulus) {
         check.fail(
-            &format!("worms[{index}].bending"),
+            &field("bending"),
             format!("K_b = {bending_modulus:e}"),
             "the bending modulus this gives must be a finite number greater than zero",
         );
     } else if !barrier_force.is_finite() {
         check.fail(
             "barrier.strength",
-            format!("F_ref = {barrier_force:e} for worms[{index}]"),
+            format!("F_ref = {barrier_force:e} for {}", field("bending")),
             "the barrier force scale F_ref = strength K_b / L^2 must be finite",
         );
     }

@@ -24,9 +24,16 @@ pub struct Scene {
     /// `Rpy` it makes the barrier use the nearest periodic image. Default: none (free space).
     #[serde(default)]
     pub periodic_box: Option<[f64; 3]>,
-    /// The worms, in output order (worm index 0, 1, ...). At least one; at most
-    /// [`MAX_PARTICLES`](super::resolve::MAX_PARTICLES) beads and pillars in all.
+    /// The worms written one by one, in output order (worm index 0, 1, ...); the
+    /// swarms' worms follow them. At most [`MAX_PARTICLES`](super::resolve::MAX_PARTICLES)
+    /// beads and pillars in all. Default: none (then give a swarm or a sphere).
+    #[serde(default)]
     pub worms: Vec<WormSpec>,
+    /// Many worms from one declaration each, placed by a layout (a grid, or at random
+    /// without overlaps in the box or in the lattice's channels), in output order after
+    /// `worms`. Default: none.
+    #[serde(default)]
+    pub swarms: Vec<SwarmSpec>,
     /// Fixed pillars: single pillars and at most one lattice, which also sets the
     /// periodic box. Default: none.
     #[serde(default)]
@@ -203,6 +210,84 @@ pub enum ShapeSpec {
         /// The arc's curvature.
         curvature: f64,
     },
+}
+
+/// `count` copies of one worm, placed by `layout` and varied member by member.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SwarmSpec {
+    /// Number of worms, at least 1.
+    pub count: usize,
+    /// The worm each member copies. The layout places it: leave its `placement.head`
+    /// and `lattice_position` out (its `shape` is kept, and `heading_degrees` is the
+    /// `Grid` layout's heading).
+    pub worm: WormSpec,
+    /// Where the members go.
+    pub layout: LayoutSpec,
+    /// Seed of the random layouts and of the `Uniform` variations: the same seed gives
+    /// the same swarm. Default: 1.
+    #[serde(default = "one_seed")]
+    pub seed: u64,
+    /// Per-member variation of the copied worm. Default: none.
+    #[serde(default)]
+    pub vary: VariationSpec,
+}
+
+fn one_seed() -> u64 {
+    1
+}
+
+/// How a swarm's members are placed. Each member's centre is the mean of its bead centres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum LayoutSpec {
+    /// Rows of `columns` members: member k's centre is origin + (k mod columns) spacing.x
+    /// + (k div columns) spacing.y, heading `worm.placement.heading_degrees` (or varied).
+    Grid {
+        /// Members per row, at least 1.
+        columns: usize,
+        /// Centre-to-centre distances along x (within a row) and y (between rows).
+        spacing: [f64; 2],
+        /// The first member's centre. Default: (0, 0, 0).
+        #[serde(default)]
+        origin: [f64; 3],
+    },
+    /// Uniformly random centres in the periodic box's x-y extent (in the plane
+    /// z = `height`) and headings (unless varied), each member redrawn until it overlaps
+    /// nothing placed before it (earlier worms, pillars); at most
+    /// [`MAX_PLACEMENT_TRIES`](super::swarm::MAX_PLACEMENT_TRIES) draws per member.
+    Random {
+        /// The plane of the centres. Default: 0.
+        #[serde(default)]
+        height: f64,
+    },
+    /// Straight members along the channels of a square pillar lattice (midway between
+    /// two rows or two columns of pillars), at random channels, positions along them
+    /// and directions (+x, -x, +y, -y), redrawn like `Random` until they overlap nothing.
+    Channels,
+}
+
+/// Per-member values replacing the copied worm's; each a list (member k takes entry
+/// k mod len) or a distribution drawn with the swarm's seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct VariationSpec {
+    /// The wave's phase offset, radians (the worm's gait must be a `Wave`).
+    pub phase: Option<DistributionSpec>,
+    /// Heading, degrees from +x (`Grid` and `Random` layouts).
+    pub heading_degrees: Option<DistributionSpec>,
+    /// Worm number W, giving `bending: WormNumber(W)` (the gait must be a `Wave`).
+    pub worm_number: Option<DistributionSpec>,
+    /// Gaits, member k taking entry k mod len (a varied phase then replaces its phase).
+    pub gait: Option<Vec<GaitSpec>>,
+}
+
+/// Values for the members of a swarm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum DistributionSpec {
+    /// Member k takes entry k mod len.
+    List(Vec<f64>),
+    /// Uniform on [low, high).
+    Uniform(f64, f64),
 }
 
 /// A group of fixed pillars.
