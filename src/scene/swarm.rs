@@ -156,6 +156,11 @@ impl Shape {
     }
 }
 
+/// A derived length as a reader wants it: round-off below 1e-9 dropped.
+fn tidy(x: f64) -> Number {
+    Number((x * 1e9).round() / 1e9)
+}
+
 /// The end-to-end extent (N - 1) dL + 2a of a straight worm: no shape is longer.
 fn extent(spec: &WormSpec) -> f64 {
     (spec.beads.max(1) - 1) as f64 * spec.link_length + 2.0 * spec.bead_radius
@@ -458,8 +463,8 @@ fn check_layout(check: &mut Checker<'_>, s: usize, swarm: &SwarmSpec, around: &S
                         "the worm's length (N - 1) dL + 2a = {} is not below the box's shorter \
                          edge in x-y ({}): a randomly headed worm would overlap its own \
                          periodic image",
-                        Number(length),
-                        Number(shortest)
+                        tidy(length),
+                        tidy(shortest)
                     ),
                 );
                 return;
@@ -475,9 +480,9 @@ fn check_layout(check: &mut Checker<'_>, s: usize, swarm: &SwarmSpec, around: &S
                         "more worms than fit: {} worms cover at least {} ({} each, length by \
                          bead diameter) but the box has {} outside the pillars",
                         swarm.count,
-                        Number(needed),
-                        Number(length * 2.0 * worm.bead_radius),
-                        Number(free)
+                        tidy(needed),
+                        tidy(length * 2.0 * worm.bead_radius),
+                        tidy(free)
                     ),
                 );
             }
@@ -524,8 +529,8 @@ fn check_channels(
             format!(
                 "the worm's length (N - 1) dL + 2a = {} is not below the lattice's shorter \
                  period ({}): it would overlap its own periodic image along a channel",
-                Number(length),
-                Number(shortest)
+                tidy(length),
+                tidy(shortest)
             ),
         );
         return;
@@ -539,7 +544,7 @@ fn check_channels(
             format!(
                 "more worms than fit: {rows} channels along x and {columns} along y hold at \
                  most {capacity} worms of length {} end to end",
-                Number(length)
+                tidy(length)
             ),
         );
     }
