@@ -5,6 +5,7 @@
 //! pairs, so applying H costs O(k n) beyond the blocks and is never formed densely.
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -19,12 +20,12 @@ enum InitialInverse {
 /// Block-diagonal H_0: each block's index range and its inverse Jacobian.
 pub type InverseBlocks = Arc<Vec<(Range<usize>, DMatrix<f64>)>>;
 
-/// Invert each block of a block-diagonal J_0.
+/// Invert each block of a block-diagonal J_0 (the blocks side by side).
 pub fn invert_blocks(
     blocks: Vec<(Range<usize>, DMatrix<f64>)>,
 ) -> Result<InverseBlocks, SingularJacobian> {
     blocks
-        .into_iter()
+        .into_par_iter()
         .enumerate()
         .map(|(block, (range, matrix))| {
             matrix

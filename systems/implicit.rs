@@ -9,7 +9,7 @@
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
 //! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
-//! worm. Every load stage (elastic, drive, barrier, user loads in `External`) runs at
+//! worm (the worms' blocks built and inverted in parallel). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
 //! every iterate, inside the constraint iteration, at the iterate's configuration and
 //! t^{n+1}, so a stiff user force is as implicit as the barrier. The Jacobian model
 //! holds the engine's own loads (bending, drive, constraints, barrier), not user loads.
@@ -35,6 +35,7 @@ use crate::systems::integrate::{rotate, velocity_weights};
 use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 /// The fixed parts of this step's equations.
 #[derive(Resource, Debug, Default, Clone)]
@@ -390,9 +391,10 @@ pub fn start_implicit_solve(
     }
     if !cache.serves(weight, dt, config.jacobian_reuse_steps) {
         let sphere_unknowns = 6 * arrays.spheres.len();
+        // Each worm's model is its own: built side by side.
         let mut blocks: Vec<_> = arrays
             .worms
-            .iter()
+            .par_iter()
             .enumerate()
             .map(|(w, worm)| {
                 let range = worm.beads.clone();

@@ -486,9 +486,9 @@ fn no_input_makes_check_panic_or_hang() {
 
 #[test]
 fn the_largest_scene_allowed_resolves_within_the_input_limit() {
-    // Ten worms of MAX_BEADS_PER_WORM beads, side by side: MAX_PARTICLES beads, every
-    // pair of them checked for overlap.
-    let worms: Vec<String> = (0..10)
+    // Fifty worms of MAX_BEADS_PER_WORM beads, side by side: MAX_PARTICLES beads, every
+    // near pair of them checked for overlap.
+    let worms: Vec<String> = (0..resolve::MAX_PARTICLES / resolve::MAX_BEADS_PER_WORM)
         .map(|i| {
             let y = 10 * i;
             format!("(beads: 1000, bending: Modulus(1.0), placement: (head: (0.0, {y}.0, 0.0)))")

@@ -351,8 +351,9 @@ impl Checker<'_> {
 /// initial Jacobian per worm every step, 72 MB and about 10^10 operations at this size.
 pub const MAX_BEADS_PER_WORM: usize = 1000;
 
-/// Beads and pillars in a scene at most: the barrier, the RPY mobility and the
-/// placement checks cost a pair evaluation per pair of particles.
+/// Beads, pillars and spheres in a scene at most: the barrier, the placement checks and
+/// the fast FCM split find near pairs through cell lists, but the pairwise backends
+/// (`Rpy`, `FcmUnbounded`) cost a pair evaluation per pair of particles per solve.
 pub const MAX_PARTICLES: usize = 50_000;
 
 /// Time steps in a run at most (10^9 steps of a millisecond each take eleven days).
@@ -786,8 +787,7 @@ fn check_particle_count(check: &mut Checker<'_>, scene: &Scene) -> bool {
         "worms",
         format!("{beads} beads and {pillars} pillars and spheres"),
         format!(
-            "a scene may hold at most {MAX_PARTICLES} beads, pillars and spheres together (the \
-             barrier and the mobility cost a pair evaluation per pair of them every step)"
+            "a scene may hold at most {MAX_PARTICLES} beads, pillars and spheres together"
         ),
     );
     false
