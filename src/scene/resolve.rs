@@ -786,9 +786,7 @@ fn check_particle_count(check: &mut Checker<'_>, scene: &Scene) -> bool {
     check.fail(
         "worms",
         format!("{beads} beads and {pillars} pillars and spheres"),
-        format!(
-            "a scene may hold at most {MAX_PARTICLES} beads, pillars and spheres together"
-        ),
+        format!("a scene may hold at most {MAX_PARTICLES} beads, pillars and spheres together"),
     );
     false
 }
