@@ -278,3 +278,33 @@ fn layouts_and_variations_need_what_they_use() {
         &["swarms[0].vary.phase = List([])", "at least one value"],
     );
 }
+
+/// `check` states the pairwise backend's O(P^2) cost with the pair count, and beyond
+/// 2000 particles suggests the fast FCM split.
+#[test]
+fn check_states_the_pairwise_cost_and_suggests_fcm() {
+    for (count, advised) in [(100, false), (150, true)] {
+        let text = scene_text(count, "Random()", "", "periodic_box: (500.0, 500.0, 12.0)").replace(
+            "planar_motion: true,",
+            "planar_motion: true, hydrodynamics: Rpy,",
+        );
+        let path = write(&scratch("pairwise"), &format!("rpy_{count}.ron"), &text);
+        let (code, stdout, stderr) = check(&path);
+        assert_eq!(code, Some(0), "{stderr}");
+        let beads = 15 * count;
+        let pairs = format!(
+            "P = {beads} particles, {:.3e} pair evaluations",
+            (beads * beads) as f64
+        );
+        assert!(
+            stdout.contains("Rpy: sums over every pair, O(P^2)"),
+            "{stdout}"
+        );
+        assert!(stdout.contains(&pairs), "{pairs} missing:\n{stdout}");
+        assert_eq!(
+            stdout.contains("use Fcm((method: Fast, accuracy: 1e-6))"),
+            advised,
+            "{stdout}"
+        );
+    }
+}
