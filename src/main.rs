@@ -152,6 +152,10 @@ enum Command {
         /// Also write render/movie.mp4 with `ffmpeg` (which must be on the PATH).
         #[arg(long, requires = "movie")]
         mp4: bool,
+        /// The worm number W0 at the reference frequency f0: a swept W is also plotted
+        /// as f/f0 = W / W0 (render/speed_vs_frequency.png).
+        #[arg(long)]
+        frequency_reference: Option<f64>,
     },
 }
 
@@ -237,7 +241,12 @@ fn main() -> ExitCode {
             fps,
             size,
             mp4,
-        } => render(&out, movie.then_some(MovieOptions { fps, size, mp4 })),
+            frequency_reference,
+        } => render(
+            &out,
+            movie.then_some(MovieOptions { fps, size, mp4 }),
+            frequency_reference,
+        ),
         Command::Run {
             scene,
             out,
@@ -276,6 +285,24 @@ fn load(path: &Path, set: &[String]) -> Result<ResolvedScene, ExitCode> {
         })
 }
 
+/// One worm's derived numbers.
+fn describe_worm(w: &wormsim::scene::ResolvedWorm) -> String {
+    let worm_number = w
+        .worm_number
+        .map(|x| format!("{x:.4}"))
+        .unwrap_or_else(|| "-".into());
+    format!(
+        "N = {}, a = {}, dL = {} ({:.3} a), L = {}, K_b = {:.6e}, W = {worm_number}, F_ref = {:.6e}",
+        w.beads,
+        w.bead_radius,
+        w.link_length,
+        w.link_length / w.bead_radius,
+        w.length,
+        w.bending_modulus,
+        w.barrier_force
+    )
+}
+
 /// The derived numbers a user checks before a run.
 fn describe(scene: &ResolvedScene) -> String {
     let mut lines = vec![format!(
@@ -283,20 +310,33 @@ fn describe(scene: &ResolvedScene) -> String {
         scene.name,
         scene.source_path.display()
     )];
+    lines.push(format!(
+        "worms: {} ({} beads); overlaps: none",
+        scene.worms.len(),
+        scene.bead_count()
+    ));
     for (i, w) in scene.worms.iter().enumerate() {
-        let worm_number = w
-            .worm_number
-            .map(|x| format!("{x:.4}"))
-            .unwrap_or_else(|| "-".into());
+        if w.names.member.is_some() {
+            continue;
+        }
+        lines.push(format!("worm {i}: {}", describe_worm(w)));
+    }
+    for (s, swarm) in scene.scene.swarms.iter().enumerate() {
+        let spec = format!("swarms[{s}].worm");
+        let members: Vec<&wormsim::scene::ResolvedWorm> = scene
+            .worms
+            .iter()
+            .filter(|w| w.names.spec == spec)
+            .collect();
+        let first = members
+            .first()
+            .map(|w| describe_worm(w))
+            .unwrap_or_default();
         lines.push(format!(
-            "worm {i}: N = {}, a = {}, dL = {} ({:.3} a), L = {}, K_b = {:.6e}, W = {worm_number}, F_ref = {:.6e}",
-            w.beads,
-            w.bead_radius,
-            w.link_length,
-            w.link_length / w.bead_radius,
-            w.length,
-            w.bending_modulus,
-            w.barrier_force
+            "swarms[{s}]: {} worms ({:?}, seed {}), the first: {first}",
+            members.len(),
+            swarm.layout,
+            swarm.seed
         ));
     }
     if let Some(lattice) = &scene.lattice {
@@ -364,6 +404,10 @@ fn describe(scene: &ResolvedScene) -> String {
     match memory::check_memory(scene, false) {
         Err(_) => lines.push("hydrodynamics: not built (the scene does not fit in memory)".into()),
         Ok(()) => match hydrodynamics::build_backend(scene, wormsim::threads::default_threads()) {
+            Ok(backend) if hydrodynamics::pairwise_cost_note(scene).is_some() => {
+                lines.extend(backend.report());
+                lines.extend(hydrodynamics::pairwise_cost_note(scene));
+            }
             Ok(backend) => lines.extend(backend.report()),
             Err(e) => lines.push(format!("hydrodynamics: {e}")),
         },
@@ -446,7 +490,7 @@ fn finish_report(result: Result<String, impl std::fmt::Display>) -> ExitCode {
 }
 
 /// `wormsim render`, with a progress bar over the movie frames on a terminal.
-fn render(out: &Path, movie: Option<MovieOptions>) -> ExitCode {
+fn render(out: &Path, movie: Option<MovieOptions>, frequency_reference: Option<f64>) -> ExitCode {
     let bar = ProgressBar::new(0);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
@@ -462,7 +506,7 @@ fn render(out: &Path, movie: Option<MovieOptions>) -> ExitCode {
         bar.set_length(total);
         bar.set_position(done);
     };
-    let result = wormsim::render::render(out, movie.as_ref(), &mut progress);
+    let result = wormsim::render::render(out, movie.as_ref(), frequency_reference, &mut progress);
     bar.finish_and_clear();
     finish_report(result.map(|written| written.join("\n")))
 }
