@@ -37,7 +37,6 @@ pub mod health;
 pub mod hydrodynamics;
 pub mod memory;
 pub mod mobility;
-pub mod neighbours;
 pub mod output;
 pub mod print;
 pub mod render;

@@ -17,8 +17,8 @@
 use crate::Vec3;
 use crate::arrays::{PillarView, SolverArrays};
 use crate::components::{BarrierStrength, BeadOf, ParticleIndex, Radius, Sphere};
+use crate::geometry::CellList;
 use crate::geometry::separation;
-use crate::neighbours::CellList;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
 

@@ -102,16 +102,30 @@ impl Cluster {
     }
 
     /// The states of the job's tasks still known to the controller.
+    /// The states of `job`'s tasks still queued. A failed `squeue` (slurmctld slow to
+    /// answer on a loaded machine) prints nothing, which must not read as "no task
+    /// left": it is asked again until it answers.
     fn states(&self, job: &str) -> Vec<String> {
-        let output = self
-            .command("squeue")
-            .args(["-h", "-j", job, "-o", "%T"])
-            .output()
-            .expect("squeue");
-        String::from_utf8_lossy(&output.stdout)
-            .lines()
-            .map(str::to_string)
-            .collect()
+        let start = Instant::now();
+        loop {
+            let output = self
+                .command("squeue")
+                .args(["-h", "-j", job, "-o", "%T"])
+                .output()
+                .expect("squeue");
+            if output.status.success() {
+                return String::from_utf8_lossy(&output.stdout)
+                    .lines()
+                    .map(str::to_string)
+                    .collect();
+            }
+            assert!(
+                start.elapsed() < ARRAY_LIMIT,
+                "squeue kept failing: {}",
+                describe(&output)
+            );
+            std::thread::sleep(Duration::from_millis(250));
+        }
     }
 
     /// Wait until no task of `job` is pending or running.

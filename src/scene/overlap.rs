@@ -8,7 +8,7 @@
 
 use super::resolve::{Checker, Number, ResolvedPillar, ResolvedSphere, ResolvedWorm, separation};
 use crate::Vec3;
-use crate::neighbours::CellList;
+use crate::geometry::CellList;
 
 /// Report every overlap among `worms` and `pillars` (nearest images with a box) and
 /// every body wider than the box.

@@ -14,7 +14,7 @@ use super::resolve::{
 };
 use super::schema::*;
 use crate::Vec3;
-use crate::neighbours::CellList;
+use crate::geometry::CellList;
 use std::f64::consts::PI;
 
 /// Random draws per member at most before a random layout gives up.

@@ -12,8 +12,8 @@
 use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
 use crate::Vec3;
+use crate::geometry::CellList;
 use crate::mobility::{Loads, Motion};
-use crate::neighbours::CellList;
 use crate::systems::hydro::fcm_unbounded::{
     PairMobility, cross_matrix, potential_slope, rotation_kernel, translation_kernel,
 };

@@ -6,7 +6,7 @@
 //! keyed by integer cell coordinates, so free space (no box) costs nothing for the empty
 //! space between distant bodies. In a box, an axis too short for three cells of width
 //! `reach` has fewer, all of which neighbour every cell, so no pair is missed and none is
-//! offered twice. Like `geometry`, it depends on nothing but the vector type.
+//! offered twice.
 
 use crate::Vec3;
 use std::collections::HashMap;

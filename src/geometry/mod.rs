@@ -1,7 +1,12 @@
 //! Geometry shared by scene checks and the physics stages: the separation of two points
 //! under the periodic box's nearest-image convention (each pair interacts through its
-//! nearest image, MODEL.md section 3). It depends on nothing but the vector type, so both `scene` and `systems` can
-//! use it without depending on each other.
+//! nearest image, MODEL.md section 3) and the cell lists that find near pairs
+//! (`neighbours`). It depends on nothing but the vector type, so both `scene` and
+//! `systems` can use it without depending on each other.
+
+pub mod neighbours;
+
+pub use neighbours::CellList;
 
 use crate::Vec3;
 
