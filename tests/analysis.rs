@@ -344,3 +344,41 @@ fn a_sweep_root_over_two_fields_gets_its_phase_diagrams() {
         assert!(varied, "{name} is a single colour");
     }
 }
+
+/// A sweep root with a failed variant: `analyze` and `render` leave it out, say so with
+/// its error, and still analyse and draw the others.
+#[test]
+fn a_failed_variant_is_left_out_of_its_sweep_root_and_named() {
+    let root = scratch("analysis_failed_variant");
+    for a in ["1", "2"] {
+        run_scene(&lattice_scene(), &root, &root.join(format!("a={a}")));
+    }
+    let failed = root.join("a=3");
+    let scene = root.join("scene.ron");
+    let (code, text) = wormsim(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--set",
+        "solver=(max_iterations: 1, max_halvings: 0)",
+        "--out",
+        failed.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0, "the one-iteration run should fail: {text}");
+    assert!(failed.join("wormsim.failed").is_file());
+    assert!(
+        failed.join("worms").is_dir(),
+        "the failed run keeps its output"
+    );
+
+    let (code, text) = wormsim(&["analyze", root.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(analysis_value(&root, "a"), vec![1.0, 2.0]);
+    assert!(
+        text.contains("a=3 is left out: the run failed (") && text.contains("Broyden"),
+        "{text}"
+    );
+    let (code, text) = wormsim(&["render", root.to_str().unwrap()]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("a=3 is left out"), "{text}");
+    assert!(root.join("render").join("speed_vs_a.png").is_file());
+}

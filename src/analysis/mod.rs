@@ -66,7 +66,10 @@ pub fn analyze_and_write(out: &Path, options: &AnalyzeOptions) -> Result<Printed
     report::write_parquet(&rows, out)?;
     Ok(Printed {
         text: report::format_table(&rows, out)?,
-        notes: rows.iter().flat_map(report::Row::notes).collect(),
+        notes: runs::failed_run_notes(out)
+            .into_iter()
+            .chain(rows.iter().flat_map(report::Row::notes))
+            .collect(),
     })
 }
 

@@ -1,7 +1,10 @@
 //! Finding runs: a run directory is one holding a `worms/` table; a sweep root holds run
 //! directories below it in hive-style partitions `ROOT/field=value/field2=value2/`, and
 //! every `k=v` path segment between the root and a run names a swept field (a number
-//! when the value parses as one, text otherwise).
+//! when the value parses as one, text otherwise). A run below a sweep root whose last
+//! attempt failed (its directory keeps the error, `run::FAILURE_FILE`) is left out of the
+//! root's analysis and plots, since its numbers would be those of a partial run;
+//! [`failed_runs`] lists them so that the commands can say so.
 
 use super::AnalysisError;
 use std::cmp::Ordering;
@@ -55,7 +58,7 @@ impl RunDir {
     }
 }
 
-/// The runs at or below `root`, in path order.
+/// The runs at or below `root`, in path order, less the failed runs below a sweep root.
 pub fn find_runs(root: &Path) -> Result<Vec<RunDir>, AnalysisError> {
     if !root.is_dir() {
         return Err(AnalysisError::new(root, "no such directory"));
@@ -68,7 +71,43 @@ pub fn find_runs(root: &Path) -> Result<Vec<RunDir>, AnalysisError> {
             "not a run directory (no worms/ table) and no run directory below it",
         ));
     }
+    let failed = failed_runs(root);
+    found.retain(|run| !failed.iter().any(|(path, _)| *path == run.path));
+    if found.is_empty() {
+        return Err(AnalysisError::new(
+            root,
+            format!("every run below it failed ({} runs)", failed.len()),
+        ));
+    }
     Ok(found)
+}
+
+/// The runs below the sweep root `root` (not `root` itself) whose last attempt failed,
+/// with the error each recorded, in path order.
+pub fn failed_runs(root: &Path) -> Vec<(PathBuf, String)> {
+    let mut found = Vec::new();
+    if collect(root, &mut Vec::new(), &mut found).is_err() {
+        return Vec::new();
+    }
+    found
+        .into_iter()
+        .filter(|run| run.path != root)
+        .filter_map(|run| crate::run::recorded_failure(&run.path).map(|e| (run.path, e)))
+        .collect()
+}
+
+/// One note per failed run below `root`, saying that it was left out and why.
+pub fn failed_run_notes(root: &Path) -> Vec<String> {
+    failed_runs(root)
+        .into_iter()
+        .map(|(path, error)| {
+            format!(
+                "note: {} is left out: the run failed ({error}); rerun it with `wormsim run \
+                 --resume` or `--overwrite`",
+                path.display()
+            )
+        })
+        .collect()
 }
 
 fn collect(

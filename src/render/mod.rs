@@ -19,7 +19,7 @@ pub mod style;
 pub mod sweep;
 
 use crate::analysis::AnalysisError;
-use crate::analysis::runs::find_runs;
+use crate::analysis::runs::{failed_run_notes, find_runs};
 use movie::MovieOptions;
 use std::path::{Path, PathBuf};
 
@@ -49,7 +49,7 @@ pub fn render(
     }
     let found = find_runs(out)?;
     let mut written = Vec::new();
-    let mut notes = Vec::new();
+    let mut notes = failed_run_notes(out);
     for run in &found {
         if !crate::analysis::checked_completeness(&run.path, false)?.finished {
             notes.push(format!(
