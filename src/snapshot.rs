@@ -201,6 +201,21 @@ impl Simulation {
                     });
                 }
             }
+            // The held pillars' loads are checked with the rest, before anything is written.
+            if let (Some(hold), Some(state)) =
+                (world.get_resource::<PillarHold>(), &snapshot.hydrodynamics)
+            {
+                let found = state.pillar_forces.len().min(state.pillar_torques.len());
+                if state.pillar_forces.len() != hold.len()
+                    || state.pillar_torques.len() != hold.len()
+                {
+                    return Err(SnapshotMismatch {
+                        what: "held pillar loads",
+                        expected: hold.len(),
+                        found,
+                    });
+                }
+            }
         }
         let cache = match &snapshot.jacobian {
             None => JacobianCache::default(),
@@ -256,15 +271,6 @@ impl Simulation {
                 world.resource_mut::<Hydrodynamics>().0.set_warm_state(warm);
             }
             if let Some(mut hold) = world.get_resource_mut::<PillarHold>() {
-                let count = hold.len();
-                let found = state.pillar_forces.len().min(state.pillar_torques.len());
-                if state.pillar_forces.len() != count || state.pillar_torques.len() != count {
-                    return Err(SnapshotMismatch {
-                        what: "held pillar loads",
-                        expected: count,
-                        found,
-                    });
-                }
                 hold.forces = vectors(&state.pillar_forces);
                 hold.torques = vectors(&state.pillar_torques);
             }

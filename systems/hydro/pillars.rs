@@ -121,8 +121,11 @@ impl PillarHold {
         self.all_radii.clear();
         self.all_radii.extend_from_slice(loads.radii);
         self.all_radii.extend_from_slice(self.pillars.radii());
-        let tolerance = SLIP_TOLERANCE.max(SLIP_PER_SOLVE_TOLERANCE * backend.solve_tolerance());
-        if tolerance == SLIP_TOLERANCE {
+        let solve_tolerance = backend.solve_tolerance();
+        let tolerance = SLIP_TOLERANCE.max(SLIP_PER_SOLVE_TOLERANCE * solve_tolerance);
+        // An exact solve starts from unloaded pillars (the same map every time); an
+        // inexact one from the last solve's loads.
+        if solve_tolerance == 0.0 {
             self.forces.fill(Vec3::zeros());
             self.torques.fill(Vec3::zeros());
         }
