@@ -180,6 +180,13 @@ pub trait Mobility: Send + Sync {
         InitialJacobianSpec::Rpy
     }
 
+    /// Whether a particle feels every periodic image of the others (a periodic kernel,
+    /// as FCM's) rather than only the nearest one; the Jacobian model holds the pillar
+    /// images the same way.
+    fn every_periodic_image(&self) -> bool {
+        false
+    }
+
     /// Steps an inverted initial Jacobian may serve when the scene does not say.
     fn default_jacobian_reuse_steps(&self) -> usize {
         20
@@ -202,6 +209,12 @@ pub trait Mobility: Send + Sync {
     fn solve_tolerance(&self) -> f64 {
         0.0
     }
+
+    /// Let the inner solves that follow stop at `tolerance` where it is looser than the
+    /// backend's own (`None`: the backend's own again), for early constraint iterates
+    /// whose residual is far above what that accuracy matters for. A backend without
+    /// inner solves ignores it.
+    fn relax_solve_tolerance(&mut self, _tolerance: Option<f64>) {}
 
     /// What the next solve starts from besides the loads (FCM's stresslets of the last
     /// solve, its warm start), so that a restored run continues exactly; None when the

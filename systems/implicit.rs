@@ -8,7 +8,8 @@
 //! form of BDF2 on the tangents), and per link g_j(Y^{n+1}, t^{n+1}) = 0. The unknowns
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
-//! RPY (or self-drag) mobility at Y^n, built by finite differences and inverted per
+//! RPY (or self-drag) mobility at Y^n, the RPY one reduced by the held pillars near the
+//! worm (`held_model`), built by finite differences and inverted per
 //! worm (the worms' blocks built and inverted in parallel). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
 //! every iterate, inside the constraint iteration, at the iterate's configuration and
 //! t^{n+1}, so a stiff user force is as implicit as the barrier. The Jacobian model
@@ -19,18 +20,21 @@
 //! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
-use crate::arrays::{SolverArrays, WormLayout};
+use crate::arrays::{PillarView, SolverArrays, WormLayout};
 use crate::failure::StepFailure;
 use crate::resources::{
-    Failure, Fluid, InitialJacobianSpec, SimClock, SolverConfig, StepDiagnostics,
+    Failure, Fluid, Hydrodynamics, InitialJacobianSpec, PeriodicBox, SimClock, SolverConfig,
+    StepDiagnostics,
 };
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
 use crate::systems::elastic::add_bending_torques;
+use crate::systems::held_model::{HeldPillars, MODEL_REACH, reduce_by_held_pillars};
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::hydro::rpy::Rpy;
+use crate::systems::inexact::{ERROR_PER_TOLERANCE, InnerAccuracy};
 use crate::systems::integrate::{rotate, velocity_weights};
 use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
@@ -214,6 +218,7 @@ fn worm_mobility(
     viscosity: f64,
     positions: &[Vec3],
     radius: f64,
+    held: &HeldPillars,
 ) -> DMatrix<f64> {
     let n = positions.len();
     let mut m = DMatrix::zeros(6 * n, 6 * n);
@@ -243,6 +248,18 @@ fn worm_mobility(
                 .copy_from(&blocks.coupling);
         }
     }
+    let length = positions
+        .windows(2)
+        .map(|w| (w[1] - w[0]).norm())
+        .sum::<f64>();
+    reduce_by_held_pillars(
+        &mut m,
+        viscosity,
+        positions,
+        radius,
+        held,
+        MODEL_REACH * length,
+    );
     m
 }
 
@@ -318,6 +335,9 @@ impl WormModel<'_> {
 #[allow(clippy::too_many_arguments)]
 pub fn start_implicit_solve(
     config: Res<SolverConfig>,
+    mut backend: ResMut<Hydrodynamics>,
+    pillars: Res<PillarView>,
+    periodic_box: Res<PeriodicBox>,
     barrier: Res<BarrierBodies>,
     mut cache: ResMut<JacobianCache>,
     clock: Res<SimClock>,
@@ -390,6 +410,11 @@ pub fn start_implicit_solve(
         write(x, at + 3, guess_rotation);
     }
     if !cache.serves(weight, dt, config.jacobian_reuse_steps) {
+        let held = HeldPillars {
+            pillars: &pillars,
+            periodic_box: periodic_box.0,
+            every_image: backend.0.every_periodic_image(),
+        };
         let sphere_unknowns = 6 * arrays.spheres.len();
         // Each worm's model is its own: built side by side.
         let mut blocks: Vec<_> = arrays
@@ -408,6 +433,7 @@ pub fn start_implicit_solve(
                         fluid.viscosity,
                         &arrays.positions[range.clone()],
                         arrays.radii[range.start],
+                        &held,
                     ),
                     radii: &arrays.radii[range.clone()],
                     barrier: &barrier,
@@ -446,6 +472,7 @@ pub fn start_implicit_solve(
     *progress = ConstraintProgress {
         unknowns,
         broyden: cache.inverses.clone().map(Broyden::from_inverses),
+        inner: InnerAccuracy::start(backend.0.as_mut()),
         ..Default::default()
     };
     *step = targets;
@@ -487,6 +514,7 @@ pub fn unpack_iterate(
 #[allow(clippy::too_many_arguments)]
 pub fn implicit_residual_and_update(
     config: Res<SolverConfig>,
+    mut backend: ResMut<Hydrodynamics>,
     mut cache: ResMut<JacobianCache>,
     mut diagnostics: ResMut<StepDiagnostics>,
     step: Res<ImplicitStep>,
@@ -549,10 +577,32 @@ pub fn implicit_residual_and_update(
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
     progress.kinematic_residual = kinematic;
     record_evaluation(&mut progress, &mut diagnostics, residual.amax());
-    progress.converged =
-        progress.max_residual_over_dl < config.tolerance && kinematic < config.kinematic_tolerance;
+    // The inner solves' error in the scaled kinematic residual per unit tolerance.
+    let fastest = arrays
+        .motion
+        .velocities
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, f64::max);
+    let shortest = arrays
+        .worms
+        .iter()
+        .map(|w| w.link_length)
+        .chain(arrays.spheres.clone().map(|p| arrays.radii[p]))
+        .fold(f64::INFINITY, f64::min);
+    let error_per_tolerance = ERROR_PER_TOLERANCE * step_weight * fastest / shortest;
+    progress.converged = progress.max_residual_over_dl < config.tolerance
+        && kinematic < config.kinematic_tolerance
+        && progress
+            .inner
+            .settled(error_per_tolerance, config.kinematic_tolerance);
     if progress.converged {
         cache.last_evaluations = progress.evaluations;
+        InnerAccuracy::finish(backend.0.as_mut());
+    } else {
+        progress
+            .inner
+            .next(backend.0.as_mut(), kinematic, error_per_tolerance);
     }
     broyden_iterate(&mut progress, residual);
 }

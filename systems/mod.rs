@@ -1,7 +1,9 @@
 //! The physics stages of one time step, one module each (MODEL.md sections 2-4), in the
 //! order they run: gathering the components (`prepare`), the passive spheres' constant
 //! loads, elastic moments and drive, steric barrier, the inextensibility constraints
-//! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`),
+//! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`, and
+//! the held pillars' part of the implicit Jacobian model in `held_model` and the
+//! inner-solve accuracy of its early iterates in `inexact`),
 //! the hydrodynamics backends, the time integrator and `commit`.
 
 pub mod barrier;
@@ -11,8 +13,10 @@ pub mod constraint;
 pub mod drive;
 pub mod elastic;
 pub mod explicit;
+pub mod held_model;
 pub mod hydro;
 pub mod implicit;
+pub mod inexact;
 pub mod integrate;
 pub mod prepare;
 pub mod solve;

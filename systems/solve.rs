@@ -14,6 +14,7 @@ use crate::resources::ConstraintIteration;
 use crate::resources::{Failure, SolverConfig, StepDiagnostics};
 use crate::systems::broyden::Broyden;
 use crate::systems::constraint::add_constraint_loads;
+use crate::systems::inexact::InnerAccuracy;
 use bevy_ecs::prelude::*;
 use nalgebra::DVector;
 
@@ -34,6 +35,8 @@ pub struct ConstraintProgress {
     pub kinematic_residual: f64,
     /// Whether the latest iterate is accepted.
     pub converged: bool,
+    /// The inner-solve tolerances of this step's iterates (`Bdf2` only).
+    pub inner: InnerAccuracy,
 }
 
 /// Flatten 3-vectors into one column.

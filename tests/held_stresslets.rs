@@ -33,19 +33,46 @@ fn simulation(text: &str) -> Simulation {
     Simulation::new(&resolved).expect("simulation builds")
 }
 
-/// Steps `count` steps; returns the Stokes solves they took (mobility solves plus
-/// stresslet iterations) and the worst pillar slip.
-fn advance(simulation: &mut Simulation, count: usize) -> (usize, f64) {
-    let (mut stokes, mut slip) = (0, 0.0f64);
+/// What `count` steps took.
+struct Work {
+    /// Stokes solves: mobility solves plus stresslet iterations.
+    stokes: usize,
+    /// Mobility (backend) solves.
+    solves: usize,
+    /// Broyden iterations.
+    iterations: usize,
+    /// The worst pillar slip of an accepted step.
+    slip: f64,
+}
+
+/// Steps `count` steps.
+fn advance(simulation: &mut Simulation, count: usize) -> Work {
+    let mut work = Work {
+        stokes: 0,
+        solves: 0,
+        iterations: 0,
+        slip: 0.0,
+    };
     for step in 0..count {
         simulation
             .step()
             .unwrap_or_else(|e| panic!("step {step}: {e}"));
         let d = simulation.diagnostics();
-        stokes += d.mobility_solves + d.hydrodynamics_iterations;
-        slip = slip.max(d.pillar_slip);
+        work.stokes += d.mobility_solves + d.hydrodynamics_iterations;
+        work.solves += d.mobility_solves;
+        work.iterations += d.iterations;
+        work.slip = work.slip.max(d.pillar_slip);
     }
-    (stokes, slip)
+    work
+}
+
+/// The largest distance between the two runs' particles.
+fn largest_difference(a: &Simulation, b: &Simulation) -> f64 {
+    let (a, b) = (a.particles().positions, b.particles().positions);
+    a.iter()
+        .zip(&b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -76,8 +103,17 @@ fn the_warm_start_saves_stokes_solves_and_keeps_the_trajectory() {
     let steps = 8;
     let mut warm = simulation(&scene_text(""));
     let mut cold = simulation(&scene_text(", stresslet_warm_start: false"));
-    let (warm_stokes, warm_slip) = advance(&mut warm, steps);
-    let (cold_stokes, cold_slip) = advance(&mut cold, steps);
+    let (warm, cold) = (&mut warm, &mut cold);
+    let Work {
+        stokes: warm_stokes,
+        slip: warm_slip,
+        ..
+    } = advance(warm, steps);
+    let Work {
+        stokes: cold_stokes,
+        slip: cold_slip,
+        ..
+    } = advance(cold, steps);
     println!(
         "Stokes solves over {steps} steps: warm {warm_stokes}, cold {cold_stokes}; \
          slip warm {warm_slip:.2e}, cold {cold_slip:.2e}"
@@ -89,12 +125,44 @@ fn the_warm_start_saves_stokes_solves_and_keeps_the_trajectory() {
     // The held solve stops at 0.3 of the stresslet tolerance (1e-5 here).
     assert!(warm_slip <= 3e-6, "warm slip {warm_slip:.3e}");
     assert!(cold_slip <= 3e-6, "cold slip {cold_slip:.3e}");
-    let (a, b) = (warm.particles().positions, cold.particles().positions);
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(p, q)| (p - q).norm())
-        .fold(0.0, f64::max);
+    let worst = largest_difference(warm, cold);
     // Both runs meet the kinematic tolerance 1e-7 dL (dL = 2.2 a) at every step.
+    assert!(worst < 1e-6, "positions differ by {worst:.3e} a");
+}
+
+/// The early constraint iterates of a step solve the stresslets only as accurately as
+/// their residual needs (systems/inexact.rs): fewer Stokes solves per mobility solve, and
+/// the same trajectory as with the full stresslet tolerance at every iterate.
+#[test]
+fn inexact_early_iterates_save_stokes_solves_and_keep_the_trajectory() {
+    let steps = 8;
+    let mut inexact = simulation(&scene_text(""));
+    let mut full = simulation(&scene_text(", stresslet_inexact_early_iterates: false"));
+    let (a, b) = (advance(&mut inexact, steps), advance(&mut full, steps));
+    let per_solve = |w: &Work| w.stokes as f64 / w.solves as f64;
+    println!(
+        "inexact: {} Stokes solves, {:.2} per mobility solve, {} Broyden iterations; \
+         full: {} Stokes solves, {:.2} per mobility solve, {} Broyden iterations",
+        a.stokes,
+        per_solve(&a),
+        a.iterations,
+        b.stokes,
+        per_solve(&b),
+        b.iterations
+    );
+    assert!(
+        per_solve(&a) <= 3.0,
+        "{:.2} Stokes solves per mobility solve",
+        per_solve(&a)
+    );
+    assert!(
+        a.stokes < b.stokes,
+        "inexact {} vs full {}",
+        a.stokes,
+        b.stokes
+    );
+    // The step ends on an iterate at the full tolerance: the slip bound is the same.
+    assert!(a.slip <= 3e-6, "slip {:.3e}", a.slip);
+    let worst = largest_difference(&inexact, &full);
     assert!(worst < 1e-6, "positions differ by {worst:.3e} a");
 }

@@ -121,6 +121,7 @@ const RIGID_SPHERES: &str = r#"Scene(
         stresslets: true,
         stresslet_tolerance: 1e-10,
         stresslet_max_iterations: LIMIT,
+        stresslet_inexact_early_iterates: false,
     )),
     time: (step: Dt(0.5), duration: Time(1.0)),
 )"#;
@@ -135,8 +136,9 @@ fn stresslet_iterations_reach_the_step_diagnostics() {
         "{} mobility solves, {} stresslet iterations",
         diagnostics.mobility_solves, diagnostics.hydrodynamics_iterations
     );
-    // Three unequal spheres about 0.2 a apart strain each other: to 1e-10 no solve
-    // converges in one stresslet iteration.
+    // Three unequal spheres about 0.2 a apart strain each other: to 1e-10 (at every
+    // iterate: the scene turns the inexact early iterates off) no solve converges in one
+    // stresslet iteration.
     assert!(diagnostics.hydrodynamics_iterations > diagnostics.mobility_solves);
 }
 

@@ -127,3 +127,23 @@ fn held_fcm_pillars_stay_still_in_the_lattice() {
     run_checked(&mut simulation, resolved.steps, 300);
     assert!(simulation.diagnostics().mobility_solves >= 2);
 }
+
+/// The `Bdf2` Jacobian model holds the pillars near the worm still (RPY reduced
+/// mobility, systems/held_model.rs): Broyden then needs about as few iterations among
+/// pillars as in open fluid. Without the pillars in the model the same run needs 5.4
+/// iterations per step.
+#[test]
+fn the_jacobian_model_with_held_pillars_keeps_the_lattice_step_short() {
+    let resolved = scene(&lattice_scene("Rpy", 300, 0.3));
+    let mut simulation = Simulation::new(&resolved).unwrap();
+    let mut iterations = 0;
+    for step in 1..=resolved.steps {
+        simulation
+            .step()
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
+        iterations += simulation.diagnostics().iterations;
+    }
+    let per_step = iterations as f64 / resolved.steps as f64;
+    println!("{per_step:.2} Broyden iterations per step");
+    assert!(per_step < 4.2, "{per_step:.2} Broyden iterations per step");
+}

@@ -212,6 +212,9 @@ pub struct Fcm {
     cg_products: Vec<f64>,
     /// Whether `cg` holds the stresslets of a previous solve of the current particles.
     cg_has_solution: bool,
+    /// A looser stresslet tolerance for the solves that follow (early constraint
+    /// iterates), if any.
+    relaxed_tolerance: Option<f64>,
     stats: FcmSolveStats,
     /// Stresslet iterations since `take_solve_stats` last took them.
     pending: SolveStats,
@@ -353,6 +356,7 @@ impl Fcm {
             cg: Pcg::default(),
             cg_products: Vec::new(),
             cg_has_solution: false,
+            relaxed_tolerance: None,
             stats: FcmSolveStats::default(),
             pending: SolveStats::default(),
             grid,
@@ -440,6 +444,14 @@ impl Fcm {
     /// The settings the backend was built with.
     pub fn settings(&self) -> &FcmSettings {
         &self.settings
+    }
+
+    /// The stresslet solve's tolerance now: the settings' one, or a looser one a
+    /// constraint iterate asked for.
+    fn stresslet_tolerance(&self) -> f64 {
+        let own = self.settings.effective_stresslet_tolerance();
+        self.relaxed_tolerance
+            .map_or(own, |relaxed| relaxed.max(own))
     }
 
     /// Stresslet S_p of particle `p` from the last solve (zero without stresslets).
@@ -686,11 +698,8 @@ impl Fcm {
                 *rhs = -v;
             }
         }
-        self.cg.begin(
-            self.settings.effective_stresslet_tolerance(),
-            scale2.sqrt(),
-            warm,
-        );
+        self.cg
+            .begin(self.stresslet_tolerance(), scale2.sqrt(), warm);
         while !self.cg.converged() && self.cg.iterations() < self.settings.stresslet_max_iterations
         {
             for p in 0..n {
@@ -795,9 +804,19 @@ impl Mobility for Fcm {
 
     fn solve_tolerance(&self) -> f64 {
         if self.settings.stresslets {
-            self.settings.effective_stresslet_tolerance()
+            self.stresslet_tolerance()
         } else {
             0.0
+        }
+    }
+
+    fn every_periodic_image(&self) -> bool {
+        true
+    }
+
+    fn relax_solve_tolerance(&mut self, tolerance: Option<f64>) {
+        if self.settings.stresslet_inexact_early_iterates {
+            self.relaxed_tolerance = tolerance;
         }
     }
 
@@ -856,7 +875,7 @@ impl Mobility for Fcm {
                     solve: "stresslet",
                     iterations: self.stats.stresslet_iterations,
                     residual: self.stats.stresslet_residual,
-                    tolerance: self.settings.effective_stresslet_tolerance(),
+                    tolerance: self.stresslet_tolerance(),
                 });
             }
         }

@@ -74,6 +74,11 @@ pub struct FcmSettings {
     /// tolerance follows it; restarts carry the warm start, so they stay bit-identical).
     /// Default: true.
     pub stresslet_warm_start: bool,
+    /// Under `Bdf2`, let the early constraint iterates of a step stop the stresslet
+    /// iteration at a looser tolerance tied to their own residual (systems/inexact.rs,
+    /// docs/fcm.md section 2); the iterate that ends the step always meets
+    /// `stresslet_tolerance`. Default: true.
+    pub stresslet_inexact_early_iterates: bool,
 }
 
 /// The stresslet tolerance per unit of the constraint solve's kinematic tolerance, when
@@ -99,6 +104,7 @@ impl Default for FcmSettings {
             stresslet_tolerance: None,
             stresslet_max_iterations: 100,
             stresslet_warm_start: true,
+            stresslet_inexact_early_iterates: true,
         }
     }
 }
