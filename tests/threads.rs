@@ -10,7 +10,7 @@ use common::*;
 use std::sync::{Arc, Mutex};
 use wormsim::engine::BuildError;
 use wormsim::hydrodynamics::build_backend;
-use wormsim::mobility::{FlowField, Loads, Mobility, MobilityError, Motion, SolveStats};
+use wormsim::mobility::{FlowField, Loads, Mobility, MobilityError, Motion, SolveStats, WarmState};
 use wormsim::scene::ResolvedScene;
 use wormsim::scene::schema::InitialJacobianSpec;
 use wormsim::{Simulation, Vec3};
@@ -51,6 +51,21 @@ impl Mobility for Watched {
     }
     fn take_solve_stats(&mut self) -> SolveStats {
         self.backend.take_solve_stats()
+    }
+    fn every_periodic_image(&self) -> bool {
+        self.backend.every_periodic_image()
+    }
+    fn solve_tolerance(&self) -> f64 {
+        self.backend.solve_tolerance()
+    }
+    fn relax_solve_tolerance(&mut self, tolerance: Option<f64>) {
+        self.backend.relax_solve_tolerance(tolerance)
+    }
+    fn warm_state(&self) -> Option<WarmState> {
+        self.backend.warm_state()
+    }
+    fn set_warm_state(&mut self, state: &WarmState) {
+        self.backend.set_warm_state(state)
     }
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
         self.workers_seen
