@@ -5,6 +5,7 @@
 //! whichever the scene chose.
 
 pub mod fcm;
+pub mod fcm_grand_pair;
 pub mod fcm_unbounded;
 pub mod local;
 pub mod pillars;
