@@ -13,6 +13,7 @@ use crate::Vec3;
 use crate::hydrodynamics::{Fcm, FcmMethod, FcmSettings, FcmUnbounded, erf, erfc, sigma_monopole};
 pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
+use crate::systems::hydro::fcm_grand_pair::stresslet_basis;
 use crate::threads::WorkerPool;
 use nalgebra::{DMatrix, Matrix3};
 use std::f64::consts::PI;
@@ -392,6 +393,101 @@ pub fn family_errors(m: &DMatrix<f64>, reference: &DMatrix<f64>) -> [f64; 4] {
         let e = reference.view((r, c), (t, t));
         (m.view((r, c), (t, t)) - e).amax() / e.amax()
     })
+}
+
+/// The FCM grand mobility with stresslets, 11N x 11N, one Stokes solve per column and no
+/// rigidity iteration: per particle, columns [F, tau, S coordinates] and rows
+/// [V, Omega, E coordinates] (E = int E(u) Xi in the stresslet basis of
+/// `fcm_grand_pair::stresslet_basis`), the layout of
+/// `fcm_grand_pair::unbounded_grand_mobility`. Only the columns of the particles in
+/// `sources` are filled. None for method Fast built without stresslets.
+pub fn assemble_grand_mobility(
+    fcm: &mut Fcm,
+    positions: &[Vec3],
+    radii: &[f64],
+    sources: &[usize],
+) -> Option<Result<DMatrix<f64>, MobilityError>> {
+    let n = positions.len();
+    let basis = stresslet_basis();
+    let mut m = DMatrix::zeros(11 * n, 11 * n);
+    let mut motion = Motion::default();
+    for &p in sources {
+        for c in 0..11 {
+            let mut forces = vec![Vec3::zeros(); n];
+            let mut torques = vec![Vec3::zeros(); n];
+            let mut stresslets = vec![[[0.0; 3]; 3]; n];
+            match c {
+                0..=2 => forces[p][c] = 1.0,
+                3..=5 => torques[p][c - 3] = 1.0,
+                _ => stresslets[p] = basis[c - 6],
+            }
+            let loads = Loads {
+                positions,
+                radii,
+                forces: &forces,
+                torques: &torques,
+            };
+            let strains = match fcm.grand_apply(&loads, &stresslets, &mut motion)? {
+                Ok(strains) => strains,
+                Err(e) => return Some(Err(e)),
+            };
+            for q in 0..n {
+                for e in 0..3 {
+                    m[(11 * q + e, 11 * p + c)] = motion.velocities[q][e];
+                    m[(11 * q + 3 + e, 11 * p + c)] = motion.angular_velocities[q][e];
+                }
+                for (k, b) in basis.iter().enumerate() {
+                    let coordinate: f64 = (0..9)
+                        .map(|ab| b[ab / 3][ab % 3] * strains[q][ab / 3][ab % 3])
+                        .sum();
+                    m[(11 * q + 6 + k, 11 * p + c)] = coordinate;
+                }
+            }
+        }
+    }
+    Some(Ok(m))
+}
+
+/// The index ranges of the families of an 11 x 11 particle block: force/velocity,
+/// torque/angular velocity, stresslet/strain rate.
+const GRAND_FAMILIES: [std::ops::Range<usize>; 3] = [0..3, 3..6, 6..11];
+
+/// Relative error of each of the 9 families (rows V, Omega, E by columns F, tau, S) of
+/// a grand mobility of `assemble_grand_mobility`'s layout: the largest deviation over
+/// all particle pairs over the largest reference entry of the family.
+pub fn grand_family_errors(m: &DMatrix<f64>, reference: &DMatrix<f64>) -> [f64; 9] {
+    let n = m.nrows() / 11;
+    std::array::from_fn(|f| {
+        let (rows, cols) = (&GRAND_FAMILIES[f / 3], &GRAND_FAMILIES[f % 3]);
+        let (mut diff, mut scale) = (0.0f64, 0.0f64);
+        for p in 0..n {
+            for q in 0..n {
+                for r in rows.clone() {
+                    for c in cols.clone() {
+                        let (a, b) = (
+                            m[(11 * p + r, 11 * q + c)],
+                            reference[(11 * p + r, 11 * q + c)],
+                        );
+                        diff = diff.max((a - b).abs());
+                        scale = scale.max(b.abs());
+                    }
+                }
+            }
+        }
+        diff / scale
+    })
+}
+
+/// The grand mobility with its strain-rate rows negated: the map [F, tau, S] ->
+/// [V, Omega, -E], symmetric and positive definite (J^T G J of the spreading J).
+pub fn onsager_form(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for row in 0..m.nrows() {
+        if row % 11 >= 6 {
+            out.row_mut(row).neg_mut();
+        }
+    }
+    out
 }
 
 /// Beads, two sizes of sphere and pillars (radii 1, 1.6, 2.5, 5.84) at random in a box.

@@ -194,11 +194,6 @@ fn settings_the_split_cannot_honour_are_rejected() {
         ..fast(1e-6)
     };
     assert!(matches!(err(coarse), Some(FcmError::FastUnresolved { .. })));
-    let rigid = FcmSettings {
-        stresslets: true,
-        ..fast(1e-6)
-    };
-    assert_eq!(err(rigid), Some(FcmError::FastStresslets));
     // A particle smaller than the one the grid was planned for is refused at the solve.
     let mut fcm = Fcm::new(&fast(1e-6), 1.0, lengths, &[1.0, 5.84], THREADS).expect("fast");
     let mut motion = wormsim::mobility::Motion::default();

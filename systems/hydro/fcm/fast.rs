@@ -36,6 +36,10 @@ pub struct FastPlan {
     pub sigma_over_spacing: f64,
     /// Pair cutoff in units of the pair's combined wide width sqrt(Sigma_i^2 + Sigma_j^2).
     pub cutoff_in_widths: f64,
+    /// Whether the dipoles carry stresslets: then each dipole envelope is widened from
+    /// the particle's own sigma_X (`dipole_sigma`), so that the stresslet's grid kernel
+    /// also agrees with the exact one through order k^2.
+    pub stresslets: bool,
 }
 
 impl FastPlan {
@@ -79,13 +83,14 @@ impl FastPlan {
             laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
             sigma_over_spacing: grid_resolution(accuracy),
             cutoff_in_widths,
+            stresslets: settings.stresslets,
         };
         if let Some(cells) = settings.cells {
             let max_spacing = plan.max_spacing();
             if (0..3).any(|d| box_lengths[d] / cells[d] as f64 > max_spacing) {
                 return Err(FcmError::FastUnresolved {
                     cells,
-                    sigma,
+                    sigma: plan.dipole_sigma(a_min).min(sigma),
                     max_spacing,
                     accuracy,
                 });
@@ -94,9 +99,27 @@ impl FastPlan {
         Ok(plan)
     }
 
-    /// Largest grid spacing: Sigma / (Sigma / dx).
+    /// Largest grid spacing: the narrowest wide envelope (Sigma, or with stresslets the
+    /// smallest particle's dipole width) over Sigma / dx.
     pub fn max_spacing(&self) -> f64 {
-        self.sigma / self.sigma_over_spacing
+        self.dipole_sigma(self.smallest_radius).min(self.sigma) / self.sigma_over_spacing
+    }
+
+    /// Wide dipole width of a particle of radius a: Sigma_p (torques only), or with
+    /// stresslets sqrt(sigma_X,p^2 + 2c), the particle's own dipole width widened by the
+    /// same c (a stresslet's far field depends on its envelope's second moment, unlike
+    /// a torque's).
+    pub fn dipole_sigma(&self, radius: f64) -> f64 {
+        if self.stresslets {
+            (sigma_dipole(radius).powi(2) + 2.0 * self.laplacian).sqrt()
+        } else {
+            self.wide_sigma(radius)
+        }
+    }
+
+    /// Wide envelope widths [monopole, dipole] of a particle of radius a.
+    pub fn envelope_widths(&self, radius: f64) -> [f64; 2] {
+        [self.wide_sigma(radius), self.dipole_sigma(radius)]
     }
 
     /// Wide width of a particle of radius a: Sigma_p = sqrt(sigma_D,p^2 + 2c), so that

@@ -11,6 +11,7 @@
 //! `special` (erf).
 
 pub mod fast;
+mod fast_grand;
 mod grid;
 mod kernel;
 mod report;
@@ -34,6 +35,7 @@ use crate::mobility::{
     FlowField, Loads, MemoryEstimate, Mobility, MobilityError, Motion, SolveStats, WarmState,
     check_loads,
 };
+use fast_grand::GrandCorrections;
 use grid::{AxisOrder, Grid};
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
@@ -196,6 +198,9 @@ pub struct Fcm {
     viscosity: f64,
     /// The fast split's widths and cutoffs (method Fast), None for the exact solve.
     fast: Option<FastPlan>,
+    /// The fast split's grand-mobility corrections of the current positions (method Fast
+    /// with stresslets), applied after every Stokes solve.
+    grand: Option<GrandCorrections>,
     /// The grid in storage axis order (see `AxisOrder`).
     grid: Grid,
     order: AxisOrder,
@@ -286,10 +291,10 @@ fn physical_grid(
 }
 
 /// Envelope widths [monopole, dipole] of a particle of radius a: its own sigma_D and
-/// sigma_X (exact), or the fast split's wide Sigma_p for both.
+/// sigma_X (exact), or the fast split's wide widths.
 fn envelope_widths(fast: Option<&FastPlan>, radius: f64) -> [f64; 2] {
     match fast {
-        Some(plan) => [plan.wide_sigma(radius); 2],
+        Some(plan) => plan.envelope_widths(radius),
         None => [sigma_monopole(radius), sigma_dipole(radius)],
     }
 }
@@ -340,6 +345,10 @@ impl Fcm {
         let mut fcm = Self {
             settings: settings.clone(),
             viscosity,
+            grand: fast
+                .as_ref()
+                .filter(|plan| plan.stresslets)
+                .map(|_| GrandCorrections::default()),
             fast,
             solver,
             particles,
@@ -645,6 +654,9 @@ impl Fcm {
             }
             .to_physical(self.order);
         }
+        if let Some(grand) = &mut self.grand {
+            grand.add(&self.sources, self.order, &mut self.moments);
+        }
         self.stats.stokes_solves += 1;
     }
 
@@ -652,12 +664,8 @@ impl Fcm {
     /// start of the stresslet iteration).
     fn add_last_stresslets(&mut self) {
         for p in 0..self.sources.len() {
-            let stresslet = self.order.tensor_to_storage(self.stresslet(p));
-            for (row, s) in self.sources[p].dipole.iter_mut().zip(stresslet) {
-                for (d, s) in row.iter_mut().zip(s) {
-                    *d += s;
-                }
-            }
+            let stresslet = self.stresslet(p);
+            add_stresslet(&mut self.sources[p], self.order, stresslet);
         }
     }
 
@@ -714,6 +722,58 @@ impl Fcm {
         self.stats.stresslet_converged = self.cg.converged();
         self.stats.stresslet_warm_start = warm;
         self.cg_has_solution = true;
+    }
+}
+
+impl Fcm {
+    /// One Stokes solve of forces, torques and the given stresslets together, without the
+    /// rigidity iteration: a column set of the grand mobility. Writes V and Omega into
+    /// `motion` and returns each particle's int E(u) Xi = -sym W (MODEL.md section 3).
+    /// None for method Fast built without stresslets, whose dipole envelopes are sized for
+    /// torques only.
+    pub fn grand_apply(
+        &mut self,
+        loads: &Loads<'_>,
+        stresslets: &[[[f64; 3]; 3]],
+        motion: &mut Motion,
+    ) -> Option<Result<Vec<[[f64; 3]; 3]>, MobilityError>> {
+        if self.fast.is_some() && self.grand.is_none() {
+            return None;
+        }
+        Some(self.grand_solve(loads, stresslets, motion))
+    }
+
+    fn grand_solve(
+        &mut self,
+        loads: &Loads<'_>,
+        stresslets: &[[[f64; 3]; 3]],
+        motion: &mut Motion,
+    ) -> Result<Vec<[[f64; 3]; 3]>, MobilityError> {
+        if stresslets.len() != loads.len() {
+            return Err(MobilityError::LengthMismatch {
+                positions: loads.len(),
+                other: stresslets.len(),
+                what: "stresslets",
+            });
+        }
+        self.load_sources(loads)?;
+        if let (Some(plan), Some(grand)) = (&self.fast, &mut self.grand) {
+            let lengths = self.order.to_physical(self.grid.lengths);
+            grand.rebuild(plan, self.viscosity, lengths, loads.positions, loads.radii);
+        }
+        for (source, s) in self.sources.iter_mut().zip(stresslets) {
+            add_stresslet(source, self.order, *s);
+        }
+        self.solve_sources();
+        motion.reset(loads.len());
+        let mut strains = Vec::with_capacity(loads.len());
+        for (p, m) in self.moments.iter().enumerate() {
+            motion.velocities[p] = Vec3::from(m.velocity);
+            motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
+            let w = &m.gradient;
+            strains.push([0, 1, 2].map(|a| [0, 1, 2].map(|b| -0.5 * (w[a][b] + w[b][a]))));
+        }
+        Ok(strains)
     }
 }
 
@@ -832,6 +892,10 @@ impl Mobility for Fcm {
             ..FcmSolveStats::default()
         };
         self.load_sources(loads)?;
+        if let (Some(plan), Some(grand)) = (&self.fast, &mut self.grand) {
+            let lengths = self.order.to_physical(self.grid.lengths);
+            grand.rebuild(plan, self.viscosity, lengths, loads.positions, loads.radii);
+        }
         let warm =
             self.settings.stresslets && self.settings.stresslet_warm_start && self.cg_has_solution;
         if warm {
@@ -843,7 +907,9 @@ impl Mobility for Fcm {
             motion.velocities[p] = Vec3::from(m.velocity);
             motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
         }
-        if let Some(plan) = &self.fast {
+        // Without stresslets the fast split corrects the motion; with them `solve_sources`
+        // already corrected every moment.
+        if let (Some(plan), None) = (&self.fast, &self.grand) {
             let lengths = self.order.to_physical(self.grid.lengths);
             fast::add_corrections(plan, self.viscosity, lengths, loads, motion);
         }
@@ -861,6 +927,16 @@ impl Mobility for Fcm {
             }
         }
         Ok(())
+    }
+}
+
+/// Add the stresslet S (physical axes) to a source's dipole (storage axes of `order`).
+fn add_stresslet(source: &mut Source, order: AxisOrder, stresslet: [[f64; 3]; 3]) {
+    let stresslet = order.tensor_to_storage(stresslet);
+    for (row, s) in source.dipole.iter_mut().zip(stresslet) {
+        for (d, s) in row.iter_mut().zip(s) {
+            *d += s;
+        }
     }
 }
 

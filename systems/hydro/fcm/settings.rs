@@ -159,8 +159,6 @@ pub enum FcmError {
         max_spacing: f64,
         accuracy: f64,
     },
-    #[error("FCM method Fast does not carry stresslets yet: use method: Exact with stresslets")]
-    FastStresslets,
 }
 
 impl FcmError {
@@ -179,7 +177,6 @@ impl FcmError {
             Self::FastSigma(_) | Self::FastSigmaBelowParticle { .. } | Self::FastCutoff { .. } => {
                 "fast_sigma"
             }
-            Self::FastStresslets => "stresslets",
         }
     }
 
@@ -200,7 +197,6 @@ impl FcmError {
             Self::FastSigmaBelowParticle { sigma, .. } | Self::FastCutoff { sigma, .. } => {
                 sigma.to_string()
             }
-            Self::FastStresslets => "true".into(),
         }
     }
 }
@@ -255,9 +251,6 @@ impl FcmSettings {
             && !(sigma.is_finite() && sigma > 0.0)
         {
             return Err(FcmError::FastSigma(sigma));
-        }
-        if self.method == FcmMethod::Fast && self.stresslets {
-            return Err(FcmError::FastStresslets);
         }
         Ok(())
     }

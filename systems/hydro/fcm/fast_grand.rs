@@ -1,0 +1,205 @@
+//! The fast split's pair corrections with stresslets (docs/fcm.md section 8): every block
+//! of the grand mobility, force and dipole sources to velocity and gradient moments, as
+//! the exact FCM block minus the coarse grid's block, for every pair and periodic image
+//! within the cutoff and for every self term. With L = lap, the grid sees each family's
+//! pair through (1 - c L)^2 G_S of the wide widths S, whose potential is
+//! (1 - c L)^2 chi_S = chi_S - 2c Phi_S - c^2 g_S (lap chi = Phi, lap Phi = -g), so every
+//! correction is `fcm_grand_pair::grand_block` of chi_s - chi_S + 2c Phi_S + c^2 g_S with
+//! s the family's exact width. The blocks of one set of positions are computed once and
+//! applied to the force-torque solve and to every stresslet iteration.
+
+use super::fast::FastPlan;
+use super::grid::AxisOrder;
+use super::spread::{Moments, Source};
+use crate::Vec3;
+use crate::geometry::CellList;
+use crate::systems::hydro::fcm_grand_pair::{
+    FamilyPotentials, GrandBlock, GrandVector, Radial, family_widths, fcm_widths, gaussian,
+    gaussian_potential, grand_block, stokeslet_potential,
+};
+use rayon::prelude::*;
+
+/// Exact FCM grand block minus the fast grid's, for receiver i of radius `a_i` at
+/// separation `r = Y_i - Y_j` from source j (r = 0 with i = j is the self term).
+pub fn grand_correction(plan: &FastPlan, r: Vec3, a_i: f64, a_j: f64, eta: f64) -> GrandBlock {
+    let c = plan.laplacian;
+    let dist = r.norm();
+    let exact = family_widths(fcm_widths(a_i), fcm_widths(a_j));
+    let wide = family_widths(plan.envelope_widths(a_i), plan.envelope_widths(a_j));
+    let potentials: FamilyPotentials = [0, 1, 2, 3].map(|f| {
+        let (s, w) = (exact[f], wide[f]);
+        let (chi, chi_wide) = (stokeslet_potential(dist, s), stokeslet_potential(dist, w));
+        let (phi_wide, g_wide) = (gaussian_potential(dist, w), gaussian(dist, w));
+        let mut out: Radial = [0.0; 5];
+        for k in 0..5 {
+            out[k] = chi[k] - chi_wide[k] + 2.0 * c * phi_wide[k] + c * c * g_wide[k];
+        }
+        out
+    });
+    grand_block(r, &potentials, eta)
+}
+
+/// The corrections of one set of positions: for each receiver, its sources and blocks.
+#[derive(Debug, Clone, Default)]
+pub struct GrandCorrections {
+    receivers: Vec<Vec<(usize, GrandBlock)>>,
+    sources: Vec<GrandVector>,
+}
+
+impl GrandCorrections {
+    /// Compute the blocks of every pair (i, j) and image within the pair's cutoff, self
+    /// terms included, for `positions` (physical axes, may be unwrapped) in a periodic box
+    /// of physical edges `lengths`. Partners come from a cell list as wide as the largest
+    /// pair's cutoff and are kept in index order.
+    pub fn rebuild(
+        &mut self,
+        plan: &FastPlan,
+        eta: f64,
+        lengths: [f64; 3],
+        positions: &[Vec3],
+        radii: &[f64],
+    ) {
+        let largest = radii.iter().copied().fold(0.0, f64::max);
+        let cells = CellList::of(positions, plan.cutoff(largest, largest), Some(lengths));
+        self.receivers.resize_with(positions.len(), Vec::new);
+        self.receivers.par_iter_mut().enumerate().for_each_init(
+            Vec::new,
+            |partners, (i, blocks)| {
+                blocks.clear();
+                cells.sorted_candidates(positions[i], partners);
+                for &j in partners.iter() {
+                    let cutoff = plan.cutoff(radii[i], radii[j]);
+                    let mut nearest = positions[i] - positions[j];
+                    for d in 0..3 {
+                        nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
+                    }
+                    let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
+                    for nx in -reach[0]..=reach[0] {
+                        for ny in -reach[1]..=reach[1] {
+                            for nz in -reach[2]..=reach[2] {
+                                let image = [nx, ny, nz];
+                                let r =
+                                    nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
+                                if r.norm() < cutoff {
+                                    let block = grand_correction(plan, r, radii[i], radii[j], eta);
+                                    blocks.push((j, block));
+                                }
+                            }
+                        }
+                    }
+                }
+            },
+        );
+    }
+
+    /// Add the corrections for `sources` (storage axes of `order`) to `moments` (physical
+    /// axes).
+    pub(super) fn add(&mut self, sources: &[Source], order: AxisOrder, moments: &mut [Moments]) {
+        self.sources.clear();
+        self.sources
+            .extend(sources.iter().map(|s| source_vector(s, order)));
+        let vectors = &self.sources;
+        moments
+            .par_iter_mut()
+            .zip(self.receivers.par_iter())
+            .for_each(|(m, blocks)| {
+                let mut sum = GrandVector::zeros();
+                for (j, block) in blocks {
+                    sum += block * vectors[*j];
+                }
+                for a in 0..3 {
+                    m.velocity[a] += sum[a];
+                    for b in 0..3 {
+                        m.gradient[a][b] += sum[3 + 3 * a + b];
+                    }
+                }
+            });
+    }
+}
+
+/// [F, G] in physical axes, in the grand blocks' layout.
+fn source_vector(source: &Source, order: AxisOrder) -> GrandVector {
+    let (force, dipole) = (
+        order.to_physical(source.force),
+        order.tensor_to_physical(source.dipole),
+    );
+    GrandVector::from_fn(|n, _| match n {
+        0..=2 => force[n],
+        _ => dipole[(n - 3) / 3][(n - 3) % 3],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::systems::hydro::fcm::FcmSettings;
+    use crate::systems::hydro::fcm::fast::pair_correction;
+    use crate::systems::hydro::fcm_grand_pair::physical_block;
+
+    fn plan(stresslets: bool) -> FastPlan {
+        let settings = FcmSettings {
+            stresslets,
+            ..FcmSettings::default()
+        };
+        FastPlan::new(&settings, [40.0, 40.0, 24.0], 1.0).expect("plan")
+    }
+
+    /// Without stresslets (one wide width per particle) the force and torque blocks are
+    /// the fast split's own closed-form `pair_correction`.
+    #[test]
+    fn force_and_torque_blocks_are_the_fast_pair_correction() {
+        let plan = plan(false);
+        for (a_i, a_j) in [(1.0, 1.0), (1.0, 5.84), (5.84, 2.5)] {
+            for r in [
+                Vec3::zeros(),
+                Vec3::new(0.4, -0.3, 0.2),
+                Vec3::new(2.0, 1.0, -3.0),
+                Vec3::new(-5.0, 7.0, 2.0),
+            ] {
+                let m = physical_block(&grand_correction(&plan, r, a_i, a_j, 1.3));
+                let p = pair_correction(&plan, r, a_i, a_j, 1.3);
+                let scale = p
+                    .translation
+                    .amax()
+                    .max(1e-3 / (6.0 * std::f64::consts::PI));
+                for (expected, row, col) in [
+                    (p.translation, 0, 0),
+                    (p.translation_from_torque, 0, 3),
+                    (p.rotation_from_force, 3, 0),
+                    (p.rotation, 3, 3),
+                ] {
+                    let got = m.fixed_view::<3, 3>(row, col).into_owned();
+                    assert!(
+                        (got - expected).amax() <= 1e-10 * scale,
+                        "{a_i} {a_j} {r:?} ({row}, {col}): {got} vs {expected}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// With the dipoles widened from sigma_X, every block (stresslet ones included) of the
+    /// correction is below the accuracy at the pair's cutoff, relative to the block's
+    /// isolated scale (1/(6 pi eta a) per a^k for k derivatives).
+    #[test]
+    fn every_block_vanishes_beyond_the_cutoff() {
+        let plan = plan(true);
+        for (a_i, a_j) in [(1.0, 1.0), (1.0, 5.84), (5.84, 5.84)] {
+            let r = Vec3::new(0.3, -0.5, 0.8).normalize() * plan.cutoff(a_i, a_j);
+            let m = physical_block(&grand_correction(&plan, r, a_i, a_j, 1.0));
+            let a = a_i.min(a_j);
+            let scale = |n: usize| if n < 3 { 1.0 } else { 1.0 / a };
+            for row in 0..11 {
+                for col in 0..11 {
+                    let bound =
+                        plan.accuracy * scale(row) * scale(col) / (6.0 * std::f64::consts::PI * a);
+                    assert!(
+                        m[(row, col)].abs() < bound,
+                        "{a_i} {a_j} ({row}, {col}): {:e} vs {bound:e}",
+                        m[(row, col)]
+                    );
+                }
+            }
+        }
+    }
+}
