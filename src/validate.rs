@@ -5,8 +5,9 @@
 //! Stokeslet, see docs/fcm.md), Rotne-Prager-Yamakawa beyond 6a, symmetry and
 //! positivity of the assembled grand mobility, and translation invariance; then the same
 //! cases for the fast split (method Fast at its default accuracy) and its grand mobility
-//! against the exact solve for particles of four radii, pillars included. The reference
-//! formulas and the dense assembly are public so that the tests use the same ones.
+//! against the exact solve for particles of four radii, pillars included, with and
+//! without stresslets. The reference formulas and the dense assemblies are public so
+//! that the tests use the same ones.
 //! The cases run in the worker pool they are given, each backend built for its size.
 
 use crate::Vec3;
@@ -555,6 +556,68 @@ fn fast_rows(
         1e-5,
     ));
     symmetry_rows(rows, &fast, "fast: ", eta, quick, rng, threads);
+    fast_stresslet_rows(rows, eta, &positions, &radii, lengths, threads);
+}
+
+/// The fast split with stresslets against the exact solve on one configuration of mixed
+/// radii: the grand mobility with every stresslet block, the rigid mobility after the
+/// stresslets are eliminated (both solved cold to 1e-10), and the grand mobility's
+/// symmetry.
+fn fast_stresslet_rows(
+    rows: &mut Vec<ValidationRow>,
+    eta: f64,
+    positions: &[Vec3],
+    radii: &[f64],
+    lengths: [f64; 3],
+    threads: usize,
+) {
+    let rigid = |method| FcmSettings {
+        method,
+        stresslets: true,
+        stresslet_tolerance: Some(1e-10),
+        stresslet_warm_start: false,
+        ..FcmSettings::default()
+    };
+    let all: Vec<usize> = (0..positions.len()).collect();
+    let matrices = |method| {
+        let mut fcm = Fcm::new(&rigid(method), eta, lengths, radii, threads).ok()?;
+        let grand = assemble_grand_mobility(&mut fcm, positions, radii, &all)?.ok()?;
+        let reduced = assemble_mobility(&mut fcm, positions, radii).ok()?;
+        Some((grand, reduced))
+    };
+    let (grand, reduced, symmetry) = match (matrices(FcmMethod::Fast), matrices(FcmMethod::Exact)) {
+        (Some((grand, reduced)), Some((grand_ref, reduced_ref))) => (
+            grand_family_errors(&grand, &grand_ref)
+                .into_iter()
+                .fold(0.0, f64::max),
+            family_errors(&reduced, &reduced_ref)
+                .into_iter()
+                .fold(0.0, f64::max),
+            asymmetry(&onsager_form(&grand)),
+        ),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    };
+    let n = radii.len();
+    rows.push(row(
+        format!("fast vs exact grand mobility with stresslet blocks, {n} particles (worst family)"),
+        0.0,
+        grand,
+        1e-5,
+    ));
+    rows.push(row(
+        format!(
+            "fast vs exact rigid mobility (stresslets eliminated), {n} particles (worst block)"
+        ),
+        0.0,
+        reduced,
+        1e-5,
+    ));
+    rows.push(row(
+        "fast: grand mobility [F, tau, S] -> [V, Omega, -E] asymmetry".into(),
+        0.0,
+        symmetry,
+        1e-10,
+    ));
 }
 
 fn row(case: String, reference: f64, measured: f64, tolerance: f64) -> ValidationRow {

@@ -1,5 +1,5 @@
 //! The fast FCM split with stresslets (method Fast, `stresslets: true`, docs/fcm.md
-//! section 8) against the exact FCM solve: the grand mobility with every stresslet block
+//! section 7) against the exact FCM solve: the grand mobility with every stresslet block
 //! (one Stokes solve per column, no rigidity iteration) and the rigid-particle mobility
 //! after eliminating the stresslets (the conjugate-gradient iteration), on random
 //! configurations of beads, spheres and pillars with unequal radii; the symmetry and
@@ -76,11 +76,11 @@ fn random_unequal_radii_match_the_exact_solve_with_stresslets() {
     assert!(rigid <= 1e-5, "rigid {rigid:e}");
 }
 
-/// The measurement of docs/fcm.md section 8 (about ten minutes on 2 cores).
+/// The measurement of docs/fcm.md section 7 (stresslets), 100 configurations.
 #[test]
 #[ignore]
-fn random_unequal_radii_match_the_exact_solve_with_stresslets_20_configurations() {
-    let (grand, rigid) = worst_random_errors(20);
+fn random_unequal_radii_match_the_exact_solve_with_stresslets_100_configurations() {
+    let (grand, rigid) = worst_random_errors(100);
     assert!(grand <= 1e-5, "grand {grand:e}");
     assert!(rigid <= 1e-5, "rigid {rigid:e}");
 }

@@ -1,6 +1,7 @@
 //! Closed-form FCM grand-mobility pair blocks in unbounded fluid, stresslets included
-//! (docs/fcm.md section 8). A particle's sources are its force F and dipole G (G = S +
-//! (1/2) eps . tau, MODEL.md section 3) and its moments are V_a = int u_a Delta and
+//! (derivation in docs/fcm.md section 7, "Stresslets in the fast split"). A particle's
+//! sources are its force F and dipole G (G = S + (1/2) eps . tau, MODEL.md section 3)
+//! and its moments are V_a = int u_a Delta and
 //! W_ab = int u_a d_b Xi (Omega = (1/2) eps : W, int E(u) Xi = -sym W). Between envelopes
 //! whose variances add up to s^2 every block is a derivative of the Gaussian-regularised
 //! Stokeslet G_s = (1/eta)(I lap - grad grad) chi_s, where lap^2 chi_s = -g_s:

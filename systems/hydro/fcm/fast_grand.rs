@@ -1,12 +1,12 @@
-//! The fast split's pair corrections with stresslets (docs/fcm.md section 8): every block
-//! of the grand mobility, force and dipole sources to velocity and gradient moments, as
-//! the exact FCM block minus the coarse grid's block, for every pair and periodic image
-//! within the cutoff and for every self term. With L = lap, the grid sees each family's
-//! pair through (1 - c L)^2 G_S of the wide widths S, whose potential is
-//! (1 - c L)^2 chi_S = chi_S - 2c Phi_S - c^2 g_S (lap chi = Phi, lap Phi = -g), so every
-//! correction is `fcm_grand_pair::grand_block` of chi_s - chi_S + 2c Phi_S + c^2 g_S with
-//! s the family's exact width. The blocks of one set of positions are computed once and
-//! applied to the force-torque solve and to every stresslet iteration.
+//! The fast split's pair corrections with stresslets (docs/fcm.md section 7, "Stresslets
+//! in the fast split"): every block of the grand mobility, force and dipole sources to
+//! velocity and gradient moments, as the exact FCM block minus the coarse grid's block,
+//! for every pair and periodic image within the cutoff and for every self term. The grid
+//! sees each block family through (1 - c lap)^2 G_S of the wide widths S, whose potential
+//! is (1 - c lap)^2 chi_S = chi_S - 2c Phi_S - c^2 g_S (lap chi = Phi, lap Phi = -g), so
+//! every correction is `fcm_grand_pair::grand_block` of chi_s - chi_S + 2c Phi_S + c^2 g_S
+//! with s the family's exact width. The blocks of one set of positions are computed once
+//! and applied to the force-torque solve and to every stresslet iteration.
 
 use super::fast::FastPlan;
 use super::grid::AxisOrder;

@@ -1,0 +1,82 @@
+//! Criterion bench of one rigid-particle (stresslet) mobility solve of the paper's lattice
+//! case (15 beads, 9 pillars, box 3q x 3q x 2.08 R), exact FCM against the fast split at
+//! its default accuracy, in the same run (numbers and command in BENCHMARKS.md). Every
+//! solve starts its stresslet iteration cold, so each repetition does the same work.
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use wormsim::Vec3;
+use wormsim::mobility::{Loads, Mobility, Motion};
+use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
+use wormsim::validate::SplitMix64;
+
+const THREADS: usize = 2;
+
+/// The lattice: 9 pillars R = 5.84 at spacing q = 0.47 L (L = 33) and a 15-bead chain
+/// (a = 1, spacing 2.2) between two pillar rows, with random forces and torques.
+fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>, Vec<Vec3>, Vec<Vec3>) {
+    let q = 0.47 * 33.0;
+    let lz = 2.08 * 5.84;
+    let mut positions = Vec::new();
+    let mut radii = Vec::new();
+    for n in 0..15 {
+        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q, lz / 2.0));
+        radii.push(1.0);
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            positions.push(Vec3::new(
+                (i as f64 + 0.5) * q,
+                (j as f64 + 0.5) * q,
+                lz / 2.0,
+            ));
+            radii.push(5.84);
+        }
+    }
+    let mut rng = SplitMix64(17);
+    let mut v = || {
+        Vec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        )
+    };
+    let forces = positions.iter().map(|_| v()).collect();
+    let torques = positions.iter().map(|_| v()).collect();
+    ([3.0 * q, 3.0 * q, lz], positions, radii, forces, torques)
+}
+
+fn lattice_stresslet_solve(c: &mut Criterion) {
+    let (lengths, positions, radii, forces, torques) = lattice();
+    let loads = Loads {
+        positions: &positions,
+        radii: &radii,
+        forces: &forces,
+        torques: &torques,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(THREADS)
+        .build()
+        .expect("thread pool");
+    let mut group = c.benchmark_group("lattice_stresslets");
+    group.sample_size(10);
+    for method in [FcmMethod::Fast, FcmMethod::Exact] {
+        let settings = FcmSettings {
+            method,
+            stresslets: true,
+            stresslet_warm_start: false,
+            ..FcmSettings::default()
+        };
+        let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii, THREADS).expect("valid case");
+        let mut motion = Motion::default();
+        eprintln!("{}", fcm.report());
+        let name = format!("{method:?}").to_lowercase();
+        group.bench_function(BenchmarkId::new(name, format!("threads={THREADS}")), |b| {
+            pool.install(|| b.iter(|| fcm.apply(&loads, &mut motion).expect("solve")))
+        });
+        eprintln!("{method:?}: {:?}", fcm.last_solve());
+    }
+    group.finish();
+}
+
+criterion_group!(benches, lattice_stresslet_solve);
+criterion_main!(benches);
