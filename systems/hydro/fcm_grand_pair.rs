@@ -13,6 +13,7 @@
 //! near r = 0, where the closed forms cancel.
 
 use super::fcm::special::erf;
+use super::fcm::stresslet;
 use super::fcm::{sigma_dipole, sigma_monopole};
 use crate::Vec3;
 use nalgebra::{DMatrix, SMatrix, SVector};
@@ -305,18 +306,14 @@ pub fn physical_block(block: &GrandBlock) -> SMatrix<f64, 11, 11> {
     moments * block * sources
 }
 
-/// Orthonormal basis B_1..B_5 of symmetric traceless 3x3 matrices (as in the stresslet
-/// iteration): (xx - yy)/sqrt2, (xx + yy - 2 zz)/sqrt6, (xy + yx)/sqrt2, (xz + zx)/sqrt2,
-/// (yz + zy)/sqrt2.
+/// The orthonormal basis B_1..B_5 of symmetric traceless 3x3 matrices of the stresslet
+/// iteration (`stresslet::matrix` of the unit coordinates).
 pub fn stresslet_basis() -> [[[f64; 3]; 3]; 5] {
-    let (r2, r6) = (0.5f64.sqrt(), 1.0 / 6f64.sqrt());
-    [
-        [[r2, 0.0, 0.0], [0.0, -r2, 0.0], [0.0, 0.0, 0.0]],
-        [[r6, 0.0, 0.0], [0.0, r6, 0.0], [0.0, 0.0, -2.0 * r6]],
-        [[0.0, r2, 0.0], [r2, 0.0, 0.0], [0.0, 0.0, 0.0]],
-        [[0.0, 0.0, r2], [0.0, 0.0, 0.0], [r2, 0.0, 0.0]],
-        [[0.0, 0.0, 0.0], [0.0, 0.0, r2], [0.0, r2, 0.0]],
-    ]
+    std::array::from_fn(|n| {
+        let mut unit = [0.0; 5];
+        unit[n] = 1.0;
+        stresslet::matrix(&unit)
+    })
 }
 
 /// [F, tau, S coordinates] -> source vector [F, G = S + (1/2) eps . tau].

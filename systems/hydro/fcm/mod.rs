@@ -18,7 +18,7 @@ mod report;
 mod settings;
 pub mod special;
 mod spread;
-mod stresslet;
+pub(crate) mod stresslet;
 mod transform;
 
 pub use fast::FastPlan;
