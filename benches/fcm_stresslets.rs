@@ -11,9 +11,18 @@ use wormsim::validate::SplitMix64;
 
 const THREADS: usize = 2;
 
+/// Box, particles and loads of the bench.
+struct Case {
+    lengths: [f64; 3],
+    positions: Vec<Vec3>,
+    radii: Vec<f64>,
+    forces: Vec<Vec3>,
+    torques: Vec<Vec3>,
+}
+
 /// The lattice: 9 pillars R = 5.84 at spacing q = 0.47 L (L = 33) and a 15-bead chain
 /// (a = 1, spacing 2.2) between two pillar rows, with random forces and torques.
-fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>, Vec<Vec3>, Vec<Vec3>) {
+fn lattice() -> Case {
     let q = 0.47 * 33.0;
     let lz = 2.08 * 5.84;
     let mut positions = Vec::new();
@@ -42,16 +51,22 @@ fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>, Vec<Vec3>, Vec<Vec3>) {
     };
     let forces = positions.iter().map(|_| v()).collect();
     let torques = positions.iter().map(|_| v()).collect();
-    ([3.0 * q, 3.0 * q, lz], positions, radii, forces, torques)
+    Case {
+        lengths: [3.0 * q, 3.0 * q, lz],
+        positions,
+        radii,
+        forces,
+        torques,
+    }
 }
 
 fn lattice_stresslet_solve(c: &mut Criterion) {
-    let (lengths, positions, radii, forces, torques) = lattice();
+    let case = lattice();
     let loads = Loads {
-        positions: &positions,
-        radii: &radii,
-        forces: &forces,
-        torques: &torques,
+        positions: &case.positions,
+        radii: &case.radii,
+        forces: &case.forces,
+        torques: &case.torques,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(THREADS)
@@ -66,7 +81,8 @@ fn lattice_stresslet_solve(c: &mut Criterion) {
             stresslet_warm_start: false,
             ..FcmSettings::default()
         };
-        let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii, THREADS).expect("valid case");
+        let mut fcm =
+            Fcm::new(&settings, 1.0, case.lengths, &case.radii, THREADS).expect("valid case");
         let mut motion = Motion::default();
         eprintln!("{}", fcm.report());
         let name = format!("{method:?}").to_lowercase();

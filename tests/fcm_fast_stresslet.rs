@@ -113,7 +113,7 @@ fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
 fn lattice_grand_mobility_with_stresslets_matches_the_exact_solve() {
     let (lengths, positions, radii) = lattice();
     let sources = [0, 7, 15, 19];
-    let mut columns = |method| {
+    let columns = |method| {
         let mut fcm = Fcm::new(&rigid(method), ETA, lengths, &radii, THREADS).expect("backend");
         println!("{}", fcm.report());
         assemble_grand_mobility(&mut fcm, &positions, &radii, &sources)
