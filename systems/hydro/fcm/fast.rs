@@ -7,7 +7,8 @@
 //! a Gaussian; it is added back in closed form (`pair_correction`, built from the
 //! `FcmUnbounded` kernels) for every pair and periodic image within a cutoff and for every
 //! self term. `FastPlan` turns the user's accuracy target into Sigma / dx, the Gaussian
-//! window, the cutoff and (unless given) Sigma itself.
+//! window, the cutoff and (unless given) Sigma itself. With stresslets the dipole
+//! envelopes are widened from sigma_X,p instead, and `fast_grand` corrects every block.
 
 use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
