@@ -79,8 +79,8 @@ fn random_unequal_radii_match_the_exact_solve_with_stresslets() {
 /// The measurement of docs/fcm.md section 7 (stresslets), 100 configurations (about 20
 /// minutes on 2 cores). Measured: rigid mobility 6.9e-6, within the 1e-5 aim; grand
 /// mobility 2.35e-5 in the worst configuration (the Omega <- S and E <- tau family; every
-/// other configuration <= 7.8e-6), so the grand bound asserted is what was measured,
-/// rounded up.
+/// other configuration <= 7.8e-6; cause not found, docs/fcm.md), so the grand bound
+/// asserted is what was measured, rounded up.
 #[test]
 #[ignore]
 fn random_unequal_radii_match_the_exact_solve_with_stresslets_100_configurations() {
