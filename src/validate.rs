@@ -5,14 +5,16 @@
 //! Stokeslet, see docs/fcm.md), Rotne-Prager-Yamakawa beyond 6a, symmetry and
 //! positivity of the assembled grand mobility, and translation invariance; then the same
 //! cases for the fast split (method Fast at its default accuracy) and its grand mobility
-//! against the exact solve for particles of four radii, pillars included. The reference
-//! formulas and the dense assembly are public so that the tests use the same ones.
+//! against the exact solve for particles of four radii, pillars included, with and
+//! without stresslets. The reference formulas and the dense assemblies are public so
+//! that the tests use the same ones.
 //! The cases run in the worker pool they are given, each backend built for its size.
 
 use crate::Vec3;
 use crate::hydrodynamics::{Fcm, FcmMethod, FcmSettings, FcmUnbounded, erf, erfc, sigma_monopole};
 pub use crate::mobility::assemble_mobility;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion};
+use crate::systems::hydro::fcm_grand_pair::stresslet_basis;
 use crate::threads::WorkerPool;
 use nalgebra::{DMatrix, Matrix3};
 use std::f64::consts::PI;
@@ -394,6 +396,101 @@ pub fn family_errors(m: &DMatrix<f64>, reference: &DMatrix<f64>) -> [f64; 4] {
     })
 }
 
+/// The FCM grand mobility with stresslets, 11N x 11N, one Stokes solve per column and no
+/// rigidity iteration: per particle, columns [F, tau, S coordinates] and rows
+/// [V, Omega, E coordinates] (E = int E(u) Xi in the stresslet basis of
+/// `fcm_grand_pair::stresslet_basis`), the layout of
+/// `fcm_grand_pair::unbounded_grand_mobility`. Only the columns of the particles in
+/// `sources` are filled. None for method Fast built without stresslets.
+pub fn assemble_grand_mobility(
+    fcm: &mut Fcm,
+    positions: &[Vec3],
+    radii: &[f64],
+    sources: &[usize],
+) -> Option<Result<DMatrix<f64>, MobilityError>> {
+    let n = positions.len();
+    let basis = stresslet_basis();
+    let mut m = DMatrix::zeros(11 * n, 11 * n);
+    let mut motion = Motion::default();
+    for &p in sources {
+        for c in 0..11 {
+            let mut forces = vec![Vec3::zeros(); n];
+            let mut torques = vec![Vec3::zeros(); n];
+            let mut stresslets = vec![[[0.0; 3]; 3]; n];
+            match c {
+                0..=2 => forces[p][c] = 1.0,
+                3..=5 => torques[p][c - 3] = 1.0,
+                _ => stresslets[p] = basis[c - 6],
+            }
+            let loads = Loads {
+                positions,
+                radii,
+                forces: &forces,
+                torques: &torques,
+            };
+            let strains = match fcm.grand_apply(&loads, &stresslets, &mut motion)? {
+                Ok(strains) => strains,
+                Err(e) => return Some(Err(e)),
+            };
+            for q in 0..n {
+                for e in 0..3 {
+                    m[(11 * q + e, 11 * p + c)] = motion.velocities[q][e];
+                    m[(11 * q + 3 + e, 11 * p + c)] = motion.angular_velocities[q][e];
+                }
+                for (k, b) in basis.iter().enumerate() {
+                    let coordinate: f64 = (0..9)
+                        .map(|ab| b[ab / 3][ab % 3] * strains[q][ab / 3][ab % 3])
+                        .sum();
+                    m[(11 * q + 6 + k, 11 * p + c)] = coordinate;
+                }
+            }
+        }
+    }
+    Some(Ok(m))
+}
+
+/// The index ranges of the families of an 11 x 11 particle block: force/velocity,
+/// torque/angular velocity, stresslet/strain rate.
+const GRAND_FAMILIES: [std::ops::Range<usize>; 3] = [0..3, 3..6, 6..11];
+
+/// Relative error of each of the 9 families (rows V, Omega, E by columns F, tau, S) of
+/// a grand mobility of `assemble_grand_mobility`'s layout: the largest deviation over
+/// all particle pairs over the largest reference entry of the family.
+pub fn grand_family_errors(m: &DMatrix<f64>, reference: &DMatrix<f64>) -> [f64; 9] {
+    let n = m.nrows() / 11;
+    std::array::from_fn(|f| {
+        let (rows, cols) = (&GRAND_FAMILIES[f / 3], &GRAND_FAMILIES[f % 3]);
+        let (mut diff, mut scale) = (0.0f64, 0.0f64);
+        for p in 0..n {
+            for q in 0..n {
+                for r in rows.clone() {
+                    for c in cols.clone() {
+                        let (a, b) = (
+                            m[(11 * p + r, 11 * q + c)],
+                            reference[(11 * p + r, 11 * q + c)],
+                        );
+                        diff = diff.max((a - b).abs());
+                        scale = scale.max(b.abs());
+                    }
+                }
+            }
+        }
+        diff / scale
+    })
+}
+
+/// The grand mobility with its strain-rate rows negated: the map [F, tau, S] ->
+/// [V, Omega, -E], symmetric and positive definite (J^T G J of the spreading J).
+pub fn onsager_form(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for row in 0..m.nrows() {
+        if row % 11 >= 6 {
+            out.row_mut(row).neg_mut();
+        }
+    }
+    out
+}
+
 /// Beads, two sizes of sphere and pillars (radii 1, 1.6, 2.5, 5.84) at random in a box.
 pub fn mixed_radii_configuration(
     n: usize,
@@ -459,6 +556,68 @@ fn fast_rows(
         1e-5,
     ));
     symmetry_rows(rows, &fast, "fast: ", eta, quick, rng, threads);
+    fast_stresslet_rows(rows, eta, &positions, &radii, lengths, threads);
+}
+
+/// The fast split with stresslets against the exact solve on one configuration of mixed
+/// radii: the grand mobility with every stresslet block, the rigid mobility after the
+/// stresslets are eliminated (both solved cold to 1e-10), and the grand mobility's
+/// symmetry.
+fn fast_stresslet_rows(
+    rows: &mut Vec<ValidationRow>,
+    eta: f64,
+    positions: &[Vec3],
+    radii: &[f64],
+    lengths: [f64; 3],
+    threads: usize,
+) {
+    let rigid = |method| FcmSettings {
+        method,
+        stresslets: true,
+        stresslet_tolerance: Some(1e-10),
+        stresslet_warm_start: false,
+        ..FcmSettings::default()
+    };
+    let all: Vec<usize> = (0..positions.len()).collect();
+    let matrices = |method| {
+        let mut fcm = Fcm::new(&rigid(method), eta, lengths, radii, threads).ok()?;
+        let grand = assemble_grand_mobility(&mut fcm, positions, radii, &all)?.ok()?;
+        let reduced = assemble_mobility(&mut fcm, positions, radii).ok()?;
+        Some((grand, reduced))
+    };
+    let (grand, reduced, symmetry) = match (matrices(FcmMethod::Fast), matrices(FcmMethod::Exact)) {
+        (Some((grand, reduced)), Some((grand_ref, reduced_ref))) => (
+            grand_family_errors(&grand, &grand_ref)
+                .into_iter()
+                .fold(0.0, f64::max),
+            family_errors(&reduced, &reduced_ref)
+                .into_iter()
+                .fold(0.0, f64::max),
+            asymmetry(&onsager_form(&grand)),
+        ),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    };
+    let n = radii.len();
+    rows.push(row(
+        format!("fast vs exact grand mobility with stresslet blocks, {n} particles (worst family)"),
+        0.0,
+        grand,
+        1e-5,
+    ));
+    rows.push(row(
+        format!(
+            "fast vs exact rigid mobility (stresslets eliminated), {n} particles (worst block)"
+        ),
+        0.0,
+        reduced,
+        1e-5,
+    ));
+    rows.push(row(
+        "fast: grand mobility [F, tau, S] -> [V, Omega, -E] asymmetry".into(),
+        0.0,
+        symmetry,
+        1e-10,
+    ));
 }
 
 fn row(case: String, reference: f64, measured: f64, tolerance: f64) -> ValidationRow {
