@@ -2,7 +2,8 @@
 //! mobility solve of the paper's lattice case (15 beads, 9 pillars, 160 x 160 x 45 grid)
 //! with 1 and 2 threads, with and without stresslets, and with the fast split (method
 //! Fast at its default accuracy); the FFT pair alone on the exact and the fast grid (to
-//! compare with FFTW); solve time against grid size and against particle count.
+//! compare with FFTW); solve time against grid size and against particle count. The
+//! lattice solves alternate between two bead positions with the pillars held still.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -76,6 +77,39 @@ fn lattice() -> Case {
     Case::with_random_loads([3.0 * q, 3.0 * q, lz], positions, radii)
 }
 
+/// The same case with every bead (radius 1) moved by a small step and the pillars where
+/// they were. The lattice benches alternate between the two, as consecutive solves of a
+/// run do: held pillars never move, so what a backend keeps for pairs of still particles
+/// is kept, and nothing else.
+fn beads_moved(case: &Case) -> Case {
+    let positions = case
+        .positions
+        .iter()
+        .zip(&case.radii)
+        .map(|(&p, &a)| {
+            if a == 1.0 {
+                p + Vec3::new(0.01, -0.02, 0.015)
+            } else {
+                p
+            }
+        })
+        .collect();
+    Case {
+        positions,
+        radii: case.radii.clone(),
+        forces: case.forces.clone(),
+        torques: case.torques.clone(),
+        box_lengths: case.box_lengths,
+    }
+}
+
+/// One solve per iteration, alternating between `a` and `b`.
+fn alternating(fcm: &mut Fcm, a: &Case, b: &Case, motion: &mut Motion, flip: &mut bool) {
+    *flip = !*flip;
+    let case = if *flip { a } else { b };
+    fcm.apply(&case.loads(), motion).expect("solve");
+}
+
 /// `count` unit beads at random in a cube of edge `edge`.
 fn beads(count: usize, edge: f64) -> Case {
     let mut rng = SplitMix64(23);
@@ -105,18 +139,23 @@ fn fast() -> FcmSettings {
 
 fn lattice_solve(c: &mut Criterion) {
     let case = lattice();
+    let moved = beads_moved(&case);
     let mut group = c.benchmark_group("lattice");
     group.sample_size(20);
     for threads in [1, 2] {
         let pool = pool(threads);
         let mut fcm = build(&case, &fast(), threads);
-        let mut motion = Motion::default();
+        let (mut motion, mut flip) = (Motion::default(), false);
         if threads == 1 {
             eprintln!("{}", fcm.report());
         }
         group.bench_function(
             BenchmarkId::new("solve_fast", format!("threads={threads}")),
-            |b| pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve"))),
+            |b| {
+                pool.install(|| {
+                    b.iter(|| alternating(&mut fcm, &case, &moved, &mut motion, &mut flip))
+                })
+            },
         );
     }
     for stresslets in [false, true] {
@@ -127,7 +166,7 @@ fn lattice_solve(c: &mut Criterion) {
         for threads in [1, 2] {
             let pool = pool(threads);
             let mut fcm = build(&case, &settings, threads);
-            let mut motion = Motion::default();
+            let (mut motion, mut flip) = (Motion::default(), false);
             if threads == 1 && !stresslets {
                 eprintln!("{}", fcm.report());
             }
@@ -137,7 +176,9 @@ fn lattice_solve(c: &mut Criterion) {
                 "solve"
             };
             group.bench_function(BenchmarkId::new(name, format!("threads={threads}")), |b| {
-                pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+                pool.install(|| {
+                    b.iter(|| alternating(&mut fcm, &case, &moved, &mut motion, &mut flip))
+                })
             });
             if stresslets {
                 eprintln!("stresslets, {threads} threads: {:?}", fcm.last_solve());

@@ -9,7 +9,7 @@
 //! self term. `FastPlan` turns the user's accuracy target into Sigma / dx, the Gaussian
 //! window, the cutoff and (unless given) Sigma itself.
 
-use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
+use super::kernel::{sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
 use crate::Vec3;
 use crate::geometry::CellList;
@@ -34,9 +34,15 @@ pub struct FastPlan {
     pub laplacian: f64,
     /// Required Sigma / dx (the grid's resolution of the narrowest wide Gaussian).
     pub sigma_over_spacing: f64,
-    /// Pair cutoff in units of the pair's combined wide width sqrt(Sigma_i^2 + Sigma_j^2).
-    pub cutoff_in_widths: f64,
 }
+
+/// Where the search for a pair's cutoff starts, in units of the pair's combined wide
+/// width S: the corrections are Gaussians of width S times polynomials, far below any
+/// accepted accuracy there (exp(-72)).
+const CUTOFF_SEARCH_WIDTHS: f64 = 12.0;
+
+/// Step of that search, in units of S: much finer than the width of the Gaussians.
+const CUTOFF_SEARCH_STEP: f64 = 0.05;
 
 impl FastPlan {
     /// The plan for particles whose smallest radius is `a_min` in a box of `box_lengths`.
@@ -47,10 +53,15 @@ impl FastPlan {
     ) -> Result<Self, FcmError> {
         let accuracy = settings.accuracy;
         let sigma_min = sigma_monopole(a_min);
-        let cutoff_in_widths = cutoff_in_sigmas(accuracy);
         let half_box = 0.5 * box_lengths.iter().cloned().fold(f64::INFINITY, f64::min);
-        // The smallest pair's cutoff is cutoff_in_widths * sqrt2 Sigma.
-        let widest = half_box / (cutoff_in_widths * 2f64.sqrt());
+        let with_sigma = |sigma: f64| Self {
+            accuracy,
+            smallest_radius: a_min,
+            sigma,
+            laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
+            sigma_over_spacing: grid_resolution(accuracy),
+        };
+        let smallest_cutoff = |sigma: f64| with_sigma(sigma).cutoff(a_min, a_min);
         let sigma = match settings.fast_sigma {
             Some(sigma) => {
                 if sigma < sigma_min {
@@ -60,9 +71,10 @@ impl FastPlan {
                         sigma_monopole: sigma_min,
                     });
                 }
-                if sigma > widest {
+                let cutoff = smallest_cutoff(sigma);
+                if cutoff > half_box {
                     return Err(FcmError::FastCutoff {
-                        cutoff: cutoff_in_widths * 2f64.sqrt() * sigma,
+                        cutoff,
                         sigma,
                         accuracy,
                         half_box,
@@ -70,16 +82,23 @@ impl FastPlan {
                 }
                 sigma
             }
-            None => widest.max(sigma_min),
+            // The widest Sigma whose smallest pair's cutoff fits in half the box (the
+            // cutoff grows with Sigma): bisection between sigma_D and half the box.
+            None if smallest_cutoff(sigma_min) >= half_box => sigma_min,
+            None => {
+                let (mut fits, mut too_wide) = (sigma_min, half_box);
+                for _ in 0..40 {
+                    let mid = 0.5 * (fits + too_wide);
+                    if smallest_cutoff(mid) <= half_box {
+                        fits = mid;
+                    } else {
+                        too_wide = mid;
+                    }
+                }
+                fits
+            }
         };
-        let plan = Self {
-            accuracy,
-            smallest_radius: a_min,
-            sigma,
-            laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
-            sigma_over_spacing: grid_resolution(accuracy),
-            cutoff_in_widths,
-        };
+        let plan = with_sigma(sigma);
         if let Some(cells) = settings.cells {
             let max_spacing = plan.max_spacing();
             if (0..3).any(|d| box_lengths[d] / cells[d] as f64 > max_spacing) {
@@ -105,9 +124,47 @@ impl FastPlan {
         (sigma_monopole(radius).powi(2) + 2.0 * self.laplacian).sqrt()
     }
 
-    /// Distance beyond which the pair correction of radii a_i, a_j is below the accuracy.
+    /// Distance beyond which the pair correction D of radii a_i, a_j stays below the
+    /// accuracy, block by block, relative to the mobility that block is compared with:
+    /// the self-mobilities 1/(6 pi eta a) and 1/(8 pi eta a^3) of the smaller particle for
+    /// the translation and rotation blocks, and for the couplings (which vanish for a
+    /// particle on its own) the far-field coupling of the pair itself, 1/(8 pi eta r^2).
+    /// D is found from its closed form: the largest distance where a block exceeds its
+    /// bound, searched inwards from 12 S in steps of S/20 and refined by bisection.
     pub fn cutoff(&self, a_i: f64, a_j: f64) -> f64 {
-        self.cutoff_in_widths * (self.wide_sigma(a_i).powi(2) + self.wide_sigma(a_j).powi(2)).sqrt()
+        let eps = self.accuracy;
+        let a_small = a_i.min(a_j);
+        // eta = 1: D and the bounds both scale as 1/eta.
+        let exceeds = |dist: f64| {
+            let m = pair_correction(self, Vec3::new(dist, 0.0, 0.0), a_i, a_j, 1.0);
+            let coupling = m
+                .translation_from_torque
+                .norm()
+                .max(m.rotation_from_force.norm());
+            m.translation.norm() * 6.0 * PI * a_small > eps
+                || coupling * 8.0 * PI * dist * dist > eps
+                || m.rotation.norm() * 8.0 * PI * a_small.powi(3) > eps
+        };
+        let width = (self.wide_sigma(a_i).powi(2) + self.wide_sigma(a_j).powi(2)).sqrt();
+        let step = CUTOFF_SEARCH_STEP * width;
+        let mut outer = CUTOFF_SEARCH_WIDTHS * width;
+        while !exceeds(outer - step) {
+            outer -= step;
+            if outer <= step {
+                // Below the bound everywhere: only the self term (r = 0) is kept.
+                return step;
+            }
+        }
+        let mut inner = outer - step;
+        for _ in 0..30 {
+            let mid = 0.5 * (inner + outer);
+            if exceeds(mid) {
+                inner = mid;
+            } else {
+                outer = mid;
+            }
+        }
+        outer
     }
 }
 
@@ -150,18 +207,20 @@ pub fn pair_correction(plan: &FastPlan, r: Vec3, a_i: f64, a_j: f64, eta: f64) -
     let id = Matrix3::identity();
     let tensor = |[ci, crr]: [f64; 2]| id * ci + rr * crr;
     let g = GaussianTerms::new(dist, s_wide);
+    // The wide kernels enter several blocks: evaluate each once.
+    let wide_rotation = tensor(rotation_kernel(dist, s_wide));
+    let wide_slope = potential_slope(dist, s_wide);
     let translation = tensor(translation_kernel(dist, (di * di + dj * dj).sqrt()))
         - tensor(translation_kernel(dist, s_wide))
-        - tensor(rotation_kernel(dist, s_wide)) * (2.0 * c)
+        - wide_rotation * (2.0 * c)
         + tensor(g.laplacian_minus_hessian) * (c * c);
     let coupling = |s: f64| {
         cross_matrix(rhat)
-            * ((potential_slope(dist, s) - potential_slope(dist, s_wide) - 2.0 * c * g.slope
+            * ((potential_slope(dist, s) - wide_slope - 2.0 * c * g.slope
                 + c * c * g.laplacian_slope)
                 / (2.0 * eta))
     };
-    let rotation = (tensor(rotation_kernel(dist, (xi * xi + xj * xj).sqrt()))
-        - tensor(rotation_kernel(dist, s_wide))
+    let rotation = (tensor(rotation_kernel(dist, (xi * xi + xj * xj).sqrt())) - wide_rotation
         + tensor(g.laplacian_minus_hessian) * (2.0 * c)
         + tensor(g.hessian_minus_laplacian_of_laplacian) * (c * c))
         / (4.0 * eta);
@@ -204,54 +263,174 @@ impl GaussianTerms {
     }
 }
 
-/// Add the closed-form correction of every pair (i, j) and periodic image within the
-/// pair's cutoff, self terms included, to the grid's motion. `lengths` are the physical
-/// box edges; positions may be unwrapped. The partners j of each i come from a cell list
-/// as wide as the largest pair's cutoff (so the cost is linear in the particle count) and
-/// are summed in index order, as an all-pairs loop would.
-pub fn add_corrections(
+/// The near-field corrections of the fast split for one set of particle radii: the
+/// cutoff of every pair of distinct radii, and the correction blocks of the last call,
+/// each summed over the pair's periodic images within the cutoff. The blocks of a pair
+/// whose two particles are where they were in the last call (bit for bit: held pillars)
+/// are kept instead of recomputed; every block is formed and applied the same way either
+/// way, so the result does not depend on what was kept.
+#[derive(Debug, Clone, Default)]
+pub struct Corrections {
+    /// Per particle, its index into the distinct radii.
+    kind: Vec<usize>,
+    /// Cutoff of each pair of distinct radii, kinds x kinds.
+    cutoffs: Vec<f64>,
+    kinds: usize,
+    /// The largest cutoff (the cell list's reach).
+    widest: f64,
+    /// Positions of the last call (unwrapped, as given).
+    positions: Vec<Vec3>,
+    /// Per particle, whether it is where it was in the last call.
+    still: Vec<bool>,
+    /// Per receiving particle i, (source j, blocks summed over images) of the last call,
+    /// in increasing j.
+    blocks: Vec<Vec<(usize, PairMobility)>>,
+}
+
+impl Corrections {
+    /// Cutoffs for particles of these radii; nothing kept yet.
+    pub fn new(plan: &FastPlan, radii: &[f64]) -> Self {
+        let mut distinct: Vec<f64> = Vec::new();
+        let kind = radii
+            .iter()
+            .map(|&a| match distinct.iter().position(|&d| d == a) {
+                Some(k) => k,
+                None => {
+                    distinct.push(a);
+                    distinct.len() - 1
+                }
+            })
+            .collect();
+        let kinds = distinct.len();
+        let mut cutoffs = vec![0.0; kinds * kinds];
+        for p in 0..kinds {
+            for q in p..kinds {
+                let cutoff = plan.cutoff(distinct[p], distinct[q]);
+                cutoffs[p * kinds + q] = cutoff;
+                cutoffs[q * kinds + p] = cutoff;
+            }
+        }
+        Self {
+            kind,
+            widest: cutoffs.iter().copied().fold(0.0, f64::max),
+            cutoffs,
+            kinds,
+            positions: Vec::new(),
+            still: vec![false; radii.len()],
+            blocks: vec![Vec::new(); radii.len()],
+        }
+    }
+
+    /// Cutoff of the pair of particles i and j.
+    pub fn cutoff(&self, i: usize, j: usize) -> f64 {
+        self.cutoffs[self.kind[i] * self.kinds + self.kind[j]]
+    }
+
+    /// Add the closed-form correction of every pair (i, j) and periodic image within the
+    /// pair's cutoff, self terms included, to the grid's motion. `loads` must carry the
+    /// radii these corrections were made for; `lengths` are the physical box edges, and
+    /// positions may be unwrapped. The partners j of each i come from a cell list as
+    /// wide as the largest cutoff (so the cost is linear in the particle count) and are
+    /// summed in increasing j.
+    pub fn add(
+        &mut self,
+        plan: &FastPlan,
+        eta: f64,
+        lengths: [f64; 3],
+        loads: &Loads<'_>,
+        motion: &mut Motion,
+    ) {
+        let positions = loads.positions;
+        let kept = self.positions.len() == positions.len();
+        for (i, still) in self.still.iter_mut().enumerate() {
+            *still = kept && self.positions[i] == positions[i];
+        }
+        self.positions.clear();
+        self.positions.extend_from_slice(positions);
+        let cells = CellList::of(positions, self.widest, Some(lengths));
+        let mut blocks = std::mem::take(&mut self.blocks);
+        let this = &*self;
+        blocks
+            .par_iter_mut()
+            .zip(motion.velocities.par_iter_mut())
+            .zip(motion.angular_velocities.par_iter_mut())
+            .enumerate()
+            .for_each_init(Vec::new, |partners, (i, ((entries, v), w))| {
+                let still = &this.still;
+                if still[i] {
+                    entries.retain(|&(j, _)| still[j]);
+                } else {
+                    entries.clear();
+                }
+                let kept_pairs = entries.len();
+                cells.sorted_candidates(positions[i], partners);
+                for &j in partners.iter().filter(|&&j| !(still[i] && still[j])) {
+                    let separation = positions[i] - positions[j];
+                    if let Some(block) = image_sum(
+                        plan,
+                        eta,
+                        lengths,
+                        separation,
+                        this.cutoff(i, j),
+                        loads.radii[i],
+                        loads.radii[j],
+                    ) {
+                        entries.push((j, block));
+                    }
+                }
+                if kept_pairs > 0 && kept_pairs < entries.len() {
+                    entries.sort_unstable_by_key(|&(j, _)| j);
+                }
+                for (j, m) in entries.iter() {
+                    *v += m.translation * loads.forces[*j]
+                        + m.translation_from_torque * loads.torques[*j];
+                    *w += m.rotation_from_force * loads.forces[*j] + m.rotation * loads.torques[*j];
+                }
+            });
+        self.blocks = blocks;
+    }
+}
+
+/// The correction blocks of a pair at `separation` summed over every periodic image
+/// closer than `cutoff`, or None when no image is.
+fn image_sum(
     plan: &FastPlan,
     eta: f64,
     lengths: [f64; 3],
-    loads: &Loads<'_>,
-    motion: &mut Motion,
-) {
-    let (positions, radii) = (loads.positions, loads.radii);
-    let largest = radii.iter().copied().fold(0.0, f64::max);
-    let cells = CellList::of(positions, plan.cutoff(largest, largest), Some(lengths));
-    motion
-        .velocities
-        .par_iter_mut()
-        .zip(motion.angular_velocities.par_iter_mut())
-        .enumerate()
-        .for_each_init(Vec::new, |partners, (i, (v, w))| {
-            cells.sorted_candidates(positions[i], partners);
-            for &j in partners.iter() {
-                let cutoff = plan.cutoff(radii[i], radii[j]);
-                let mut nearest = positions[i] - positions[j];
-                for d in 0..3 {
-                    nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
+    separation: Vec3,
+    cutoff: f64,
+    a_i: f64,
+    a_j: f64,
+) -> Option<PairMobility> {
+    let mut nearest = separation;
+    for d in 0..3 {
+        nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
+    }
+    // Images n with |nearest + n L| < cutoff; |nearest_d| <= L_d / 2.
+    let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
+    let mut sum: Option<PairMobility> = None;
+    for nx in -reach[0]..=reach[0] {
+        for ny in -reach[1]..=reach[1] {
+            for nz in -reach[2]..=reach[2] {
+                let image = [nx, ny, nz];
+                let r = nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
+                if r.norm() >= cutoff {
+                    continue;
                 }
-                // Images n with |nearest + n L| < cutoff; |nearest_d| <= L_d / 2.
-                let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
-                for nx in -reach[0]..=reach[0] {
-                    for ny in -reach[1]..=reach[1] {
-                        for nz in -reach[2]..=reach[2] {
-                            let image = [nx, ny, nz];
-                            let r = nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
-                            if r.norm() >= cutoff {
-                                continue;
-                            }
-                            let m = pair_correction(plan, r, radii[i], radii[j], eta);
-                            *v += m.translation * loads.forces[j]
-                                + m.translation_from_torque * loads.torques[j];
-                            *w += m.rotation_from_force * loads.forces[j]
-                                + m.rotation * loads.torques[j];
-                        }
+                let m = pair_correction(plan, r, a_i, a_j, eta);
+                match &mut sum {
+                    None => sum = Some(m),
+                    Some(total) => {
+                        total.translation += m.translation;
+                        total.translation_from_torque += m.translation_from_torque;
+                        total.rotation_from_force += m.rotation_from_force;
+                        total.rotation += m.rotation;
                     }
                 }
             }
-        });
+        }
+    }
+    sum
 }
 
 #[cfg(test)]
@@ -272,8 +451,11 @@ mod tests {
     }
 
     /// With Sigma = sigma_D (c = 0) for equal radii the translation correction at r = 0 is
-    /// T(s) - T(S) with S = s, i.e. zero; beyond the cutoff every block is below the
-    /// accuracy relative to the self-mobility 1 / (6 pi eta a).
+    /// T(s) - T(S) with S = s, i.e. zero. Beyond the cutoff every block stays below the
+    /// accuracy relative to its scale (self-mobilities of the smaller particle, the pair's
+    /// far-field coupling 1/(8 pi eta r^2)), while just inside it one block does not; the
+    /// couplings set the cutoff, which for the smallest pair is wider than where the
+    /// Gaussian of width S alone falls to the accuracy.
     #[test]
     fn correction_vanishes_for_equal_widths_and_beyond_the_cutoff() {
         let settings = FcmSettings {
@@ -288,23 +470,45 @@ mod tests {
         };
         let m = pair_correction(&same, Vec3::zeros(), 1.0, 1.0, 1.0);
         assert!(m.translation.norm() < 1e-15);
-        let scale = 1.0 / (6.0 * PI);
-        for (a_i, a_j) in [(1.0, 1.0), (1.0, 5.84), (5.84, 5.84)] {
-            let r = Vec3::new(0.3, -0.5, 0.8).normalize() * plan.cutoff(a_i, a_j);
-            let m = pair_correction(&plan, r, a_i, a_j, 1.0);
-            for block in [
-                m.translation,
-                m.translation_from_torque,
-                m.rotation_from_force,
-            ] {
-                assert!(block.norm() < plan.accuracy * scale, "{a_i} {a_j}: {block}");
+        let eta = 0.7;
+        let scaled = |r: Vec3, a_i: f64, a_j: f64| {
+            let m = pair_correction(&plan, r, a_i, a_j, eta);
+            let a = a_i.min(a_j);
+            let d2 = r.norm_squared();
+            [
+                m.translation.norm() * 6.0 * PI * eta * a,
+                m.translation_from_torque.norm() * 8.0 * PI * eta * d2,
+                m.rotation_from_force.norm() * 8.0 * PI * eta * d2,
+                m.rotation.norm() * 8.0 * PI * eta * a.powi(3),
+            ]
+        };
+        for (a_i, a_j) in [(1.0, 1.0), (1.0, 5.84), (5.84, 5.84), (2.5, 1.6)] {
+            let cutoff = plan.cutoff(a_i, a_j);
+            let width = (plan.wide_sigma(a_i).powi(2) + plan.wide_sigma(a_j).powi(2)).sqrt();
+            let gaussian_only = (2.0 * (1.0 / plan.accuracy).ln()).sqrt() * width;
+            if a_i == a_j && a_i == 1.0 {
+                assert!(cutoff > gaussian_only, "{cutoff} vs {gaussian_only}");
             }
+            let direction = Vec3::new(0.3, -0.5, 0.8).normalize();
+            for stretch in [1.0, 1.01, 1.1, 1.3, 2.0] {
+                let blocks = scaled(direction * cutoff * stretch, a_i, a_j);
+                assert!(
+                    blocks.iter().all(|&b| b <= plan.accuracy),
+                    "{a_i} {a_j} at {stretch} cutoffs: {blocks:?}"
+                );
+            }
+            let inside = scaled(direction * cutoff * 0.99, a_i, a_j);
+            assert!(
+                inside.iter().any(|&b| b > plan.accuracy),
+                "{a_i} {a_j}: {inside:?}"
+            );
         }
     }
 
     /// The cell-listed corrections equal an all-pairs sum over every image within the
     /// cutoff on a random dense mix of beads and pillar-sized particles, unwrapped, in a
-    /// box whose short axis holds a single cell (several images of one pair).
+    /// box whose short axis holds a single cell (several images of one pair); blocks kept
+    /// for pairs that did not move change nothing.
     #[test]
     fn cell_listed_corrections_equal_the_all_pairs_sum() {
         let mut state: u64 = 0x853c_49e6_748f_ea9b;
@@ -335,13 +539,15 @@ mod tests {
             forces: &forces,
             torques: &torques,
         };
+        let mut corrections = Corrections::new(&plan, &radii);
         let mut motion = Motion::zeros(count);
-        add_corrections(&plan, 1.0, lengths, &loads, &mut motion);
+        corrections.add(&plan, 1.0, lengths, &loads, &mut motion);
         let mut pairs = 0;
         for i in 0..count {
             let (mut v, mut w) = (Vec3::zeros(), Vec3::zeros());
             for j in 0..count {
-                let cutoff = plan.cutoff(radii[i], radii[j]);
+                let cutoff = corrections.cutoff(i, j);
+                assert_eq!(cutoff, plan.cutoff(radii[i], radii[j]));
                 for image in (-3..=3)
                     .flat_map(|x| (-3..=3).flat_map(move |y| (-5..=5).map(move |z| [x, y, z])))
                 {
@@ -371,5 +577,29 @@ mod tests {
             );
         }
         assert!(pairs > 10 * count, "only {pairs} pairs within the cutoff");
+        // Move the beads and keep the pillar-sized particles where they were: the blocks
+        // kept for still pairs give exactly what fresh corrections give.
+        let moved: Vec<Vec3> = positions
+            .iter()
+            .zip(&radii)
+            .map(|(&p, &a)| {
+                if a == 1.0 {
+                    p + Vec3::new(0.3, -0.2, 0.1)
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let loads = Loads {
+            positions: &moved,
+            ..loads
+        };
+        let mut kept = Motion::zeros(count);
+        corrections.add(&plan, 1.0, lengths, &loads, &mut kept);
+        let mut fresh = Motion::zeros(count);
+        Corrections::new(&plan, &radii).add(&plan, 1.0, lengths, &loads, &mut fresh);
+        assert_eq!(kept.velocities, fresh.velocities);
+        assert_eq!(kept.angular_velocities, fresh.angular_velocities);
+        assert_ne!(kept.velocities, motion.velocities);
     }
 }

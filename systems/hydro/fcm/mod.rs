@@ -87,6 +87,8 @@ struct Particles {
     fourier_stencils: Vec<FourierStencil>,
     incidence: SlabIncidence,
     report: Vec<RadiusReport>,
+    /// The fast split's pair cutoffs and kept correction blocks (empty when exact).
+    corrections: fast::Corrections,
 }
 
 impl Particles {
@@ -101,6 +103,9 @@ impl Particles {
             fourier_stencils: Vec::new(),
             incidence: SlabIncidence::default(),
             report: Vec::new(),
+            corrections: fast.map_or_else(fast::Corrections::default, |plan| {
+                fast::Corrections::new(plan, radii)
+            }),
         };
         for (p, &a) in radii.iter().enumerate() {
             let sigmas = envelope_widths(fast, a);
@@ -845,7 +850,9 @@ impl Mobility for Fcm {
         }
         if let Some(plan) = &self.fast {
             let lengths = self.order.to_physical(self.grid.lengths);
-            fast::add_corrections(plan, self.viscosity, lengths, loads, motion);
+            self.particles
+                .corrections
+                .add(plan, self.viscosity, lengths, loads, motion);
         }
         if self.settings.stresslets {
             self.solve_stresslets(motion, warm);
