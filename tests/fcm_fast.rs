@@ -1,7 +1,8 @@
 //! The fast FCM split (method Fast, docs/fcm.md section 7) against the exact FCM solve
 //! and against closed forms: the paper's lattice case (15 beads, 9 pillars, 24 particles,
 //! the thin box 3q x 3q x 2.08 R) block by block at the default accuracy and at a looser
-//! one; random configurations of beads, spheres and pillars with unequal radii; the
+//! one, and with the chain placed at random (ignored: slow); random configurations of
+//! beads, spheres and pillars with unequal radii; the
 //! exact periodic FCM self-mobility of a lone particle; symmetry and positive
 //! definiteness of the fast grand mobility; and settings that the split cannot honour.
 
@@ -51,7 +52,7 @@ fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
     let mut exact =
         Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("exact");
     let reference = assemble_mobility(&mut exact, &positions, &radii).expect("solve");
-    // The default accuracy (1e-6) and a looser one: the error model must hold at both.
+    // The default accuracy (1e-5) and a looser one: the error model must hold at both.
     for (settings, bound) in [
         (
             FcmSettings {
@@ -84,14 +85,14 @@ fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
 }
 
 /// Worst block error over `count` random configurations of 8 particles of radii
-/// 1, 1.6, 2.5 and 5.84 (overlaps allowed: FCM needs no contact form).
-fn worst_random_error(count: usize) -> f64 {
+/// 1, 1.6, 2.5 and 5.84 (overlaps allowed: FCM needs no contact form), at `accuracy`.
+fn worst_random_error(count: usize, accuracy: f64) -> f64 {
     let lengths = [16.0, 18.0, 13.0];
     let mut rng = SplitMix64(0xFA57);
     let radii = mixed_radii_configuration(8, lengths, &mut rng).1;
     let mut exact =
         Fcm::new(&FcmSettings::default(), 0.8, lengths, &radii, THREADS).expect("exact");
-    let mut fcm = Fcm::new(&fast(1e-6), 0.8, lengths, &radii, THREADS).expect("fast");
+    let mut fcm = Fcm::new(&fast(accuracy), 0.8, lengths, &radii, THREADS).expect("fast");
     let mut worst: f64 = 0.0;
     for _ in 0..count {
         let (positions, radii) = mixed_radii_configuration(8, lengths, &mut rng);
@@ -101,23 +102,73 @@ fn worst_random_error(count: usize) -> f64 {
             .into_iter()
             .fold(worst, f64::max);
     }
-    println!("worst block error over {count} configurations: {worst:.3e}");
+    println!("accuracy {accuracy:e}: worst block error over {count} configurations: {worst:.3e}");
     worst
+}
+
+/// The default accuracy.
+fn default_accuracy() -> f64 {
+    FcmSettings::default().accuracy
 }
 
 #[test]
 fn random_unequal_radii_match_the_exact_solve() {
-    assert!(worst_random_error(4) <= 1e-5);
+    assert!(worst_random_error(4, default_accuracy()) <= 1e-5);
 }
 
-/// The measurement of docs/fcm.md section 7: 100 configurations (about two minutes on
-/// 2 cores). Measured worst 1.19e-5 at the default accuracy 1e-6: above the 1e-5 aim in
-/// the worst configuration (heavily overlapping pillars in a 13-high box), so the bound
-/// asserted is what was measured, rounded up.
+/// The measurement of docs/fcm.md section 7: 100 configurations (a few minutes on
+/// 2 cores). The worst block there is a coupling block (V per tau) whose largest entry,
+/// the coupling of the closest pair, is small in a sparse configuration. Measured worst:
+/// 1.71e-5 at the default accuracy 1e-5 and 8.1e-6 at 3e-6 (worst error per unit of
+/// accuracy 1.7 and 2.7; docs/fcm.md derives the safety factor from these). So the
+/// 1e-5 bound over these configurations needs accuracy 3e-6; the default is held to the
+/// issue's 1e-4 and to twice its accuracy.
 #[test]
 #[ignore]
 fn random_unequal_radii_match_the_exact_solve_100_configurations() {
-    assert!(worst_random_error(100) <= 1.5e-5);
+    let at_default = worst_random_error(100, default_accuracy());
+    assert!(at_default <= 2.0 * default_accuracy() && at_default <= 1e-4);
+    assert!(worst_random_error(100, 3e-6) <= 1e-5);
+}
+
+/// The lattice box and pillars of `lattice()` with the 15-bead chain straight, at a random
+/// position and heading (tilted out of the mid-plane by up to 0.2 rad), per configuration:
+/// the worst block error over `count` of them at the default accuracy.
+fn worst_lattice_error(count: usize) -> f64 {
+    let (lengths, mut positions, radii) = lattice();
+    let mut exact =
+        Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("exact");
+    let mut fcm = Fcm::new(&fast(default_accuracy()), 1.0, lengths, &radii, THREADS).expect("fast");
+    let mut rng = SplitMix64(0x1A77);
+    let mut worst: f64 = 0.0;
+    for _ in 0..count {
+        let start = rng.point_in(lengths);
+        let heading = 2.0 * std::f64::consts::PI * rng.uniform();
+        let tilt = 0.4 * (rng.uniform() - 0.5);
+        let step = Vec3::new(
+            heading.cos() * tilt.cos(),
+            heading.sin() * tilt.cos(),
+            tilt.sin(),
+        ) * 2.2;
+        for (n, p) in positions.iter_mut().take(15).enumerate() {
+            *p = start + step * n as f64;
+        }
+        let reference = assemble_mobility(&mut exact, &positions, &radii).expect("exact");
+        let m = assemble_mobility(&mut fcm, &positions, &radii).expect("fast");
+        worst = family_errors(&m, &reference)
+            .into_iter()
+            .fold(worst, f64::max);
+    }
+    println!("lattice, worst block error over {count} bead chains: {worst:.3e}");
+    worst
+}
+
+/// The criterion's case: the lattice with the chain placed at random, 20 times (about
+/// three minutes on 2 cores), within 1e-5 at the default accuracy.
+#[test]
+#[ignore]
+fn lattice_with_random_chains_matches_the_exact_solve() {
+    assert!(worst_lattice_error(20) <= 1e-5);
 }
 
 /// A lone particle in a cube: the exact periodic FCM results 1 - 2.8373 x + 4 x^3 and

@@ -31,7 +31,7 @@ pub struct FcmSettings {
     pub method: FcmMethod,
     /// Relative mobility error the fast method is sized for, in [1e-10, 1e-2]; it sets
     /// the grid, the Gaussian windows and the pair cutoff (docs/fcm.md section 7; the
-    /// exact method ignores it). Default: 1e-6.
+    /// exact method ignores it). Default: 1e-5.
     pub accuracy: f64,
     /// Width Sigma of the fast method's wide Gaussian for the smallest particle; None
     /// picks the widest whose pair cutoff fits in half the shortest box edge. Must be at
@@ -89,7 +89,7 @@ impl Default for FcmSettings {
     fn default() -> Self {
         Self {
             method: FcmMethod::Exact,
-            accuracy: 1e-6,
+            accuracy: 1e-5,
             fast_sigma: None,
             grid_spacing_factor: 2.0 / 3.0,
             cells: None,
