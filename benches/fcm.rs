@@ -193,8 +193,15 @@ fn fft_pair(c: &mut Criterion) {
     group.sample_size(30);
     // The lattice grid as given (r2c along the odd 45-point axis) and as the solver
     // stores it (an even axis last, see AxisOrder).
-    // and the fast split's lattice grid (80 x 80 x 24 at the default accuracy).
-    for cells in [[160, 160, 45], [160, 45, 160], [80, 80, 24]] {
+    // and the fast split's lattice grid (75 x 75 x 20 at the default accuracy; 80 x 80 x
+    // 24 at accuracy 1e-6 before the per-block cutoffs).
+    for cells in [
+        [160, 160, 45],
+        [160, 45, 160],
+        [75, 75, 20],
+        [80, 80, 24],
+        [80, 80, 20],
+    ] {
         let n: usize = cells.iter().product();
         let mut rng = SplitMix64(5);
         let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();

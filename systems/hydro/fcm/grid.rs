@@ -31,7 +31,17 @@ impl Grid {
 
     /// The coarsest FFT-friendly grid whose spacing is at most `max_spacing` on every axis.
     pub fn with_max_spacing(lengths: [f64; 3], max_spacing: f64) -> Self {
-        let cells = lengths.map(|l| fft_friendly_at_least(required_cells(l, max_spacing)));
+        Self::with_max_spacing_sized(lengths, max_spacing, fft_friendly_at_least)
+    }
+
+    /// The coarsest grid whose spacing is at most `max_spacing` on every axis, with each
+    /// cell count rounded up by `size` (`fft_friendly_at_least` or `one_odd_factor_at_least`).
+    pub fn with_max_spacing_sized(
+        lengths: [f64; 3],
+        max_spacing: f64,
+        size: fn(usize) -> usize,
+    ) -> Self {
+        let cells = lengths.map(|l| size(required_cells(l, max_spacing)));
         Self::with_cells(lengths, cells)
     }
 
@@ -151,6 +161,26 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
     (n.max(1)..).find(|&m| is_fft_friendly(m)).unwrap_or(n)
 }
 
+/// The smallest size of the form 2^i, 3 2^i or 5 2^i that is at least `n`: FFT lengths
+/// with at most one odd factor, which rustfft runs as power-of-two passes and one radix-3
+/// or radix-5 pass. On the fast split's lattice grid a 75 x 75 x 20 grid (3 x 5^2 points
+/// per edge) took 5.2 ms per solve and 80 x 80 x 20 took 4.8 ms, for 14 % fewer points
+/// (BENCHMARKS.md, the fast split).
+pub fn one_odd_factor_at_least(n: usize) -> usize {
+    let n = n.max(1);
+    [1, 3, 5]
+        .map(|odd| {
+            let mut m = odd;
+            while m < n {
+                m *= 2;
+            }
+            m
+        })
+        .into_iter()
+        .min()
+        .unwrap_or(n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -167,6 +197,15 @@ mod tests {
         assert_eq!(fft_friendly_at_least(154), 160);
         assert_eq!(fft_friendly_at_least(41), 45);
         assert!(!is_fft_friendly(0));
+        let one_odd: Vec<usize> = (1..=100).map(one_odd_factor_at_least).collect();
+        for (n, &m) in (1..=100).zip(&one_odd) {
+            assert!(m >= n && is_fft_friendly(m));
+            let odd = m >> m.trailing_zeros();
+            assert!([1, 3, 5].contains(&odd), "{n} -> {m}");
+        }
+        assert_eq!(one_odd_factor_at_least(75), 80);
+        assert_eq!(one_odd_factor_at_least(19), 20);
+        assert_eq!(one_odd_factor_at_least(25), 32);
     }
 
     #[test]

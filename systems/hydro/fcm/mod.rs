@@ -273,7 +273,8 @@ fn fast_plan(
 }
 
 /// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
-/// dx <= grid_spacing_factor sigma_X(a_min) (exact) or dx <= Sigma / (Sigma / dx) (fast).
+/// dx <= grid_spacing_factor sigma_X(a_min) (exact), or the coarsest with at most one odd
+/// factor per edge and dx <= Sigma / (Sigma / dx) (fast).
 fn physical_grid(
     settings: &FcmSettings,
     fast: Option<&FastPlan>,
@@ -282,7 +283,11 @@ fn physical_grid(
 ) -> Grid {
     match (settings.cells, fast) {
         (Some(cells), _) => Grid::with_cells(box_lengths, cells),
-        (None, Some(plan)) => Grid::with_max_spacing(box_lengths, plan.max_spacing()),
+        (None, Some(plan)) => Grid::with_max_spacing_sized(
+            box_lengths,
+            plan.max_spacing(),
+            grid::one_odd_factor_at_least,
+        ),
         (None, None) => Grid::with_max_spacing(
             box_lengths,
             settings.grid_spacing_factor * sigma_dipole(a_min),
