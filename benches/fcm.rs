@@ -3,13 +3,14 @@
 //! with 1 and 2 threads, with and without stresslets, and with the fast split (method
 //! Fast at its default accuracy); the FFT pair alone on the exact and the fast grid (to
 //! compare with FFTW); solve time against grid size and against particle count. The
-//! lattice solves alternate between two bead positions with the pillars held still.
+//! lattice solves alternate between two bead positions with the pillars held still; the
+//! fast solve's pair corrections are also timed alone.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
-use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, RealFft3d};
+use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
 use wormsim::validate::SplitMix64;
 
 /// Particles and loads of one benchmark case.
@@ -158,6 +159,20 @@ fn lattice_solve(c: &mut Criterion) {
             },
         );
     }
+    // The fast solve's closed-form pair corrections alone (one part of `solve_fast`).
+    let plan = FastPlan::new(&fast(), case.box_lengths, 1.0).expect("plan");
+    let mut corrections = fast::Corrections::new(&plan, &case.radii);
+    let (mut motion, mut flip) = (Motion::zeros(case.radii.len()), false);
+    let single = pool(1);
+    group.bench_function("corrections_fast/threads=1", |b| {
+        single.install(|| {
+            b.iter(|| {
+                flip = !flip;
+                let loads = if flip { &case } else { &moved }.loads();
+                corrections.add(&plan, 1.0, case.box_lengths, &loads, &mut motion)
+            })
+        })
+    });
     for stresslets in [false, true] {
         let settings = FcmSettings {
             stresslets,

@@ -31,17 +31,17 @@ impl Grid {
 
     /// The coarsest FFT-friendly grid whose spacing is at most `max_spacing` on every axis.
     pub fn with_max_spacing(lengths: [f64; 3], max_spacing: f64) -> Self {
-        Self::with_max_spacing_sized(lengths, max_spacing, fft_friendly_at_least)
+        Self::with_max_spacing_sized(lengths, max_spacing, [fft_friendly_at_least; 3])
     }
 
-    /// The coarsest grid whose spacing is at most `max_spacing` on every axis, with each
-    /// cell count rounded up by `size` (`fft_friendly_at_least` or `one_odd_factor_at_least`).
+    /// The coarsest grid whose spacing is at most `max_spacing` on every axis, with the
+    /// cell count of axis d rounded up by `sizes[d]`.
     pub fn with_max_spacing_sized(
         lengths: [f64; 3],
         max_spacing: f64,
-        size: fn(usize) -> usize,
+        sizes: [fn(usize) -> usize; 3],
     ) -> Self {
-        let cells = lengths.map(|l| size(required_cells(l, max_spacing)));
+        let cells = [0, 1, 2].map(|d| sizes[d](required_cells(lengths[d], max_spacing)));
         Self::with_cells(lengths, cells)
     }
 
@@ -163,20 +163,31 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
 
 /// The smallest size of the form 2^i, 3 2^i or 5 2^i that is at least `n`: FFT lengths
 /// with at most one odd factor, which rustfft runs as power-of-two passes and one radix-3
-/// or radix-5 pass. On the fast split's lattice grid a 75 x 75 x 20 grid (3 x 5^2 points
-/// per edge) took 5.2 ms per solve and 80 x 80 x 20 took 4.8 ms, for 14 % fewer points
-/// (BENCHMARKS.md, the fast split).
+/// or radix-5 pass. The FFT pair on 75 x 75 x 24 (3 x 5^2 per edge) took 9.7 ns per
+/// point against 7.5 ns on 80 x 80 x 24 (BENCHMARKS.md, the fast split).
 pub fn one_odd_factor_at_least(n: usize) -> usize {
+    power_of_two_multiple_at_least(n, &[1, 3, 5])
+}
+
+/// The smallest size of the form 2^i or 3 2^i that is at least `n`, for the contiguous
+/// real-to-complex axis: a factor 5 there cost 25 % more per point (the FFT pair on
+/// 80 x 80 z took 9.9, 9.0 and 8.8 ns per point for z = 20, 30, 40 against 7.6, 7.5 and
+/// 7.3 ns for z = 18, 24, 32; BENCHMARKS.md, the fast split).
+pub fn no_factor_five_at_least(n: usize) -> usize {
+    power_of_two_multiple_at_least(n, &[1, 3])
+}
+
+/// The smallest odd * 2^i at least `n` over the given odd factors.
+fn power_of_two_multiple_at_least(n: usize, odds: &[usize]) -> usize {
     let n = n.max(1);
-    [1, 3, 5]
-        .map(|odd| {
+    odds.iter()
+        .map(|&odd| {
             let mut m = odd;
             while m < n {
                 m *= 2;
             }
             m
         })
-        .into_iter()
         .min()
         .unwrap_or(n)
 }
@@ -206,6 +217,14 @@ mod tests {
         assert_eq!(one_odd_factor_at_least(75), 80);
         assert_eq!(one_odd_factor_at_least(19), 20);
         assert_eq!(one_odd_factor_at_least(25), 32);
+        for n in 1..=100 {
+            let m = no_factor_five_at_least(n);
+            assert!(
+                m >= n && [1, 3].contains(&(m >> m.trailing_zeros())),
+                "{n} -> {m}"
+            );
+        }
+        assert_eq!(no_factor_five_at_least(19), 24);
     }
 
     #[test]

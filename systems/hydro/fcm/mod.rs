@@ -274,7 +274,8 @@ fn fast_plan(
 
 /// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
 /// dx <= grid_spacing_factor sigma_X(a_min) (exact), or the coarsest with at most one odd
-/// factor per edge and dx <= Sigma / (Sigma / dx) (fast).
+/// factor per edge (3 or 5 along x and y, 3 along z, which is even and so carries the
+/// real-to-complex transform) and dx <= Sigma / (Sigma / dx) (fast).
 fn physical_grid(
     settings: &FcmSettings,
     fast: Option<&FastPlan>,
@@ -286,7 +287,11 @@ fn physical_grid(
         (None, Some(plan)) => Grid::with_max_spacing_sized(
             box_lengths,
             plan.max_spacing(),
-            grid::one_odd_factor_at_least,
+            [
+                grid::one_odd_factor_at_least,
+                grid::one_odd_factor_at_least,
+                grid::no_factor_five_at_least,
+            ],
         ),
         (None, None) => Grid::with_max_spacing(
             box_lengths,
