@@ -258,7 +258,7 @@ fn particle_scaling(c: &mut Criterion) {
     let pool = pool(2);
     for count in [10usize, 100, 1000, 10_000] {
         let case = beads(count, 0.3 * 96.0);
-        // The fast split's pair corrections are all-pairs (no cell list yet): up to 1000.
+        // The fast split up to 1000 beads.
         if count <= 1000 {
             let mut fcm = build(&case, &fast(), pool.current_num_threads());
             eprintln!("fast, {count} beads: {:?}", fcm.report().cells);

@@ -119,7 +119,7 @@ fn random_unequal_radii_match_the_exact_solve() {
 /// The measurement of docs/fcm.md section 7: 100 configurations (a few minutes on
 /// 2 cores). The worst block there is a coupling block (V per tau) whose largest entry,
 /// the coupling of the closest pair, is small in a sparse configuration. Measured worst:
-/// 2.16e-5 at the default accuracy 1e-5 and 8.1e-6 at 3e-6, 2.2 and 2.7 times the
+/// 2.17e-5 at the default accuracy 1e-5 and 8.1e-6 at 3e-6, 2.2 and 2.7 times the
 /// accuracy; docs/fcm.md takes the safety factor 3 from these. So the 1e-5 bound over
 /// these configurations needs accuracy 3e-6, and the default is held to 3 times its
 /// accuracy and to the 1e-4.
@@ -231,7 +231,7 @@ fn settings_the_split_cannot_honour_are_rejected() {
         err(with_sigma(0.5)),
         Some(FcmError::FastSigmaBelowParticle { .. })
     ));
-    // The bead pair's cutoff 7.44 Sigma would exceed half the 12-long edge.
+    // The bead pair's cutoff (over 6 Sigma) would exceed half the 12-long edge.
     match err(with_sigma(1.0)) {
         Some(FcmError::FastCutoff {
             cutoff, half_box, ..
