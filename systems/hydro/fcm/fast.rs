@@ -7,7 +7,9 @@
 //! a Gaussian; it is added back in closed form (`pair_correction`, built from the
 //! `FcmUnbounded` kernels) for every pair and periodic image within a cutoff and for every
 //! self term. `FastPlan` turns the user's accuracy target into Sigma / dx, the Gaussian
-//! window, the cutoff and (unless given) Sigma itself.
+//! window, the pair cutoffs (from the closed form, block by block) and (unless given)
+//! Sigma itself; `Corrections` applies the near field and keeps the blocks of pairs that
+//! did not move since the last solve.
 
 use super::kernel::{sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
