@@ -2,13 +2,15 @@
 //! mobility solve of the paper's lattice case (15 beads, 9 pillars, 160 x 160 x 45 grid)
 //! with 1 and 2 threads, with and without stresslets, and with the fast split (method
 //! Fast at its default accuracy); the FFT pair alone on the exact and the fast grid (to
-//! compare with FFTW); solve time against grid size and against particle count.
+//! compare with FFTW); solve time against grid size and against particle count. The
+//! lattice solves alternate between two bead positions with the pillars held still; the
+//! fast solve's pair corrections are also timed alone.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
-use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, RealFft3d};
+use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
 use wormsim::validate::SplitMix64;
 
 /// Particles and loads of one benchmark case.
@@ -76,6 +78,39 @@ fn lattice() -> Case {
     Case::with_random_loads([3.0 * q, 3.0 * q, lz], positions, radii)
 }
 
+/// The same case with every bead (radius 1) moved by a small step and the pillars where
+/// they were. The lattice benches alternate between the two, as consecutive solves of a
+/// run do: held pillars never move, so what a backend keeps for pairs of still particles
+/// is kept, and nothing else.
+fn beads_moved(case: &Case) -> Case {
+    let positions = case
+        .positions
+        .iter()
+        .zip(&case.radii)
+        .map(|(&p, &a)| {
+            if a == 1.0 {
+                p + Vec3::new(0.01, -0.02, 0.015)
+            } else {
+                p
+            }
+        })
+        .collect();
+    Case {
+        positions,
+        radii: case.radii.clone(),
+        forces: case.forces.clone(),
+        torques: case.torques.clone(),
+        box_lengths: case.box_lengths,
+    }
+}
+
+/// One solve per iteration, alternating between `a` and `b`.
+fn alternating(fcm: &mut Fcm, a: &Case, b: &Case, motion: &mut Motion, flip: &mut bool) {
+    *flip = !*flip;
+    let case = if *flip { a } else { b };
+    fcm.apply(&case.loads(), motion).expect("solve");
+}
+
 /// `count` unit beads at random in a cube of edge `edge`.
 fn beads(count: usize, edge: f64) -> Case {
     let mut rng = SplitMix64(23);
@@ -105,20 +140,39 @@ fn fast() -> FcmSettings {
 
 fn lattice_solve(c: &mut Criterion) {
     let case = lattice();
+    let moved = beads_moved(&case);
     let mut group = c.benchmark_group("lattice");
     group.sample_size(20);
     for threads in [1, 2] {
         let pool = pool(threads);
         let mut fcm = build(&case, &fast(), threads);
-        let mut motion = Motion::default();
+        let (mut motion, mut flip) = (Motion::default(), false);
         if threads == 1 {
             eprintln!("{}", fcm.report());
         }
         group.bench_function(
             BenchmarkId::new("solve_fast", format!("threads={threads}")),
-            |b| pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve"))),
+            |b| {
+                pool.install(|| {
+                    b.iter(|| alternating(&mut fcm, &case, &moved, &mut motion, &mut flip))
+                })
+            },
         );
     }
+    // The fast solve's closed-form pair corrections alone (one part of `solve_fast`).
+    let plan = FastPlan::new(&fast(), case.box_lengths, 1.0).expect("plan");
+    let mut corrections = fast::Corrections::new(&plan, &case.radii);
+    let (mut motion, mut flip) = (Motion::zeros(case.radii.len()), false);
+    let single = pool(1);
+    group.bench_function("corrections_fast/threads=1", |b| {
+        single.install(|| {
+            b.iter(|| {
+                flip = !flip;
+                let loads = if flip { &case } else { &moved }.loads();
+                corrections.add(&plan, 1.0, case.box_lengths, &loads, &mut motion)
+            })
+        })
+    });
     for stresslets in [false, true] {
         let settings = FcmSettings {
             stresslets,
@@ -127,7 +181,7 @@ fn lattice_solve(c: &mut Criterion) {
         for threads in [1, 2] {
             let pool = pool(threads);
             let mut fcm = build(&case, &settings, threads);
-            let mut motion = Motion::default();
+            let (mut motion, mut flip) = (Motion::default(), false);
             if threads == 1 && !stresslets {
                 eprintln!("{}", fcm.report());
             }
@@ -137,7 +191,9 @@ fn lattice_solve(c: &mut Criterion) {
                 "solve"
             };
             group.bench_function(BenchmarkId::new(name, format!("threads={threads}")), |b| {
-                pool.install(|| b.iter(|| fcm.apply(&case.loads(), &mut motion).expect("solve")))
+                pool.install(|| {
+                    b.iter(|| alternating(&mut fcm, &case, &moved, &mut motion, &mut flip))
+                })
             });
             if stresslets {
                 eprintln!("stresslets, {threads} threads: {:?}", fcm.last_solve());
@@ -152,8 +208,15 @@ fn fft_pair(c: &mut Criterion) {
     group.sample_size(30);
     // The lattice grid as given (r2c along the odd 45-point axis) and as the solver
     // stores it (an even axis last, see AxisOrder).
-    // and the fast split's lattice grid (80 x 80 x 24 at the default accuracy).
-    for cells in [[160, 160, 45], [160, 45, 160], [80, 80, 24]] {
+    // and the fast split's lattice grid (75 x 75 x 20 at the default accuracy; 80 x 80 x
+    // 24 at accuracy 1e-6 before the per-block cutoffs).
+    for cells in [
+        [160, 160, 45],
+        [160, 45, 160],
+        [75, 75, 20],
+        [80, 80, 24],
+        [80, 80, 20],
+    ] {
         let n: usize = cells.iter().product();
         let mut rng = SplitMix64(5);
         let input: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
@@ -195,7 +258,7 @@ fn particle_scaling(c: &mut Criterion) {
     let pool = pool(2);
     for count in [10usize, 100, 1000, 10_000] {
         let case = beads(count, 0.3 * 96.0);
-        // The fast split's pair corrections are all-pairs (no cell list yet): up to 1000.
+        // The fast split up to 1000 beads.
         if count <= 1000 {
             let mut fcm = build(&case, &fast(), pool.current_num_threads());
             eprintln!("fast, {count} beads: {:?}", fcm.report().cells);

@@ -24,6 +24,7 @@ const ETA: f64 = 0.8;
 fn rigid(method: FcmMethod) -> FcmSettings {
     FcmSettings {
         method,
+        accuracy: 1e-6,
         stresslets: true,
         stresslet_tolerance: Some(1e-10),
         stresslet_warm_start: false,

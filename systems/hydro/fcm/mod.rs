@@ -89,6 +89,8 @@ struct Particles {
     fourier_stencils: Vec<FourierStencil>,
     incidence: SlabIncidence,
     report: Vec<RadiusReport>,
+    /// The fast split's pair cutoffs and kept correction blocks (empty when exact).
+    corrections: fast::Corrections,
 }
 
 impl Particles {
@@ -103,6 +105,9 @@ impl Particles {
             fourier_stencils: Vec::new(),
             incidence: SlabIncidence::default(),
             report: Vec::new(),
+            corrections: fast.map_or_else(fast::Corrections::default, |plan| {
+                fast::Corrections::new(plan, radii)
+            }),
         };
         for (p, &a) in radii.iter().enumerate() {
             let sigmas = envelope_widths(fast, a);
@@ -276,7 +281,9 @@ fn fast_plan(
 }
 
 /// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
-/// dx <= grid_spacing_factor sigma_X(a_min) (exact) or dx <= Sigma / (Sigma / dx) (fast).
+/// dx <= grid_spacing_factor sigma_X(a_min) (exact), or the coarsest with at most one odd
+/// factor per edge (3 or 5 along x and y, 3 along z, which is even and so carries the
+/// real-to-complex transform) and dx <= Sigma / (Sigma / dx) (fast).
 fn physical_grid(
     settings: &FcmSettings,
     fast: Option<&FastPlan>,
@@ -285,7 +292,15 @@ fn physical_grid(
 ) -> Grid {
     match (settings.cells, fast) {
         (Some(cells), _) => Grid::with_cells(box_lengths, cells),
-        (None, Some(plan)) => Grid::with_max_spacing(box_lengths, plan.max_spacing()),
+        (None, Some(plan)) => Grid::with_max_spacing_sized(
+            box_lengths,
+            plan.max_spacing(),
+            [
+                grid::one_odd_factor_at_least,
+                grid::one_odd_factor_at_least,
+                grid::no_factor_five_at_least,
+            ],
+        ),
         (None, None) => Grid::with_max_spacing(
             box_lengths,
             settings.grid_spacing_factor * sigma_dipole(a_min),
@@ -930,7 +945,9 @@ impl Mobility for Fcm {
         // already corrected every moment.
         if let (Some(plan), None) = (&self.fast, &self.grand) {
             let lengths = self.order.to_physical(self.grid.lengths);
-            fast::add_corrections(plan, self.viscosity, lengths, loads, motion);
+            self.particles
+                .corrections
+                .add(plan, self.viscosity, lengths, loads, motion);
         }
         if self.settings.stresslets {
             self.solve_stresslets(motion, warm);
