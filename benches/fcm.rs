@@ -11,7 +11,7 @@ use std::hint::black_box;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
-use wormsim::validate::SplitMix64;
+use wormsim::validate::{SplitMix64, lattice_case};
 
 /// Particles and loads of one benchmark case.
 struct Case {
@@ -53,29 +53,11 @@ impl Case {
     }
 }
 
-/// The paper's lattice run: 9 pillars R = 5.84 on a 3 x 3 square lattice of spacing
-/// q = 0.47 L (L = 33), box 3q x 3q x 2.08 R, and a 15-bead chain (a = 1, spacing 2.2)
-/// between two pillar rows.
+/// The paper's lattice run (`validate::lattice_case`, the chain straight), with random
+/// loads.
 fn lattice() -> Case {
-    let q = 0.47 * 33.0;
-    let lz = 2.08 * 5.84;
-    let mut positions = Vec::new();
-    let mut radii = Vec::new();
-    for n in 0..15 {
-        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q, lz / 2.0));
-        radii.push(1.0);
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            positions.push(Vec3::new(
-                (i as f64 + 0.5) * q,
-                (j as f64 + 0.5) * q,
-                lz / 2.0,
-            ));
-            radii.push(5.84);
-        }
-    }
-    Case::with_random_loads([3.0 * q, 3.0 * q, lz], positions, radii)
+    let (lengths, positions, radii) = lattice_case(false);
+    Case::with_random_loads(lengths, positions, radii)
 }
 
 /// The same case with every bead (radius 1) moved by a small step and the pillars where

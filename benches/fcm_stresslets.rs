@@ -7,7 +7,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
-use wormsim::validate::SplitMix64;
+use wormsim::validate::{SplitMix64, lattice_case};
 
 const THREADS: usize = 2;
 
@@ -23,24 +23,7 @@ struct Case {
 /// The lattice: 9 pillars R = 5.84 at spacing q = 0.47 L (L = 33) and a 15-bead chain
 /// (a = 1, spacing 2.2) between two pillar rows, with random forces and torques.
 fn lattice() -> Case {
-    let q = 0.47 * 33.0;
-    let lz = 2.08 * 5.84;
-    let mut positions = Vec::new();
-    let mut radii = Vec::new();
-    for n in 0..15 {
-        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q, lz / 2.0));
-        radii.push(1.0);
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            positions.push(Vec3::new(
-                (i as f64 + 0.5) * q,
-                (j as f64 + 0.5) * q,
-                lz / 2.0,
-            ));
-            radii.push(5.84);
-        }
-    }
+    let (lengths, positions, radii) = lattice_case(false);
     let mut rng = SplitMix64(17);
     let mut v = || {
         Vec3::new(
@@ -52,7 +35,7 @@ fn lattice() -> Case {
     let forces = positions.iter().map(|_| v()).collect();
     let torques = positions.iter().map(|_| v()).collect();
     Case {
-        lengths: [3.0 * q, 3.0 * q, lz],
+        lengths,
         positions,
         radii,
         forces,

@@ -15,6 +15,7 @@ use std::time::Instant;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
+use wormsim::validate::lattice_case;
 
 /// Fast solves per round (each round's fast time is their mean).
 const FAST_PER_ROUND: usize = 8;
@@ -51,25 +52,8 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let threads: usize = args.next().map_or(1, |a| a.parse().expect("threads"));
     let rounds: usize = args.next().map_or(31, |a| a.parse().expect("rounds"));
-    // The lattice of benches/fcm.rs: q = 0.47 L (L = 33), pillars R = 5.84 at the cell
-    // centres, the chain (a = 1, spacing 2.2) between two pillar rows.
-    let q = 0.47 * 33.0;
-    let lz = 2.08 * 5.84;
-    let lengths = [3.0 * q, 3.0 * q, lz];
-    let mut positions: Vec<Vec3> = (0..15)
-        .map(|n| Vec3::new(5.0 + 2.2 * n as f64, q, lz / 2.0))
-        .collect();
-    let mut radii = vec![1.0; 15];
-    for i in 0..3 {
-        for j in 0..3 {
-            positions.push(Vec3::new(
-                (i as f64 + 0.5) * q,
-                (j as f64 + 0.5) * q,
-                lz / 2.0,
-            ));
-            radii.push(5.84);
-        }
-    }
+    // The lattice of benches/fcm.rs.
+    let (lengths, positions, radii) = lattice_case(false);
     let moved: Vec<Vec3> = positions
         .iter()
         .zip(&radii)

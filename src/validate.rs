@@ -491,6 +491,35 @@ pub fn onsager_form(m: &DMatrix<f64>) -> DMatrix<f64> {
     out
 }
 
+/// The paper's lattice case of the FCM benchmarks and tests: the box 3q x 3q x 2.08 R with
+/// q = 0.47 L (L = 33), a 15-bead chain (a = 1, spacing 2.2) between two pillar rows and
+/// the 9 pillars R = 5.84 at the cell centres, in that order. `staggered` moves the beads
+/// off the chain's line (y by 0.3 every other bead, z by 0.1 and 0.2 in turn), so that no
+/// block vanishes by symmetry.
+pub fn lattice_case(staggered: bool) -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
+    let q = 0.47 * 33.0;
+    let lz = 2.08 * 5.84;
+    let mut positions = Vec::new();
+    let mut radii = Vec::new();
+    for n in 0..15 {
+        let (dy, dz) = if staggered {
+            (0.3 * (n % 2) as f64, 0.1 * (n % 3) as f64)
+        } else {
+            (0.0, 0.0)
+        };
+        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q + dy, lz / 2.0 + dz));
+        radii.push(1.0);
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            let (x, y) = ((i as f64 + 0.5) * q, (j as f64 + 0.5) * q);
+            positions.push(Vec3::new(x, y, lz / 2.0));
+            radii.push(5.84);
+        }
+    }
+    ([3.0 * q, 3.0 * q, lz], positions, radii)
+}
+
 /// Beads, two sizes of sphere and pillars (radii 1, 1.6, 2.5, 5.84) at random in a box.
 pub fn mixed_radii_configuration(
     n: usize,

@@ -10,7 +10,7 @@ use wormsim::Vec3;
 use wormsim::systems::hydro::fcm::{Fcm, FcmError, FcmMethod, FcmSettings};
 use wormsim::validate::{
     SplitMix64, assemble_mobility, asymmetry, family_errors, fcm_periodic_translation,
-    mixed_radii_configuration, periodic_rotation, symmetric_eigenvalues,
+    lattice_case, mixed_radii_configuration, periodic_rotation, symmetric_eigenvalues,
 };
 
 /// Workers the backends' grid passes are split for (the results do not depend on it).
@@ -24,31 +24,9 @@ fn fast(accuracy: f64) -> FcmSettings {
     }
 }
 
-/// 15 beads a = 1 between two pillar rows (slightly off the mid-plane) and 9 pillars
-/// R = 5.84, in the paper's box 3q x 3q x 2.08 R.
-fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
-    let q = 0.47 * 33.0;
-    let lz = 2.08 * 5.84;
-    let mut positions = Vec::new();
-    let mut radii = Vec::new();
-    for n in 0..15 {
-        let z = lz / 2.0 + 0.1 * (n % 3) as f64;
-        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q + 0.3 * (n % 2) as f64, z));
-        radii.push(1.0);
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            let (x, y) = ((i as f64 + 0.5) * q, (j as f64 + 0.5) * q);
-            positions.push(Vec3::new(x, y, lz / 2.0));
-            radii.push(5.84);
-        }
-    }
-    ([3.0 * q, 3.0 * q, lz], positions, radii)
-}
-
 #[test]
 fn lattice_mobility_matches_the_exact_solve_within_the_accuracy() {
-    let (lengths, positions, radii) = lattice();
+    let (lengths, positions, radii) = lattice_case(true);
     let mut exact =
         Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("exact");
     let reference = assemble_mobility(&mut exact, &positions, &radii).expect("solve");
@@ -131,11 +109,11 @@ fn random_unequal_radii_match_the_exact_solve_100_configurations() {
     assert!(worst_random_error(100, 3e-6) <= 1e-5);
 }
 
-/// The lattice box and pillars of `lattice()` with the 15-bead chain straight, at a random
+/// The lattice box and pillars of `lattice_case` with the 15-bead chain straight, at a random
 /// position and heading (tilted out of the mid-plane by up to 0.2 rad), per configuration:
 /// the worst block error over `count` of them at the default accuracy.
 fn worst_lattice_error(count: usize) -> f64 {
-    let (lengths, mut positions, radii) = lattice();
+    let (lengths, mut positions, radii) = lattice_case(true);
     let mut exact =
         Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, THREADS).expect("exact");
     let mut fcm = Fcm::new(&fast(default_accuracy()), 1.0, lengths, &radii, THREADS).expect("fast");

@@ -12,7 +12,8 @@ use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::systems::hydro::fcm_grand_pair::unbounded_grand_mobility;
 use wormsim::validate::{
     SplitMix64, assemble_grand_mobility, assemble_mobility, asymmetry, family_errors,
-    grand_family_errors, mixed_radii_configuration, onsager_form, symmetric_eigenvalues,
+    grand_family_errors, lattice_case, mixed_radii_configuration, onsager_form,
+    symmetric_eigenvalues,
 };
 
 /// Workers the backends' grid passes are split for (the results do not depend on it).
@@ -90,33 +91,11 @@ fn random_unequal_radii_match_the_exact_solve_with_stresslets_100_configurations
     assert!(rigid <= 1e-5, "rigid {rigid:e}");
 }
 
-/// 15 beads a = 1 between two pillar rows and 9 pillars R = 5.84 in the paper's box
-/// 3q x 3q x 2.08 R.
-fn lattice() -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
-    let q = 0.47 * 33.0;
-    let lz = 2.08 * 5.84;
-    let mut positions = Vec::new();
-    let mut radii = Vec::new();
-    for n in 0..15 {
-        let z = lz / 2.0 + 0.1 * (n % 3) as f64;
-        positions.push(Vec3::new(5.0 + 2.2 * n as f64, q + 0.3 * (n % 2) as f64, z));
-        radii.push(1.0);
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            let (x, y) = ((i as f64 + 0.5) * q, (j as f64 + 0.5) * q);
-            positions.push(Vec3::new(x, y, lz / 2.0));
-            radii.push(5.84);
-        }
-    }
-    ([3.0 * q, 3.0 * q, lz], positions, radii)
-}
-
 /// The lattice case: the columns of two beads (one at the chain's end, one next to a
 /// pillar) and of two pillars, every family within the accuracy aim.
 #[test]
 fn lattice_grand_mobility_with_stresslets_matches_the_exact_solve() {
-    let (lengths, positions, radii) = lattice();
+    let (lengths, positions, radii) = lattice_case(true);
     let sources = [0, 7, 15, 19];
     let columns = |method| {
         let mut fcm = Fcm::new(&rigid(method), ETA, lengths, &radii, THREADS).expect("backend");
