@@ -121,18 +121,7 @@ pub fn reduce_by_held_pillars(
             let Some(blocks) = rpy.pair(y - c, radius, *big) else {
                 return;
             };
-            coupling
-                .fixed_view_mut::<3, 3>(3 * b, 3 * q)
-                .copy_from(&blocks.translation);
-            coupling
-                .fixed_view_mut::<3, 3>(3 * (n + b), 3 * (p + q))
-                .copy_from(&blocks.rotation);
-            coupling
-                .fixed_view_mut::<3, 3>(3 * (n + b), 3 * q)
-                .copy_from(&blocks.coupling);
-            coupling
-                .fixed_view_mut::<3, 3>(3 * b, 3 * (p + q))
-                .copy_from(&blocks.coupling);
+            blocks.place(&mut coupling, [3 * b, 3 * (n + b)], [3 * q, 3 * (p + q)]);
         }
     }
     let mut held = DMatrix::zeros(6 * p, 6 * p);
@@ -145,14 +134,7 @@ pub fn reduce_by_held_pillars(
             let Some(blocks) = rpy.pair(c - other, *big, *small) else {
                 return;
             };
-            held.fixed_view_mut::<3, 3>(3 * q, 3 * s)
-                .copy_from(&blocks.translation);
-            held.fixed_view_mut::<3, 3>(3 * (p + q), 3 * (p + s))
-                .copy_from(&blocks.rotation);
-            held.fixed_view_mut::<3, 3>(3 * (p + q), 3 * s)
-                .copy_from(&blocks.coupling);
-            held.fixed_view_mut::<3, 3>(3 * q, 3 * (p + s))
-                .copy_from(&blocks.coupling);
+            blocks.place(&mut held, [3 * q, 3 * (p + q)], [3 * s, 3 * (p + s)]);
         }
     }
     let Some(cholesky) = held.cholesky() else {

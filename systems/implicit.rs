@@ -238,14 +238,7 @@ fn worm_mobility(
             let Some(blocks) = rpy.pair(positions[p] - positions[q], radius, radius) else {
                 continue;
             };
-            m.fixed_view_mut::<3, 3>(3 * p, 3 * q)
-                .copy_from(&blocks.translation);
-            m.fixed_view_mut::<3, 3>(3 * (n + p), 3 * (n + q))
-                .copy_from(&blocks.rotation);
-            m.fixed_view_mut::<3, 3>(3 * (n + p), 3 * q)
-                .copy_from(&blocks.coupling);
-            m.fixed_view_mut::<3, 3>(3 * p, 3 * (n + q))
-                .copy_from(&blocks.coupling);
+            blocks.place(&mut m, [3 * p, 3 * (n + p)], [3 * q, 3 * (n + q)]);
         }
     }
     let length = positions

@@ -11,7 +11,7 @@
 use crate::Vec3;
 use crate::geometry::separation;
 use crate::mobility::{Loads, Mobility, MobilityError, Motion, check_loads};
-use nalgebra::Matrix3;
+use nalgebra::{DMatrix, Matrix3};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -63,6 +63,22 @@ pub struct PairBlocks {
     pub rotation: Matrix3<f64>,
     /// Omega_i from F_j (V_i from T_j is its transpose at r_ji, i.e. the same matrix).
     pub coupling: Matrix3<f64>,
+}
+
+impl PairBlocks {
+    /// Write the blocks into a mobility matrix: particle i's velocity and angular
+    /// velocity rows start at `rows[0]` and `rows[1]`, particle j's force and torque
+    /// columns at `cols[0]` and `cols[1]`.
+    pub fn place(&self, m: &mut DMatrix<f64>, rows: [usize; 2], cols: [usize; 2]) {
+        m.fixed_view_mut::<3, 3>(rows[0], cols[0])
+            .copy_from(&self.translation);
+        m.fixed_view_mut::<3, 3>(rows[1], cols[1])
+            .copy_from(&self.rotation);
+        m.fixed_view_mut::<3, 3>(rows[1], cols[0])
+            .copy_from(&self.coupling);
+        m.fixed_view_mut::<3, 3>(rows[0], cols[1])
+            .copy_from(&self.coupling);
+    }
 }
 
 /// The cross-product matrix [v]x, with [v]x w = v x w.
