@@ -226,6 +226,21 @@ pub trait Mobility: Send + Sync {
     /// Restore what `warm_state` returned (a state of other particles is ignored).
     fn set_warm_state(&mut self, _state: &WarmState) {}
 
+    /// Hold particles of `held_radii` still inside every later solve whose loads end
+    /// with more particles than these and the last of them of these radii (held
+    /// pillars): the backend finds their forces and torques within the solve itself, so
+    /// that V = Omega = 0 for them costs no further solve. False when the backend cannot;
+    /// the caller then holds them with extra solves.
+    fn hold_in_solve(&mut self, _held_radii: &[f64]) -> bool {
+        false
+    }
+
+    /// The forces and torques the hold added to the held particles (those the loads
+    /// gave them not included) in the last solve, or None when it held none.
+    fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {
+        None
+    }
+
     /// Solve the mobility problem, overwriting `motion` (resized to the particle count).
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError>;
 

@@ -67,6 +67,12 @@ impl Mobility for Watched {
     fn set_warm_state(&mut self, state: &WarmState) {
         self.backend.set_warm_state(state)
     }
+    fn hold_in_solve(&mut self, held_radii: &[f64]) -> bool {
+        self.backend.hold_in_solve(held_radii)
+    }
+    fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {
+        self.backend.held_loads()
+    }
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
         self.workers_seen
             .lock()

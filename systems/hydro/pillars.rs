@@ -1,10 +1,12 @@
 //! Held pillars (MODEL.md section 3, "Pillars held fixed"): every mobility solve of the
 //! moving particles also carries the pillars, whose forces and torques are the unknowns
-//! fixed by V_pillar = 0 and Omega_pillar = 0. Pillars never move, so the pillar-pillar
-//! block M_pp of the grand mobility is built once per run (6P unit-load solves with the
-//! pillars alone) and inverted; each solve then costs two backend solves: one with the
-//! pillars unloaded, which gives their slip V_p = M_pw F, and one with the loads
-//! F_p = -M_pp^{-1} V_p that cancel it. Backends whose pillar block depends on the other
+//! fixed by V_pillar = 0 and Omega_pillar = 0. A backend that can hold them inside its
+//! own solve (`Mobility::hold_in_solve`: FCM, whose pillars are spread in Fourier space)
+//! does so, and a held solve is one backend solve. Otherwise pillars, which never move,
+//! have the pillar-pillar block M_pp of the grand mobility built once per run (6P
+//! unit-load solves with the pillars alone) and inverted; each solve then costs two
+//! backend solves: one with the pillars unloaded, which gives their slip V_p = M_pw F,
+//! and one with the loads F_p = -M_pp^{-1} V_p that cancel it. Backends whose pillar block depends on the other
 //! particles (FCM with stresslets) take further corrections of the same kind until the
 //! slip is below [`SLIP_TOLERANCE`] of the fastest particle's speed, or, for a backend
 //! whose solve is itself accurate only to a tolerance (stresslets), below
@@ -50,6 +52,8 @@ pub struct PillarHold {
     all_forces: Vec<Vec3>,
     all_torques: Vec<Vec3>,
     motion: Motion,
+    /// Whether the backend holds the pillars inside its solves (asked at the first solve).
+    in_solve: Option<bool>,
 }
 
 impl PillarHold {
@@ -67,6 +71,7 @@ impl PillarHold {
             all_forces: Vec::new(),
             all_torques: Vec::new(),
             motion: Motion::default(),
+            in_solve: None,
         }
     }
 
@@ -113,7 +118,12 @@ impl PillarHold {
         loads: &Loads<'_>,
         motion: &mut Motion,
     ) -> Result<usize, MobilityError> {
-        self.ensure_inverse(backend)?;
+        let in_solve = *self
+            .in_solve
+            .get_or_insert_with(|| backend.hold_in_solve(self.pillars.radii()));
+        if !in_solve {
+            self.ensure_inverse(backend)?;
+        }
         let moving = loads.len();
         self.positions.clear();
         self.positions.extend_from_slice(loads.positions);
@@ -123,9 +133,9 @@ impl PillarHold {
         self.all_radii.extend_from_slice(self.pillars.radii());
         let solve_tolerance = backend.solve_tolerance();
         let tolerance = SLIP_TOLERANCE.max(SLIP_PER_SOLVE_TOLERANCE * solve_tolerance);
-        // An exact solve starts from unloaded pillars (the same map every time); an
-        // inexact one from the last solve's loads.
-        if solve_tolerance == 0.0 {
+        // An exact solve, or one that holds the pillars itself, starts from unloaded
+        // pillars (the same map every time); an inexact one from the last solve's loads.
+        if solve_tolerance == 0.0 || in_solve {
             self.forces.fill(Vec3::zeros());
             self.torques.fill(Vec3::zeros());
         }
@@ -145,6 +155,14 @@ impl PillarHold {
             };
             backend.apply(&extended, &mut self.motion)?;
             solves += 1;
+            if let Some((forces, torques)) = backend.held_loads() {
+                for (total, added) in self.forces.iter_mut().zip(forces) {
+                    *total += added;
+                }
+                for (total, added) in self.torques.iter_mut().zip(torques) {
+                    *total += added;
+                }
+            }
             let speed = self.motion.velocities[..moving]
                 .iter()
                 .map(|v| v.norm())
@@ -167,6 +185,7 @@ impl PillarHold {
                     solves,
                 });
             }
+            self.ensure_inverse(backend)?;
             self.correct(moving);
         }
         motion.reset(moving);

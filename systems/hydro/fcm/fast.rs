@@ -436,6 +436,39 @@ impl Corrections {
     }
 }
 
+impl Corrections {
+    /// The correction of receiver `i`'s velocity and angular velocity from the forces and
+    /// torques of every particle (itself included) within the pair's cutoff, computed
+    /// afresh without touching the kept blocks, summed in increasing source index: the
+    /// held particles' motion before their own loads are known (`Fcm`'s held block).
+    #[allow(clippy::too_many_arguments)]
+    pub fn receiver(
+        &self,
+        plan: &FastPlan,
+        eta: f64,
+        lengths: [f64; 3],
+        positions: &[Vec3],
+        radii: &[f64],
+        forces: &[Vec3],
+        torques: &[Vec3],
+        i: usize,
+    ) -> (Vec3, Vec3) {
+        let (mut v, mut w) = (Vec3::zeros(), Vec3::zeros());
+        for j in 0..positions.len() {
+            if forces[j] == Vec3::zeros() && torques[j] == Vec3::zeros() {
+                continue;
+            }
+            let separation = positions[i] - positions[j];
+            let cutoff = self.cutoff(i, j);
+            if let Some(m) = image_sum(plan, eta, lengths, separation, cutoff, radii[i], radii[j]) {
+                v += m.translation * forces[j] + m.translation_from_torque * torques[j];
+                w += m.rotation_from_force * forces[j] + m.rotation * torques[j];
+            }
+        }
+        (v, w)
+    }
+}
+
 /// The correction blocks of a pair at `separation` summed over every periodic image
 /// closer than `cutoff`, or None when no image is.
 fn image_sum(

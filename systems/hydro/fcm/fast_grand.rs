@@ -44,6 +44,48 @@ pub fn grand_correction(plan: &FastPlan, r: Vec3, a_i: f64, a_j: f64, eta: f64) 
 pub struct GrandCorrections {
     receivers: Vec<Vec<(usize, GrandBlock)>>,
     sources: Vec<GrandVector>,
+    /// The radii the pair cutoffs were found for, and the cutoffs.
+    cutoffs: PairCutoffs,
+}
+
+/// `FastPlan::cutoff` (a search of the closed form) of every pair of distinct radii,
+/// found once per set of radii.
+#[derive(Debug, Clone, Default)]
+struct PairCutoffs {
+    radii: Vec<f64>,
+    kind: Vec<usize>,
+    kinds: usize,
+    table: Vec<f64>,
+    widest: f64,
+}
+
+impl PairCutoffs {
+    fn update(&mut self, plan: &FastPlan, radii: &[f64]) {
+        if self.radii == radii {
+            return;
+        }
+        let mut distinct: Vec<f64> = Vec::new();
+        self.kind = radii
+            .iter()
+            .map(|&a| match distinct.iter().position(|&d| d == a) {
+                Some(k) => k,
+                None => {
+                    distinct.push(a);
+                    distinct.len() - 1
+                }
+            })
+            .collect();
+        self.kinds = distinct.len();
+        self.table = (0..self.kinds * self.kinds)
+            .map(|pq| plan.cutoff(distinct[pq / self.kinds], distinct[pq % self.kinds]))
+            .collect();
+        self.widest = self.table.iter().copied().fold(0.0, f64::max);
+        self.radii = radii.to_vec();
+    }
+
+    fn of(&self, i: usize, j: usize) -> f64 {
+        self.table[self.kind[i] * self.kinds + self.kind[j]]
+    }
 }
 
 impl GrandCorrections {
@@ -59,8 +101,9 @@ impl GrandCorrections {
         positions: &[Vec3],
         radii: &[f64],
     ) {
-        let largest = radii.iter().copied().fold(0.0, f64::max);
-        let cells = CellList::of(positions, plan.cutoff(largest, largest), Some(lengths));
+        self.cutoffs.update(plan, radii);
+        let cutoffs = &self.cutoffs;
+        let cells = CellList::of(positions, cutoffs.widest, Some(lengths));
         self.receivers.resize_with(positions.len(), Vec::new);
         self.receivers.par_iter_mut().enumerate().for_each_init(
             Vec::new,
@@ -68,7 +111,7 @@ impl GrandCorrections {
                 blocks.clear();
                 cells.sorted_candidates(positions[i], partners);
                 for &j in partners.iter() {
-                    let cutoff = plan.cutoff(radii[i], radii[j]);
+                    let cutoff = cutoffs.of(i, j);
                     let mut nearest = positions[i] - positions[j];
                     for d in 0..3 {
                         nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
@@ -95,13 +138,25 @@ impl GrandCorrections {
     /// Add the corrections for `sources` (storage axes of `order`) to `moments` (physical
     /// axes).
     pub(super) fn add(&mut self, sources: &[Source], order: AxisOrder, moments: &mut [Moments]) {
+        self.add_rows(sources, order, moments, 0);
+    }
+
+    /// Add the corrections for `sources` to the moments of receivers `first..` only, in
+    /// `moments` (one per receiver from `first` on).
+    pub(super) fn add_rows(
+        &mut self,
+        sources: &[Source],
+        order: AxisOrder,
+        moments: &mut [Moments],
+        first: usize,
+    ) {
         self.sources.clear();
         self.sources
             .extend(sources.iter().map(|s| source_vector(s, order)));
         let vectors = &self.sources;
         moments
             .par_iter_mut()
-            .zip(self.receivers.par_iter())
+            .zip(self.receivers[first..].par_iter())
             .for_each(|(m, blocks)| {
                 let mut sum = GrandVector::zeros();
                 for (j, block) in blocks {

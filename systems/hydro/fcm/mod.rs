@@ -13,6 +13,7 @@
 pub mod fast;
 mod fast_grand;
 mod grid;
+mod held;
 mod kernel;
 mod report;
 mod settings;
@@ -36,7 +37,9 @@ use crate::mobility::{
     check_loads,
 };
 use fast_grand::GrandCorrections;
+use nalgebra::DMatrix;
 use grid::{AxisOrder, Grid};
+use held::HeldBlock;
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
 use rayon::prelude::*;
@@ -228,6 +231,8 @@ pub struct Fcm {
     stats: FcmSolveStats,
     /// Stresslet iterations since `take_solve_stats` last took them.
     pending: SolveStats,
+    /// The particles held still inside each solve (`Mobility::hold_in_solve`), if any.
+    held: Option<HeldBlock>,
 }
 
 /// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
@@ -383,6 +388,7 @@ impl Fcm {
             relaxed_tolerance: None,
             stats: FcmSolveStats::default(),
             pending: SolveStats::default(),
+            held: None,
             grid,
             order,
         };
@@ -574,11 +580,16 @@ impl Fcm {
         check_loads(loads)?;
         self.match_radii(loads.radii)?;
         self.place(loads.positions);
+        self.set_sources(loads);
+        Ok(())
+    }
+
+    /// Set each particle's force and torque source from `loads`.
+    fn set_sources(&mut self, loads: &Loads<'_>) {
         for (p, s) in self.sources.iter_mut().enumerate() {
             *s = Source::force_torque(loads.forces[p].into(), loads.torques[p].into())
                 .to_storage(self.order);
         }
-        Ok(())
     }
 
     /// Wrap positions into the box and evaluate every stencil there.
@@ -622,10 +633,7 @@ impl Fcm {
         let spread = slab_spreader(parts, &self.sources, &self.grid);
         let spread_spectral = plane_spreader(parts, &self.sources, &self.grid);
         let read_spectral = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
-            // The projection already divided by N, so the plane holds the coefficients
-            // of u(x) = sum_k u_k exp(i k x); planes 0 < kz < nz/2 stand for -kz too.
-            let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
-            let weight = if own_conjugate { 1.0 } else { 2.0 };
+            let weight = plane_weight(kz, nz);
             let local = kz % planes_per_block;
             for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
                 acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
@@ -640,14 +648,87 @@ impl Fcm {
                     spread::interpolate_slab(slab, ny, nz, t, stencil, dv, &mut acc.columns);
             }
         };
-        self.solver.solve(
-            &spread,
-            &spread_spectral,
-            &read_spectral,
-            &mut self.plane_partials,
-            &read,
-            &mut self.slab_partials,
-        );
+        let nzc = self.grid.half_modes();
+        match self.held.as_mut().filter(|held| held.active) {
+            None => self.solver.solve(
+                &spread,
+                &spread_spectral,
+                &read_spectral,
+                &mut self.plane_partials,
+                &read,
+                &mut self.slab_partials,
+            ),
+            Some(held) => {
+                let deferred = held.planes.min(nzc);
+                self.solver.begin_deferred(
+                    &spread,
+                    &spread_spectral,
+                    &read_spectral,
+                    &mut self.plane_partials,
+                    deferred,
+                );
+                for (h, &f) in held.fourier.iter().enumerate() {
+                    let m = fourier_sum(&self.plane_partials, parts, f, planes_per_block, nzc)
+                        .to_physical(self.order);
+                    held.velocities[h] = Vec3::from(m.velocity);
+                    held.angular_velocities[h] = Vec3::from(m.angular_velocity());
+                }
+                add_held_corrections(
+                    held,
+                    &self.sources,
+                    self.order,
+                    self.fast.as_ref(),
+                    self.grand.as_mut(),
+                    &parts.corrections,
+                    self.viscosity,
+                    self.order.to_physical(self.grid.lengths),
+                    &parts.radii,
+                );
+                held.cancel(self.order);
+                let held = &*held;
+                let inverse_volume = 1.0 / dv;
+                let spread_held = |kz: usize, planes: &mut [Complex64]| {
+                    for (h, &f) in held.fourier.iter().enumerate() {
+                        let stencil = &parts.fourier_stencils[f];
+                        spread::spread_plane(
+                            planes,
+                            nx,
+                            ny,
+                            kz,
+                            stencil,
+                            &held.sources[h],
+                            inverse_volume,
+                        );
+                    }
+                };
+                let read_held = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
+                    let weight = plane_weight(kz, nz);
+                    let local = kz % planes_per_block;
+                    for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
+                        acc[local * nf + f] +=
+                            spread::read_plane(planes, nx, ny, kz, stencil, weight);
+                    }
+                };
+                self.solver.finish_deferred(
+                    &spread_held,
+                    &read_held,
+                    &mut self.plane_partials,
+                    deferred,
+                );
+                self.solver.finish(&read, &mut self.slab_partials);
+                // The spreaders borrow the sources; the hold's loads join them now.
+                drop((spread, spread_spectral));
+                for (h, source) in held.sources.iter().enumerate() {
+                    let target = &mut self.sources[held.first + h];
+                    for c in 0..3 {
+                        target.force[c] += source.force[c];
+                        for d in 0..3 {
+                            target.dipole[c][d] += source.dipole[c][d];
+                        }
+                    }
+                }
+            }
+        }
         // Sum each particle's partial moments in a fixed order (window order, plane order).
         let slab_partials = &self.slab_partials;
         self.grid_moments
@@ -664,15 +745,11 @@ impl Fcm {
                 }
             });
         let plane_partials = &self.plane_partials;
-        let nzc = self.grid.half_modes();
         self.fourier_moments
             .par_iter_mut()
             .enumerate()
             .for_each(|(f, m)| {
-                *m = Moments::default();
-                for kz in 0..parts.fourier_stencils[f].axes[2].modes.len().min(nzc) {
-                    *m += plane_partials[kz / planes_per_block][(kz % planes_per_block) * nf + f];
-                }
+                *m = fourier_sum(plane_partials, parts, f, planes_per_block, nzc);
             });
         for (p, route) in parts.routes.iter().enumerate() {
             self.moments[p] = match *route {
@@ -685,6 +762,96 @@ impl Fcm {
             grand.add(&self.sources, self.order, &mut self.moments);
         }
         self.stats.stokes_solves += 1;
+    }
+
+    /// Hold the held particles in this call's solves when the loads end with them,
+    /// building G_hh^{-1} first when they are new or moved (see `held`).
+    fn begin_hold(&mut self, loads: &Loads<'_>) -> Result<(), MobilityError> {
+        let Some(held) = &mut self.held else {
+            return Ok(());
+        };
+        if !held.matches(loads.radii) {
+            return Ok(());
+        }
+        held.first = loads.len() - held.len();
+        held.fourier.clear();
+        for route in &self.particles.routes[held.first..] {
+            match *route {
+                Route::Fourier(f) => held.fourier.push(f),
+                Route::Grid(_) => return Ok(()),
+            }
+        }
+        held.all_positions.clear();
+        held.all_positions.extend_from_slice(loads.positions);
+        if !held.built_for(&loads.positions[held.first..]) {
+            self.build_held_block(loads)?;
+        }
+        if let Some(held) = &mut self.held {
+            held.active = true;
+        }
+        Ok(())
+    }
+
+    /// G_hh from 6H unit solves of the held particles (one Stokes solve each, with the
+    /// fast split's corrections), inverted; the sources of `loads` are set again after.
+    fn build_held_block(&mut self, loads: &Loads<'_>) -> Result<(), MobilityError> {
+        let Some(held) = &self.held else {
+            return Ok(());
+        };
+        let (count, first) = (held.len(), held.first);
+        let stokes_solves = self.stats.stokes_solves;
+        let lengths = self.order.to_physical(self.grid.lengths);
+        let mut block = DMatrix::zeros(6 * count, 6 * count);
+        let mut forces = vec![Vec3::zeros(); loads.len()];
+        let mut torques = vec![Vec3::zeros(); loads.len()];
+        for k in 0..6 * count {
+            let h = (k % (3 * count)) / 3;
+            let mut unit = Vec3::zeros();
+            unit[k % 3] = 1.0;
+            let (force, torque) = if k < 3 * count {
+                (unit, Vec3::zeros())
+            } else {
+                (Vec3::zeros(), unit)
+            };
+            self.sources.fill(Source::default());
+            self.sources[first + h] =
+                Source::force_torque(force.into(), torque.into()).to_storage(self.order);
+            self.solve_sources();
+            forces[first + h] = force;
+            torques[first + h] = torque;
+            for g in 0..count {
+                let m = &self.moments[first + g];
+                let (mut v, mut w) = (Vec3::from(m.velocity), Vec3::from(m.angular_velocity()));
+                if let (Some(plan), None) = (&self.fast, &self.grand) {
+                    let (dv, dw) = self.particles.corrections.receiver(
+                        plan,
+                        self.viscosity,
+                        lengths,
+                        loads.positions,
+                        loads.radii,
+                        &forces,
+                        &torques,
+                        first + g,
+                    );
+                    v += dv;
+                    w += dw;
+                }
+                for i in 0..3 {
+                    block[(3 * g + i, k)] = v[i];
+                    block[(3 * (count + g) + i, k)] = w[i];
+                }
+            }
+            forces[first + h] = Vec3::zeros();
+            torques[first + h] = Vec3::zeros();
+        }
+        self.stats.stokes_solves = stokes_solves;
+        self.set_sources(loads);
+        let held = self.held.as_mut().expect("held block checked above");
+        if held.set_block(block, &loads.positions[first..]) {
+            Ok(())
+        } else {
+            Err(MobilityError::PillarMobility { backend: "Fcm" })
+        }
     }
 
     /// Add the stresslets of the last solve to the sources (the flow field and the warm
@@ -739,6 +906,12 @@ impl Fcm {
                 let m = &self.moments[p];
                 motion.velocities[p] += Vec3::from(m.velocity) * alpha;
                 motion.angular_velocities[p] += Vec3::from(m.angular_velocity()) * alpha;
+            }
+            if let Some(held) = self.held.as_mut().filter(|held| held.active) {
+                for h in 0..held.len() {
+                    held.forces[h] += held.solve_forces[h] * alpha;
+                    held.torques[h] += held.solve_torques[h] * alpha;
+                }
             }
         }
         self.stats.stresslet_iterations = self.cg.iterations();
@@ -920,7 +1093,44 @@ impl Mobility for Fcm {
         Some(Fcm::flow_field(self, loads, plane_z))
     }
 
+    fn hold_in_solve(&mut self, held_radii: &[f64]) -> bool {
+        if held_radii.is_empty() {
+            return false;
+        }
+        let cut = cutoff_in_sigmas(truncation(&self.settings, self.fast.as_ref()));
+        let mut planes = 0;
+        for &a in held_radii {
+            let sigmas = envelope_widths(self.fast.as_ref(), a);
+            match StencilPlan::new(&self.grid, &self.settings, cut, sigmas).fourier_modes {
+                Some(modes) => planes = planes.max(modes[2] + 1),
+                None => return false,
+            }
+        }
+        self.held = Some(HeldBlock::new(held_radii, planes));
+        true
+    }
+
+    fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {
+        self.held
+            .as_ref()
+            .filter(|held| held.held_last)
+            .map(|held| (&held.forces[..], &held.torques[..]))
+    }
+
     fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
+        let result = self.held_apply(loads, motion);
+        if let Some(held) = &mut self.held {
+            held.held_last = held.active && result.is_ok();
+            held.active = false;
+        }
+        result
+    }
+}
+
+impl Fcm {
+    /// `Mobility::apply`, with the held particles (if any, and if the loads end with
+    /// them) held inside every Stokes solve.
+    fn held_apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
         self.stats = FcmSolveStats {
             stresslet_converged: true,
             ..FcmSolveStats::default()
@@ -930,6 +1140,7 @@ impl Mobility for Fcm {
             let lengths = self.order.to_physical(self.grid.lengths);
             grand.rebuild(plan, self.viscosity, lengths, loads.positions, loads.radii);
         }
+        self.begin_hold(loads)?;
         let warm =
             self.settings.stresslets && self.settings.stresslet_warm_start && self.cg_has_solution;
         if warm {
@@ -941,13 +1152,40 @@ impl Mobility for Fcm {
             motion.velocities[p] = Vec3::from(m.velocity);
             motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
         }
+        let mut held = self.held.as_mut().filter(|held| held.active);
+        if let Some(held) = held.as_mut() {
+            held.forces.copy_from_slice(&held.solve_forces);
+            held.torques.copy_from_slice(&held.solve_torques);
+        }
         // Without stresslets the fast split corrects the motion; with them `solve_sources`
         // already corrected every moment.
         if let (Some(plan), None) = (&self.fast, &self.grand) {
             let lengths = self.order.to_physical(self.grid.lengths);
-            self.particles
-                .corrections
-                .add(plan, self.viscosity, lengths, loads, motion);
+            match held {
+                None => self
+                    .particles
+                    .corrections
+                    .add(plan, self.viscosity, lengths, loads, motion),
+                Some(held) => {
+                    // The held particles' loads are the given ones plus the hold's.
+                    held.all_forces.clear();
+                    held.all_forces.extend_from_slice(loads.forces);
+                    held.all_torques.clear();
+                    held.all_torques.extend_from_slice(loads.torques);
+                    for h in 0..held.len() {
+                        held.all_forces[held.first + h] += held.forces[h];
+                        held.all_torques[held.first + h] += held.torques[h];
+                    }
+                    let total = Loads {
+                        forces: &held.all_forces,
+                        torques: &held.all_torques,
+                        ..*loads
+                    };
+                    self.particles
+                        .corrections
+                        .add(plan, self.viscosity, lengths, &total, motion);
+                }
+            }
         }
         if self.settings.stresslets {
             self.solve_stresslets(motion, warm);
@@ -1017,6 +1255,83 @@ fn plane_spreader<'a>(
                 &sources[parts.fourier_members[f]],
                 inverse_volume,
             );
+        }
+    }
+}
+
+/// The weight of kz-plane `kz` in a read of the half spectrum: the projection already
+/// divided by N, so the plane holds the coefficients of u(x) = sum_k u_k exp(i k x), and
+/// planes 0 < kz < nz/2 stand for -kz too.
+fn plane_weight(kz: usize, nz: usize) -> f64 {
+    let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
+    if own_conjugate { 1.0 } else { 2.0 }
+}
+
+/// The moments of Fourier-space particle `f` (storage axes): its partial moments summed
+/// in plane order.
+fn fourier_sum(
+    plane_partials: &[Vec<Moments>],
+    parts: &Particles,
+    f: usize,
+    planes_per_block: usize,
+    half_modes: usize,
+) -> Moments {
+    let nf = parts.fourier_members.len();
+    let mut m = Moments::default();
+    for kz in 0..parts.fourier_stencils[f].axes[2].modes.len().min(half_modes) {
+        m += plane_partials[kz / planes_per_block][(kz % planes_per_block) * nf + f];
+    }
+    m
+}
+
+/// Add the fast split's near-field corrections from `sources` to the held particles'
+/// motion in `held` (nothing for the exact solve).
+#[allow(clippy::too_many_arguments)]
+fn add_held_corrections(
+    held: &mut HeldBlock,
+    sources: &[Source],
+    order: AxisOrder,
+    fast: Option<&FastPlan>,
+    grand: Option<&mut GrandCorrections>,
+    corrections: &fast::Corrections,
+    viscosity: f64,
+    lengths: [f64; 3],
+    radii: &[f64],
+) {
+    let Some(plan) = fast else {
+        return;
+    };
+    match grand {
+        Some(grand) => {
+            held.row_moments.fill(Moments::default());
+            grand.add_rows(sources, order, &mut held.row_moments, held.first);
+            for (h, m) in held.row_moments.iter().enumerate() {
+                held.velocities[h] += Vec3::from(m.velocity);
+                held.angular_velocities[h] += Vec3::from(m.angular_velocity());
+            }
+        }
+        None => {
+            held.all_forces.clear();
+            held.all_torques.clear();
+            for source in sources {
+                let (force, torque) = held::force_and_torque(source, order);
+                held.all_forces.push(force);
+                held.all_torques.push(torque);
+            }
+            for h in 0..held.len() {
+                let (v, w) = corrections.receiver(
+                    plan,
+                    viscosity,
+                    lengths,
+                    &held.all_positions,
+                    radii,
+                    &held.all_forces,
+                    &held.all_torques,
+                    held.first + h,
+                );
+                held.velocities[h] += v;
+                held.angular_velocities[h] += w;
+            }
         }
     }
 }

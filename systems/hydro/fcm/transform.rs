@@ -257,7 +257,89 @@ impl SpectralStokes {
         OS: Send,
     {
         self.forward_slabs(spread);
-        self.plane_pass(spread_spectral, read_spectral, plane_out);
+        self.plane_pass(spread_spectral, read_spectral, plane_out, 0);
+        self.inverse_slabs(read, slab_out);
+    }
+
+    /// The first part of a Stokes solve with held particles (see `Fcm`'s held block):
+    /// the slab pass and the plane pass of `solve`, except that the first `deferred`
+    /// kz-planes stop after their Fourier-space reads, projected but not transformed
+    /// back, so that sources computed from those reads can still be added by
+    /// `finish_deferred` before `finish`.
+    pub fn begin_deferred<SP, PS, PR, OP>(
+        &mut self,
+        spread: &SP,
+        spread_spectral: &PS,
+        read_spectral: &PR,
+        plane_out: &mut [OP],
+        deferred: usize,
+    ) where
+        SP: Fn(usize, &mut [f64]) + Sync,
+        PS: Fn(usize, &mut [Complex64]) + Sync,
+        PR: Fn(usize, &[Complex64], &mut OP) + Sync,
+        OP: Send,
+    {
+        self.forward_slabs(spread);
+        self.plane_pass(spread_spectral, read_spectral, plane_out, deferred);
+    }
+
+    /// Add further Fourier-space sources to the first `deferred` kz-planes left by
+    /// `begin_deferred`: `spread_more(kz, planes)` fills a zeroed plane, which is projected,
+    /// read by `read_more(kz, planes, out)` (the velocity of the added sources alone: the
+    /// reader adds to what the first reads left) and added to the stored plane, which is
+    /// then transformed back along x and y.
+    pub fn finish_deferred<PS, PR, OP>(
+        &mut self,
+        spread_more: &PS,
+        read_more: &PR,
+        plane_out: &mut [OP],
+        deferred: usize,
+    ) where
+        PS: Fn(usize, &mut [Complex64]) + Sync,
+        PR: Fn(usize, &[Complex64], &mut OP) + Sync,
+        OP: Send,
+    {
+        let [nx, ny, _] = self.grid.cells;
+        let plane_len = self.components * nx * ny;
+        let (ifft_x, ifft_y) = (&self.ifft_x, &self.ifft_y);
+        let projection = &self.projection;
+        let per_block = self.planes_per_block;
+        self.plane_store
+            .par_chunks_mut(per_block * plane_len)
+            .zip(self.plane_work.par_iter_mut())
+            .zip(plane_out.par_iter_mut())
+            .enumerate()
+            .for_each(|(block, ((chunk, work), acc))| {
+                for (local, stored) in chunk.chunks_mut(plane_len).enumerate() {
+                    let kz = block * per_block + local;
+                    if kz >= deferred {
+                        break;
+                    }
+                    work.planes.fill(ZERO);
+                    spread_more(kz, &mut work.planes);
+                    if let Some(projection) = projection {
+                        projection.apply(kz, &mut work.planes);
+                    }
+                    read_more(kz, &work.planes, acc);
+                    for (plane, first) in work.planes.iter_mut().zip(stored.iter()) {
+                        *plane += first;
+                    }
+                    for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
+                        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
+                        ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
+                        transpose(plane, dst, ny, nx);
+                        ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
+                    }
+                }
+            });
+    }
+
+    /// The slab pass back that ends a solve begun by `begin_deferred`.
+    pub fn finish<SR, OS>(&mut self, read: &SR, slab_out: &mut [OS])
+    where
+        SR: Fn(usize, &[f64], &mut OS) + Sync,
+        OS: Send,
+    {
         self.inverse_slabs(read, slab_out);
     }
 
@@ -292,9 +374,15 @@ impl SpectralStokes {
     }
 
     /// Plane pass: gather a kz-plane, FFT along x, Fourier-space sources, projection,
-    /// Fourier-space reads, inverse FFT along x, store.
-    fn plane_pass<PS, PR, OP>(&mut self, spread_spectral: &PS, read_spectral: &PR, out: &mut [OP])
-    where
+    /// Fourier-space reads, inverse FFT along x, store. The first `deferred` planes are
+    /// stored after the reads, [c][ky][kx], for `finish_deferred`.
+    fn plane_pass<PS, PR, OP>(
+        &mut self,
+        spread_spectral: &PS,
+        read_spectral: &PR,
+        out: &mut [OP],
+        deferred: usize,
+    ) where
         PS: Fn(usize, &mut [Complex64]) + Sync,
         PR: Fn(usize, &[Complex64], &mut OP) + Sync,
         OP: Send,
@@ -338,6 +426,10 @@ impl SpectralStokes {
                         projection.apply(kz, &mut work.planes);
                     }
                     read_spectral(kz, &work.planes, acc);
+                    if kz < deferred {
+                        stored.copy_from_slice(&work.planes);
+                        continue;
+                    }
                     for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
                         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
                         ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
