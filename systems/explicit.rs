@@ -37,7 +37,10 @@ pub fn start_explicit_solve(
     let drag = LocalDrag::new(fluid.viscosity);
     let dt_weight = weight * clock.step_dt();
     let broyden = match config.initial_jacobian {
-        InitialJacobianSpec::LocalDrag | InitialJacobianSpec::Rpy | InitialJacobianSpec::Auto => {
+        InitialJacobianSpec::LocalDrag
+        | InitialJacobianSpec::Rpy
+        | InitialJacobianSpec::RigidFcm
+        | InitialJacobianSpec::Auto => {
             let blocks = arrays
                 .worms
                 .iter()

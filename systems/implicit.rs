@@ -36,6 +36,7 @@ use crate::systems::hydro::local::LocalDrag;
 use crate::systems::hydro::rpy::Rpy;
 use crate::systems::inexact::{ERROR_PER_TOLERANCE, InnerAccuracy};
 use crate::systems::integrate::{rotate, velocity_weights};
+use crate::systems::rigid_model::rigid_bead_mobility;
 use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
@@ -232,13 +233,21 @@ fn worm_mobility(
     if kind == InitialJacobianSpec::LocalDrag {
         return m;
     }
-    let rpy = Rpy::new(viscosity);
-    for p in 0..n {
-        for q in (0..n).filter(|&q| q != p) {
-            let Some(blocks) = rpy.pair(positions[p] - positions[q], radius, radius) else {
-                continue;
-            };
-            blocks.place(&mut m, [3 * p, 3 * (n + p)], [3 * q, 3 * (n + q)]);
+    let rigid = (kind == InitialJacobianSpec::RigidFcm)
+        .then(|| rigid_bead_mobility(positions, radius, viscosity))
+        .flatten();
+    match rigid {
+        Some(rigid) => m = rigid,
+        None => {
+            let rpy = Rpy::new(viscosity);
+            for p in 0..n {
+                for q in (0..n).filter(|&q| q != p) {
+                    let Some(blocks) = rpy.pair(positions[p] - positions[q], radius, radius) else {
+                        continue;
+                    };
+                    blocks.place(&mut m, [3 * p, 3 * (n + p)], [3 * q, 3 * (n + q)]);
+                }
+            }
         }
     }
     let length = positions

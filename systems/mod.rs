@@ -2,8 +2,9 @@
 //! order they run: gathering the components (`prepare`), the passive spheres' constant
 //! loads, elastic moments and drive, steric barrier, the inextensibility constraints
 //! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`, and
-//! the held pillars' part of the implicit Jacobian model in `held_model` and the
-//! inner-solve accuracy of its early iterates in `inexact`),
+//! the held pillars' and rigid beads' parts of the implicit Jacobian model in
+//! `held_model` and `rigid_model`, and the inner-solve accuracy of its early iterates
+//! in `inexact`),
 //! the hydrodynamics backends, the time integrator and `commit`.
 
 pub mod barrier;
@@ -19,5 +20,6 @@ pub mod implicit;
 pub mod inexact;
 pub mod integrate;
 pub mod prepare;
+pub mod rigid_model;
 pub mod solve;
 pub mod spheres;

@@ -510,6 +510,10 @@ pub enum InitialJacobianSpec {
     /// interactions included, other worms and pillars left out), one block per worm.
     /// Explicit schemes use `LocalDrag` in its place.
     Rpy,
+    /// As `Rpy`, with each worm's beads rigid: their unbounded FCM mobility with the
+    /// stresslets among them eliminated (the default of `Fcm` with stresslets). Explicit
+    /// schemes use `LocalDrag` in its place.
+    RigidFcm,
     /// The linearisation under isotropic self-drag, one block per worm.
     LocalDrag,
     /// A scaled identity (the plain secant method; explicit schemes only, for comparisons).

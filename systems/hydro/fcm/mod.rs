@@ -36,12 +36,13 @@ use crate::mobility::{
     FlowField, Loads, MemoryEstimate, Mobility, MobilityError, Motion, SolveStats, WarmState,
     check_loads,
 };
+use crate::scene::schema::InitialJacobianSpec;
 use fast_grand::GrandCorrections;
-use nalgebra::DMatrix;
 use grid::{AxisOrder, Grid};
 use held::HeldBlock;
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
+use nalgebra::DMatrix;
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
 use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
@@ -1037,6 +1038,15 @@ impl Mobility for Fcm {
         "Fcm"
     }
 
+    /// Rigid beads in the model when the solve makes them rigid (stresslets).
+    fn default_jacobian_model(&self) -> InitialJacobianSpec {
+        if self.settings.stresslets {
+            InitialJacobianSpec::RigidFcm
+        } else {
+            InitialJacobianSpec::Rpy
+        }
+    }
+
     /// Each step's positions change the grid mobility enough that a fresh Jacobian pays.
     fn default_jacobian_reuse_steps(&self) -> usize {
         1
@@ -1162,10 +1172,11 @@ impl Fcm {
         if let (Some(plan), None) = (&self.fast, &self.grand) {
             let lengths = self.order.to_physical(self.grid.lengths);
             match held {
-                None => self
-                    .particles
-                    .corrections
-                    .add(plan, self.viscosity, lengths, loads, motion),
+                None => {
+                    self.particles
+                        .corrections
+                        .add(plan, self.viscosity, lengths, loads, motion)
+                }
                 Some(held) => {
                     // The held particles' loads are the given ones plus the hold's.
                     held.all_forces.clear();
@@ -1263,7 +1274,7 @@ fn plane_spreader<'a>(
 /// divided by N, so the plane holds the coefficients of u(x) = sum_k u_k exp(i k x), and
 /// planes 0 < kz < nz/2 stand for -kz too.
 fn plane_weight(kz: usize, nz: usize) -> f64 {
-    let own_conjugate = kz == 0 || (nz % 2 == 0 && kz == nz / 2);
+    let own_conjugate = kz == 0 || (nz.is_multiple_of(2) && kz == nz / 2);
     if own_conjugate { 1.0 } else { 2.0 }
 }
 
@@ -1278,7 +1289,11 @@ fn fourier_sum(
 ) -> Moments {
     let nf = parts.fourier_members.len();
     let mut m = Moments::default();
-    for kz in 0..parts.fourier_stencils[f].axes[2].modes.len().min(half_modes) {
+    for kz in 0..parts.fourier_stencils[f].axes[2]
+        .modes
+        .len()
+        .min(half_modes)
+    {
         m += plane_partials[kz / planes_per_block][(kz % planes_per_block) * nf + f];
     }
     m
