@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # The free swimmer with FCM: the runs behind the tables of docs/fcm.md ("The free
 # swimmer") and BENCHMARKS.md ("Mobility solves per period"). Each run prints its summary;
-# variants of the lattice-box scene are made with sed into $WORK.
+# variants of the lattice-box scene are made with sed into $WORK. The scenes hold the
+# seed's full model; the box study is of FCM without stresslets, set on the command line.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
 WORK=${WORK:-target/fcm_free_swimmer}
 mkdir -p "$WORK"
-run() { echo "== $1"; ./target/release/wormsim run "$2" --out "$WORK/$1" --overwrite; }
+run() { echo "== $1"; ./target/release/wormsim run "$2" --out "$WORK/$1" --overwrite --set 'hydrodynamics=Fcm(())'; }
+full() { echo "== $1"; ./target/release/wormsim run "$2" --out "$WORK/$1" --overwrite "${@:3}"; }
 lattice=scenes/fcm/free_swimmer_lattice_box.ron
 variant() { sed "$2" "$lattice" > "$WORK/$1.ron"; echo "$WORK/$1.ron"; }
 
@@ -17,7 +19,8 @@ run lattice_bdf2_1200 "$(variant lattice_bdf2_1200 's/StepsPerPeriod(300)/StepsP
 run lattice_ab2_4000 "$(variant lattice_ab2_4000 's/scheme: Bdf2/scheme: Ab2/; s/StepsPerPeriod(300), duration: Periods(2.0)/StepsPerPeriod(4000), duration: Periods(0.05)/')"
 run box_1.5L scenes/fcm/free_swimmer_box_1.5L.ron
 run box_2L scenes/fcm/free_swimmer_box_2L.ron
-run unbounded scenes/fcm/free_swimmer_unbounded.ron
-# Stresslets cost about 15 solves a solve: one period, compared with the first period of
-# lattice_bdf2_300 (read from its worms/ table).
-run lattice_bdf2_300_stresslets_1period "$(variant lattice_stresslets 's/Fcm(())/Fcm((stresslets: true))/; s/Periods(2.0)/Periods(1.0)/')"
+full unbounded scenes/fcm/free_swimmer_unbounded.ron
+# The seed's full model as the scene holds it (fast split), 3 periods, and the exact solve
+# of the same model.
+full lattice_full_fast "$lattice" --set 'time.duration=Periods(3.0)'
+full lattice_full_exact "$lattice" --set 'time.duration=Periods(3.0)' --set 'hydrodynamics=Fcm((stresslets: true))'

@@ -30,7 +30,12 @@ fn validate_passes_every_case() {
 
 #[test]
 fn check_reports_the_fcm_grid_of_the_lattice_box() {
-    let (code, text) = wormsim(&["check", "scenes/fcm/free_swimmer_lattice_box.ron"]);
+    let (code, text) = wormsim(&[
+        "check",
+        "scenes/fcm/free_swimmer_lattice_box.ron",
+        "--set",
+        "hydrodynamics=Fcm(())",
+    ]);
     assert_eq!(code, 0, "{text}");
     // dx <= (2/3) sigma_X(a) = 0.3032 a: 46.53 / 0.3032 = 153.5 -> 160 and
     // 12.1472 / 0.3032 = 40.1 -> 45 (the next 2^i 3^j 5^k).

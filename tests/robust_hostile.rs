@@ -79,8 +79,8 @@ const CASES: &[Case] = &[
     Case { name: "analyze: an unfinished run", fixture: Fixture::Stopped, tamper: nothing, args: &["analyze", "RUN"], code: 0, says: &["note: run . is unfinished"], then: analysis_says_unfinished },
     Case { name: "render: a worms part deleted", fixture: Fixture::Finished, tamper: |r| remove(r, "worms", 5), args: &["render", "RUN"], code: 2, says: &["50 frame(s) missing"], then: nothing },
     // numbers in range before anything is built
-    Case { name: "FCM in a 10000^3 box (the report's)", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(10000.0, 10000.0, 10000.0)"], code: 2, says: &["hydrodynamics: not built", "the run needs about"], then: nothing },
-    Case { name: "FCM grid whose size overflows", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(1e6, 1e6, 1e6)"], code: 2, says: &["hydrodynamics: not built", "the run needs about"], then: nothing },
+    Case { name: "FCM in a 10000^3 box (the report's)", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(10000.0, 10000.0, 10000.0)", "--set", "hydrodynamics=Fcm(())"], code: 2, says: &["hydrodynamics: not built", "the run needs about"], then: nothing },
+    Case { name: "FCM grid whose size overflows", fixture: Fixture::None, tamper: nothing, args: &["check", "FCM", "--set", "periodic_box=(1e6, 1e6, 1e6)", "--set", "hydrodynamics=Fcm(())"], code: 2, says: &["hydrodynamics: not built", "the run needs about"], then: nothing },
     Case { name: "FCM grid of a 1e300 box: run", fixture: Fixture::None, tamper: nothing, args: &["run", "FCM", "--out", "RUN", "--set", "periodic_box=(1e300, 1e300, 1e300)"], code: 2, says: &["periodic_box[0] = 1e300: must be at most 1e6 times the smallest particle radius (1)"], then: nothing },
     Case { name: "threads beyond the cap: run", fixture: Fixture::None, tamper: nothing, args: &["run", "SCENE", "--out", "RUN", "--threads", "99999999999"], code: 2, says: &["--threads = 99999999999: must be between 1 and"], then: nothing },
     Case { name: "threads beyond the cap: resume", fixture: Fixture::Stopped, tamper: nothing, args: &["resume", "RUN", "--threads", "99999999999"], code: 2, says: &["--threads = 99999999999"], then: nothing },
@@ -157,6 +157,8 @@ fn substitute(arg: &str, run_dir: &Path) -> OsString {
         "RUN" => run_dir.into(),
         "OTHER" => finished().1.into(),
         "SCENE" => manifest_path("scenes/free_swimmer.ron").into(),
+        // The exact grid is what these cases size (the scene's own fast split sizes its
+        // coarse grid from the bead, not the box).
         "FCM" => manifest_path("scenes/fcm/free_swimmer_box_1.5L.ron").into(),
         other => other.into(),
     }

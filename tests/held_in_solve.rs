@@ -1,0 +1,169 @@
+//! FCM holding the pillars inside each Stokes solve (docs/fcm.md section 2, "Held pillars
+//! inside each Stokes solve"): one backend solve per held solve, the pillars still to
+//! round-off, and the same motion and holding loads as the two-solve correction of
+//! `PillarHold` that other backends use, for the exact and the fast solve, with and
+//! without stresslets.
+
+use wormsim::Vec3;
+use wormsim::arrays::PillarView;
+use wormsim::mobility::{Loads, Mobility, MobilityError, Motion, WarmState};
+use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
+use wormsim::systems::hydro::pillars::PillarHold;
+
+/// The same FCM with the in-solve hold refused, so `PillarHold` corrects with extra solves.
+struct TwoSolves(Fcm);
+
+impl Mobility for TwoSolves {
+    fn name(&self) -> &'static str {
+        "Fcm"
+    }
+    fn solve_tolerance(&self) -> f64 {
+        self.0.solve_tolerance()
+    }
+    fn warm_state(&self) -> Option<WarmState> {
+        self.0.warm_state()
+    }
+    fn set_warm_state(&mut self, state: &WarmState) {
+        self.0.set_warm_state(state)
+    }
+    fn apply(&mut self, loads: &Loads<'_>, motion: &mut Motion) -> Result<(), MobilityError> {
+        self.0.apply(loads, motion)
+    }
+}
+
+/// Part of the paper's lattice box: two pillars of R = 5.841 and a six-bead chain
+/// passing between them, with forces and torques of every direction.
+const BOX: [f64; 3] = [46.53, 46.53, 12.14928];
+
+fn pillars() -> PillarView {
+    PillarView::new(
+        vec![Vec3::new(15.51, 15.51, 6.0), Vec3::new(31.02, 15.51, 6.0)],
+        vec![5.841, 5.841],
+    )
+}
+
+fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
+    let positions = (0..6)
+        .map(|k| Vec3::new(17.0 + 2.2 * k as f64, 23.3 + 0.3 * k as f64, 6.0))
+        .collect();
+    let forces = (0..6)
+        .map(|k| {
+            let k = k as f64;
+            Vec3::new((0.7 * k).sin(), (1.3 * k).cos(), 0.4 - 0.1 * k)
+        })
+        .collect();
+    let torques = (0..6)
+        .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
+        .collect();
+    (positions, forces, torques)
+}
+
+fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
+    let settings = FcmSettings {
+        method,
+        stresslets,
+        // A tight stresslet solve, so the two holds differ by the hold alone.
+        stresslet_tolerance: Some(1e-11),
+        stresslet_warm_start: false,
+        ..FcmSettings::default()
+    };
+    let mut radii = vec![1.0; 6];
+    radii.extend_from_slice(pillars().radii());
+    Fcm::new(&settings, 1.0, BOX, &radii, 2).expect("FCM builds")
+}
+
+struct Held {
+    motion: Motion,
+    solves: usize,
+    slip: f64,
+    forces: Vec<Vec3>,
+    torques: Vec<Vec3>,
+}
+
+fn hold(backend: &mut dyn Mobility) -> Held {
+    let (positions, forces, torques) = beads();
+    let radii = vec![1.0; positions.len()];
+    let loads = Loads {
+        positions: &positions,
+        radii: &radii,
+        forces: &forces,
+        torques: &torques,
+    };
+    let mut hold = PillarHold::new(pillars());
+    let mut motion = Motion::default();
+    let solves = hold.solve(backend, &loads, &mut motion).expect("held solve");
+    Held {
+        motion,
+        solves,
+        slip: hold.relative_slip,
+        forces: hold.forces.clone(),
+        torques: hold.torques.clone(),
+    }
+}
+
+fn largest(vectors: &[Vec3]) -> f64 {
+    vectors.iter().map(|v| v.norm()).fold(0.0, f64::max)
+}
+
+fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max)
+}
+
+fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
+    let label = format!("{method:?}, stresslets {stresslets}");
+    let mut own = backend(method, stresslets);
+    assert!(
+        own.hold_in_solve(pillars().radii()),
+        "{label}: pillars of R = 5.841 are spread in Fourier space"
+    );
+    // A fresh backend: `PillarHold` asks it itself.
+    let inside = hold(&mut backend(method, stresslets));
+    let outside = hold(&mut TwoSolves(backend(method, stresslets)));
+    assert_eq!(inside.solves, 1, "{label}: one backend solve");
+    assert!(outside.solves >= 2, "{label}: the correction takes {}", outside.solves);
+    assert!(inside.slip < 1e-12, "{label}: slip {:e}", inside.slip);
+    let speed = largest(&outside.motion.velocities);
+    let dv = largest_difference(&inside.motion.velocities, &outside.motion.velocities);
+    let dw = largest_difference(
+        &inside.motion.angular_velocities,
+        &outside.motion.angular_velocities,
+    );
+    assert!(dv <= agreement * speed, "{label}: velocities differ by {dv:e} of {speed:e}");
+    assert!(
+        dw <= agreement * largest(&outside.motion.angular_velocities),
+        "{label}: angular velocities differ by {dw:e}"
+    );
+    let load = largest(&outside.forces).max(largest(&outside.torques) / 5.841);
+    let df = largest_difference(&inside.forces, &outside.forces);
+    let dt = largest_difference(&inside.torques, &outside.torques) / 5.841;
+    assert!(
+        df.max(dt) <= agreement * load,
+        "{label}: holding loads differ by {:e} of {load:e}",
+        df.max(dt)
+    );
+    // The pillars do hold: their loads are of the beads' order, not zero.
+    assert!(load > 0.1 * largest(&beads().1), "{label}: holding load {load:e}");
+}
+
+#[test]
+fn exact_fcm_holds_the_pillars_in_one_solve() {
+    check(FcmMethod::Exact, false, 1e-9);
+}
+
+#[test]
+fn fast_fcm_holds_the_pillars_in_one_solve() {
+    check(FcmMethod::Fast, false, 1e-9);
+}
+
+#[test]
+fn exact_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
+    check(FcmMethod::Exact, true, 1e-7);
+}
+
+#[test]
+fn fast_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
+    check(FcmMethod::Fast, true, 1e-7);
+}
