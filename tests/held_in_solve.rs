@@ -91,7 +91,9 @@ fn hold(backend: &mut dyn Mobility) -> Held {
     };
     let mut hold = PillarHold::new(pillars());
     let mut motion = Motion::default();
-    let solves = hold.solve(backend, &loads, &mut motion).expect("held solve");
+    let solves = hold
+        .solve(backend, &loads, &mut motion)
+        .expect("held solve");
     Held {
         motion,
         solves,
@@ -123,7 +125,11 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
     let inside = hold(&mut backend(method, stresslets));
     let outside = hold(&mut TwoSolves(backend(method, stresslets)));
     assert_eq!(inside.solves, 1, "{label}: one backend solve");
-    assert!(outside.solves >= 2, "{label}: the correction takes {}", outside.solves);
+    assert!(
+        outside.solves >= 2,
+        "{label}: the correction takes {}",
+        outside.solves
+    );
     assert!(inside.slip < 1e-12, "{label}: slip {:e}", inside.slip);
     let speed = largest(&outside.motion.velocities);
     let dv = largest_difference(&inside.motion.velocities, &outside.motion.velocities);
@@ -131,7 +137,10 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
         &inside.motion.angular_velocities,
         &outside.motion.angular_velocities,
     );
-    assert!(dv <= agreement * speed, "{label}: velocities differ by {dv:e} of {speed:e}");
+    assert!(
+        dv <= agreement * speed,
+        "{label}: velocities differ by {dv:e} of {speed:e}"
+    );
     assert!(
         dw <= agreement * largest(&outside.motion.angular_velocities),
         "{label}: angular velocities differ by {dw:e}"
@@ -145,7 +154,10 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
         df.max(dt)
     );
     // The pillars do hold: their loads are of the beads' order, not zero.
-    assert!(load > 0.1 * largest(&beads().1), "{label}: holding load {load:e}");
+    assert!(
+        load > 0.1 * largest(&beads().1),
+        "{label}: holding load {load:e}"
+    );
 }
 
 #[test]

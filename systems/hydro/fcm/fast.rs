@@ -316,13 +316,7 @@ impl GaussianTerms {
 /// way, so the result does not depend on what was kept.
 #[derive(Debug, Clone, Default)]
 pub struct Corrections {
-    /// Per particle, its index into the distinct radii.
-    kind: Vec<usize>,
-    /// Cutoff of each pair of distinct radii, kinds x kinds.
-    cutoffs: Vec<f64>,
-    kinds: usize,
-    /// The largest cutoff (the cell list's reach).
-    widest: f64,
+    cutoffs: PairCutoffs,
     /// Positions of the last call (unwrapped, as given).
     positions: Vec<Vec3>,
     /// Per particle, whether it is where it was in the last call.
@@ -335,31 +329,8 @@ pub struct Corrections {
 impl Corrections {
     /// Cutoffs for particles of these radii; nothing kept yet.
     pub fn new(plan: &FastPlan, radii: &[f64]) -> Self {
-        let mut distinct: Vec<f64> = Vec::new();
-        let kind = radii
-            .iter()
-            .map(|&a| match distinct.iter().position(|&d| d == a) {
-                Some(k) => k,
-                None => {
-                    distinct.push(a);
-                    distinct.len() - 1
-                }
-            })
-            .collect();
-        let kinds = distinct.len();
-        let mut cutoffs = vec![0.0; kinds * kinds];
-        for p in 0..kinds {
-            for q in p..kinds {
-                let cutoff = plan.cutoff(distinct[p], distinct[q]);
-                cutoffs[p * kinds + q] = cutoff;
-                cutoffs[q * kinds + p] = cutoff;
-            }
-        }
         Self {
-            kind,
-            widest: cutoffs.iter().copied().fold(0.0, f64::max),
-            cutoffs,
-            kinds,
+            cutoffs: PairCutoffs::new(plan, radii),
             positions: Vec::new(),
             still: vec![false; radii.len()],
             blocks: vec![Vec::new(); radii.len()],
@@ -368,7 +339,7 @@ impl Corrections {
 
     /// Cutoff of the pair of particles i and j.
     pub fn cutoff(&self, i: usize, j: usize) -> f64 {
-        self.cutoffs[self.kind[i] * self.kinds + self.kind[j]]
+        self.cutoffs.of(i, j)
     }
 
     /// Add the closed-form correction of every pair (i, j) and periodic image within the
@@ -392,7 +363,7 @@ impl Corrections {
         }
         self.positions.clear();
         self.positions.extend_from_slice(positions);
-        let cells = CellList::of(positions, self.widest, Some(lengths));
+        let cells = CellList::of(positions, self.cutoffs.widest, Some(lengths));
         let mut blocks = std::mem::take(&mut self.blocks);
         let this = &*self;
         blocks
@@ -433,6 +404,65 @@ impl Corrections {
                 }
             });
         self.blocks = blocks;
+    }
+}
+
+/// `FastPlan::cutoff` (a search of the closed form) of every pair of distinct radii,
+/// found once per set of radii.
+#[derive(Debug, Clone, Default)]
+pub(super) struct PairCutoffs {
+    radii: Vec<f64>,
+    /// Per particle, its index into the distinct radii.
+    kind: Vec<usize>,
+    kinds: usize,
+    /// Cutoff of each pair of distinct radii, kinds x kinds.
+    table: Vec<f64>,
+    /// The largest cutoff (a cell list's reach).
+    pub widest: f64,
+}
+
+impl PairCutoffs {
+    /// The cutoffs of particles of these radii.
+    pub fn new(plan: &FastPlan, radii: &[f64]) -> Self {
+        let mut distinct: Vec<f64> = Vec::new();
+        let kind = radii
+            .iter()
+            .map(|&a| match distinct.iter().position(|&d| d == a) {
+                Some(k) => k,
+                None => {
+                    distinct.push(a);
+                    distinct.len() - 1
+                }
+            })
+            .collect();
+        let kinds = distinct.len();
+        let mut table = vec![0.0; kinds * kinds];
+        for p in 0..kinds {
+            for q in p..kinds {
+                let cutoff = plan.cutoff(distinct[p], distinct[q]);
+                table[p * kinds + q] = cutoff;
+                table[q * kinds + p] = cutoff;
+            }
+        }
+        Self {
+            radii: radii.to_vec(),
+            kind,
+            kinds,
+            widest: table.iter().copied().fold(0.0, f64::max),
+            table,
+        }
+    }
+
+    /// Find them again if the radii are not those they were found for.
+    pub fn update(&mut self, plan: &FastPlan, radii: &[f64]) {
+        if self.radii != radii {
+            *self = Self::new(plan, radii);
+        }
+    }
+
+    /// Cutoff of the pair of particles i and j.
+    pub fn of(&self, i: usize, j: usize) -> f64 {
+        self.table[self.kind[i] * self.kinds + self.kind[j]]
     }
 }
 

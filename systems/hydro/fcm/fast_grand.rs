@@ -8,7 +8,7 @@
 //! with s the family's exact width. The blocks of one set of positions are computed once
 //! and applied to the force-torque solve and to every stresslet iteration.
 
-use super::fast::FastPlan;
+use super::fast::{FastPlan, PairCutoffs};
 use super::grid::AxisOrder;
 use super::spread::{Moments, Source};
 use crate::Vec3;
@@ -46,46 +46,6 @@ pub struct GrandCorrections {
     sources: Vec<GrandVector>,
     /// The radii the pair cutoffs were found for, and the cutoffs.
     cutoffs: PairCutoffs,
-}
-
-/// `FastPlan::cutoff` (a search of the closed form) of every pair of distinct radii,
-/// found once per set of radii.
-#[derive(Debug, Clone, Default)]
-struct PairCutoffs {
-    radii: Vec<f64>,
-    kind: Vec<usize>,
-    kinds: usize,
-    table: Vec<f64>,
-    widest: f64,
-}
-
-impl PairCutoffs {
-    fn update(&mut self, plan: &FastPlan, radii: &[f64]) {
-        if self.radii == radii {
-            return;
-        }
-        let mut distinct: Vec<f64> = Vec::new();
-        self.kind = radii
-            .iter()
-            .map(|&a| match distinct.iter().position(|&d| d == a) {
-                Some(k) => k,
-                None => {
-                    distinct.push(a);
-                    distinct.len() - 1
-                }
-            })
-            .collect();
-        self.kinds = distinct.len();
-        self.table = (0..self.kinds * self.kinds)
-            .map(|pq| plan.cutoff(distinct[pq / self.kinds], distinct[pq % self.kinds]))
-            .collect();
-        self.widest = self.table.iter().copied().fold(0.0, f64::max);
-        self.radii = radii.to_vec();
-    }
-
-    fn of(&self, i: usize, j: usize) -> f64 {
-        self.table[self.kind[i] * self.kinds + self.kind[j]]
-    }
 }
 
 impl GrandCorrections {

@@ -687,20 +687,10 @@ impl Fcm {
                 );
                 held.cancel(self.order);
                 let held = &*held;
-                let inverse_volume = 1.0 / dv;
+                let grid = &self.grid;
                 let spread_held = |kz: usize, planes: &mut [Complex64]| {
-                    for (h, &f) in held.fourier.iter().enumerate() {
-                        let stencil = &parts.fourier_stencils[f];
-                        spread::spread_plane(
-                            planes,
-                            nx,
-                            ny,
-                            kz,
-                            stencil,
-                            &held.sources[h],
-                            inverse_volume,
-                        );
-                    }
+                    let pairs = held.fourier.iter().copied().zip(&held.sources);
+                    spread_fourier(planes, kz, parts, grid, pairs);
                 };
                 let read_held = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
                     let weight = plane_weight(kz, nz);
@@ -1251,22 +1241,38 @@ fn slab_spreader<'a>(
 fn plane_spreader<'a>(
     parts: &'a Particles,
     sources: &'a [Source],
-    grid: &Grid,
+    grid: &'a Grid,
 ) -> impl Fn(usize, &mut [Complex64]) + Sync + 'a {
+    move |kz: usize, planes: &mut [Complex64]| {
+        let pairs = parts
+            .fourier_members
+            .iter()
+            .enumerate()
+            .map(|(f, &p)| (f, &sources[p]));
+        spread_fourier(planes, kz, parts, grid, pairs);
+    }
+}
+
+/// Spread onto kz-plane `kz` the given (Fourier stencil index, source) pairs.
+fn spread_fourier<'s>(
+    planes: &mut [Complex64],
+    kz: usize,
+    parts: &Particles,
+    grid: &Grid,
+    pairs: impl Iterator<Item = (usize, &'s Source)>,
+) {
     let [nx, ny, _] = grid.cells;
     let inverse_volume = 1.0 / grid.cell_volume();
-    move |kz: usize, planes: &mut [Complex64]| {
-        for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
-            spread::spread_plane(
-                planes,
-                nx,
-                ny,
-                kz,
-                stencil,
-                &sources[parts.fourier_members[f]],
-                inverse_volume,
-            );
-        }
+    for (f, source) in pairs {
+        spread::spread_plane(
+            planes,
+            nx,
+            ny,
+            kz,
+            &parts.fourier_stencils[f],
+            source,
+            inverse_volume,
+        );
     }
 }
 

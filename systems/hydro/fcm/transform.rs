@@ -324,12 +324,7 @@ impl SpectralStokes {
                     for (plane, first) in work.planes.iter_mut().zip(stored.iter()) {
                         *plane += first;
                     }
-                    for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
-                        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
-                        ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
-                        transpose(plane, dst, ny, nx);
-                        ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
-                    }
+                    transform_back(work, stored, [nx, ny], ifft_x.as_ref(), ifft_y.as_ref());
                 }
             });
     }
@@ -430,14 +425,7 @@ impl SpectralStokes {
                         stored.copy_from_slice(&work.planes);
                         continue;
                     }
-                    for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
-                        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
-                        ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
-                        transpose(plane, dst, ny, nx);
-                        // The inverse y transform of the plane's rows, while they are in
-                        // cache: the slab pass back then only gathers them.
-                        ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
-                    }
+                    transform_back(work, stored, [nx, ny], ifft_x.as_ref(), ifft_y.as_ref());
                 }
             });
     }
@@ -534,6 +522,24 @@ impl RealFft3d {
             read,
             out,
         );
+    }
+}
+
+/// The inverse x transform of a projected plane, [c][ky][kx] in `work`, transposed into
+/// `stored`, [c][i][ky], and the inverse y transform of its rows there while they are in
+/// cache (the slab pass back then only gathers them).
+fn transform_back(
+    work: &mut PlaneWork,
+    stored: &mut [Complex64],
+    [nx, ny]: [usize; 2],
+    ifft_x: &dyn Fft<f64>,
+    ifft_y: &dyn Fft<f64>,
+) {
+    for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
+        let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
+        ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
+        transpose(plane, dst, ny, nx);
+        ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
     }
 }
 
