@@ -2,13 +2,16 @@
 //! inside each Stokes solve"): one backend solve per held solve, the pillars still to
 //! round-off, and the same motion and holding loads as the two-solve correction of
 //! `PillarHold` that other backends use, for the exact and the fast solve, with and
-//! without stresslets.
+//! without stresslets; and through the engine, a worm between two such pillars whose
+//! every residual evaluation is one backend solve and whose restored run continues bit
+//! for bit.
 
-use wormsim::Vec3;
+use std::path::Path;
 use wormsim::arrays::PillarView;
 use wormsim::mobility::{Loads, Mobility, MobilityError, Motion, WarmState};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::systems::hydro::pillars::PillarHold;
+use wormsim::{Simulation, Vec3, scene};
 
 /// The same FCM with the in-solve hold refused, so `PillarHold` corrects with extra solves.
 struct TwoSolves(Fcm);
@@ -178,4 +181,60 @@ fn exact_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
 #[test]
 fn fast_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
     check(FcmMethod::Fast, true, 1e-7);
+}
+
+/// A six-bead worm between two pillars of the paper's lattice (R = 5.841, spread in
+/// Fourier space) in its box, the seed's full model by the fast split.
+const WORM_BETWEEN_PILLARS: &str = r#"Scene(
+    worms: [(beads: 6, bending: WormNumber(20.0),
+             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
+             placement: (head: (30.0, 23.3, 6.07), heading_degrees: 180.0))],
+    periodic_box: (46.53, 46.53, 12.14928),
+    pillars: [
+        At(center: (15.51, 15.51, 6.07), radius: 5.841),
+        At(center: (31.02, 15.51, 6.07), radius: 5.841),
+    ],
+    planar_motion: true,
+    hydrodynamics: Fcm((method: Fast, stresslets: true)),
+    time: (step: StepsPerPeriod(200), duration: Periods(1.0)),
+)"#;
+
+fn worm_between_pillars() -> Simulation {
+    let source = scene::parse(WORM_BETWEEN_PILLARS, Path::new("<test>")).expect("scene parses");
+    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
+    Simulation::new(&resolved).expect("simulation builds")
+}
+
+/// Steps `count` steps, checking that every evaluation took one backend solve and left
+/// the pillars still.
+fn advance_held(simulation: &mut Simulation, count: usize) {
+    for step in 0..count {
+        simulation
+            .step()
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let d = simulation.diagnostics();
+        // One evaluation per Broyden iteration plus the initial guess's.
+        assert_eq!(d.mobility_solves, d.iterations + 1, "step {step}: {d:?}");
+        assert!(
+            d.pillar_slip < 1e-12,
+            "step {step}: slip {:e}",
+            d.pillar_slip
+        );
+    }
+}
+
+#[test]
+fn a_worm_between_held_pillars_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
+    let mut simulation = worm_between_pillars();
+    advance_held(&mut simulation, 4);
+    let written = ron::to_string(&simulation.snapshot()).expect("snapshot serialises");
+    advance_held(&mut simulation, 3);
+    let expected = simulation.snapshot();
+
+    let mut resumed = worm_between_pillars();
+    resumed
+        .restore(&ron::from_str(&written).expect("snapshot reads back"))
+        .expect("snapshot fits");
+    advance_held(&mut resumed, 3);
+    assert_eq!(resumed.snapshot(), expected);
 }
