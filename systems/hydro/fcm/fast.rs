@@ -453,11 +453,13 @@ impl PairCutoffs {
         }
     }
 
-    /// Find them again if the radii are not those they were found for.
-    pub fn update(&mut self, plan: &FastPlan, radii: &[f64]) {
-        if self.radii != radii {
+    /// Find them again if the radii are not those they were found for; whether they were.
+    pub fn update(&mut self, plan: &FastPlan, radii: &[f64]) -> bool {
+        let changed = self.radii != radii;
+        if changed {
             *self = Self::new(plan, radii);
         }
+        changed
     }
 
     /// Cutoff of the pair of particles i and j.

@@ -46,13 +46,18 @@ pub struct GrandCorrections {
     sources: Vec<GrandVector>,
     /// The radii the pair cutoffs were found for, and the cutoffs.
     cutoffs: PairCutoffs,
+    /// Positions of the last rebuild, and per particle whether it is still there.
+    positions: Vec<Vec3>,
+    still: Vec<bool>,
 }
 
 impl GrandCorrections {
     /// Compute the blocks of every pair (i, j) and image within the pair's cutoff, self
     /// terms included, for `positions` (physical axes, may be unwrapped) in a periodic box
     /// of physical edges `lengths`. Partners come from a cell list as wide as the largest
-    /// pair's cutoff and are kept in index order.
+    /// pair's cutoff and are kept in index order. The blocks of a pair whose particles are
+    /// both where they were at the last rebuild (bit for bit: held pillars) are kept, in
+    /// the same order, so the result is that of a fresh rebuild.
     pub fn rebuild(
         &mut self,
         plan: &FastPlan,
@@ -61,16 +66,26 @@ impl GrandCorrections {
         positions: &[Vec3],
         radii: &[f64],
     ) {
-        self.cutoffs.update(plan, radii);
-        let cutoffs = &self.cutoffs;
+        let kept = !self.cutoffs.update(plan, radii) && self.positions.len() == positions.len();
+        self.still.clear();
+        self.still
+            .extend((0..positions.len()).map(|i| kept && self.positions[i] == positions[i]));
+        self.positions.clear();
+        self.positions.extend_from_slice(positions);
+        let (cutoffs, still) = (&self.cutoffs, &self.still);
         let cells = CellList::of(positions, cutoffs.widest, Some(lengths));
         self.receivers.resize_with(positions.len(), Vec::new);
         self.receivers.par_iter_mut().enumerate().for_each_init(
             Vec::new,
             |partners, (i, blocks)| {
-                blocks.clear();
+                if still[i] {
+                    blocks.retain(|&(j, _)| still[j]);
+                } else {
+                    blocks.clear();
+                }
+                let kept_blocks = blocks.len();
                 cells.sorted_candidates(positions[i], partners);
-                for &j in partners.iter() {
+                for &j in partners.iter().filter(|&&j| !(still[i] && still[j])) {
                     let cutoff = cutoffs.of(i, j);
                     let mut nearest = positions[i] - positions[j];
                     for d in 0..3 {
@@ -90,6 +105,11 @@ impl GrandCorrections {
                             }
                         }
                     }
+                }
+                // Kept and new pairs back in index order; a stable sort keeps each pair's
+                // images in their order.
+                if kept_blocks > 0 && kept_blocks < blocks.len() {
+                    blocks.sort_by_key(|&(j, _)| j);
                 }
             },
         );
@@ -148,6 +168,48 @@ fn source_vector(source: &Source, order: AxisOrder) -> GrandVector {
 mod tests {
     use super::*;
     use crate::systems::hydro::fcm::FcmSettings;
+
+    /// Blocks kept for the pairs that did not move give the corrections of a fresh
+    /// rebuild, bit for bit.
+    #[test]
+    fn kept_blocks_of_still_pairs_match_a_fresh_rebuild() {
+        let plan = plan(true);
+        let lengths = [40.0, 40.0, 24.0];
+        let radii = [5.84, 5.84, 1.0, 1.0, 1.0];
+        let mut positions = vec![
+            Vec3::new(10.0, 10.0, 12.0),
+            Vec3::new(24.0, 12.0, 12.0),
+            Vec3::new(17.0, 18.0, 12.0),
+            Vec3::new(19.2, 18.3, 12.1),
+            Vec3::new(21.3, 19.0, 11.8),
+        ];
+        let order = AxisOrder::for_cells([40, 40, 24]);
+        let sources: Vec<Source> = (0..radii.len())
+            .map(|p| {
+                let t = p as f64;
+                let mut source = Source::force_torque([t.sin(), 0.3, -t.cos()], [0.1, t, -0.2]);
+                source.dipole[0][1] += 0.05 * t;
+                source.dipole[1][0] += 0.05 * t;
+                source
+            })
+            .collect();
+        let mut kept = GrandCorrections::default();
+        kept.rebuild(&plan, 1.0, lengths, &positions, &radii);
+        for (k, p) in positions.iter_mut().enumerate().skip(2) {
+            p.x += 0.3 + 0.1 * k as f64;
+            p.y -= 0.2;
+        }
+        kept.rebuild(&plan, 1.0, lengths, &positions, &radii);
+        assert!(kept.still[..2].iter().all(|&s| s) && !kept.still[2..].iter().any(|&s| s));
+        let mut fresh = GrandCorrections::default();
+        fresh.rebuild(&plan, 1.0, lengths, &positions, &radii);
+        let mut a = vec![Moments::default(); radii.len()];
+        let mut b = a.clone();
+        kept.add(&sources, order, &mut a);
+        fresh.add(&sources, order, &mut b);
+        assert_eq!(a, b);
+        assert!(a[0].velocity.iter().any(|v| *v != 0.0));
+    }
     use crate::systems::hydro::fcm::fast::pair_correction;
     use crate::systems::hydro::fcm_grand_pair::physical_block;
 
