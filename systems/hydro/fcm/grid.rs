@@ -161,20 +161,21 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
     (n.max(1)..).find(|&m| is_fft_friendly(m)).unwrap_or(n)
 }
 
-/// The smallest size of the form 2^i, 3 2^i or 5 2^i that is at least `n`: FFT lengths
-/// with at most one odd factor, which rustfft runs as power-of-two passes and one radix-3
-/// or radix-5 pass. The FFT pair on 75 x 75 x 24 (3 x 5^2 per edge) took 9.7 ns per
-/// point against 7.5 ns on 80 x 80 x 24 (BENCHMARKS.md, the fast split).
-pub fn one_odd_factor_at_least(n: usize) -> usize {
-    power_of_two_multiple_at_least(n, &[1, 3, 5])
+/// The smallest size of the form 2^i, 3 2^i, 5 2^i or 9 2^i that is at least `n`: FFT
+/// lengths whose odd part is one radix-3, radix-5 or radix-9 pass beside the power-of-two
+/// passes. The FFT pair on 75 x 75 x 24 (3 x 5^2 per edge) took 9.7 ns per point against
+/// 7.5 ns on 80 x 80 x 24, and 72 x 72 x 24 (9 x 8 per edge) 0.934 ms against 1.214 ms
+/// for 80 x 80 x 24 (BENCHMARKS.md, the fast split).
+pub fn small_odd_part_at_least(n: usize) -> usize {
+    power_of_two_multiple_at_least(n, &[1, 3, 5, 9])
 }
 
-/// The smallest size of the form 2^i or 3 2^i that is at least `n`, for the contiguous
-/// real-to-complex axis: a factor 5 there cost 25 % more per point (the FFT pair on
-/// 80 x 80 z took 9.9, 9.0 and 8.8 ns per point for z = 20, 30, 40 against 7.6, 7.5 and
-/// 7.3 ns for z = 18, 24, 32; BENCHMARKS.md, the fast split).
+/// The smallest size of the form 2^i, 3 2^i or 9 2^i that is at least `n`, for the
+/// contiguous real-to-complex axis: a factor 5 there cost 25 % more per point (the FFT
+/// pair on 80 x 80 z took 9.9, 9.0 and 8.8 ns per point for z = 20, 30, 40 against 7.6,
+/// 7.5 and 7.3 ns for z = 18, 24, 32; BENCHMARKS.md, the fast split).
 pub fn no_factor_five_at_least(n: usize) -> usize {
-    power_of_two_multiple_at_least(n, &[1, 3])
+    power_of_two_multiple_at_least(n, &[1, 3, 9])
 }
 
 /// The smallest odd * 2^i at least `n` over the given odd factors.
@@ -208,23 +209,26 @@ mod tests {
         assert_eq!(fft_friendly_at_least(154), 160);
         assert_eq!(fft_friendly_at_least(41), 45);
         assert!(!is_fft_friendly(0));
-        let one_odd: Vec<usize> = (1..=100).map(one_odd_factor_at_least).collect();
+        let one_odd: Vec<usize> = (1..=100).map(small_odd_part_at_least).collect();
         for (n, &m) in (1..=100).zip(&one_odd) {
             assert!(m >= n && is_fft_friendly(m));
             let odd = m >> m.trailing_zeros();
-            assert!([1, 3, 5].contains(&odd), "{n} -> {m}");
+            assert!([1, 3, 5, 9].contains(&odd), "{n} -> {m}");
         }
-        assert_eq!(one_odd_factor_at_least(75), 80);
-        assert_eq!(one_odd_factor_at_least(19), 20);
-        assert_eq!(one_odd_factor_at_least(25), 32);
+        assert_eq!(small_odd_part_at_least(75), 80);
+        assert_eq!(small_odd_part_at_least(66), 72);
+        assert_eq!(small_odd_part_at_least(19), 20);
+        assert_eq!(small_odd_part_at_least(25), 32);
+        assert_eq!(small_odd_part_at_least(1090), 1152);
         for n in 1..=100 {
             let m = no_factor_five_at_least(n);
             assert!(
-                m >= n && [1, 3].contains(&(m >> m.trailing_zeros())),
+                m >= n && [1, 3, 9].contains(&(m >> m.trailing_zeros())),
                 "{n} -> {m}"
             );
         }
         assert_eq!(no_factor_five_at_least(19), 24);
+        assert_eq!(no_factor_five_at_least(18), 18);
     }
 
     #[test]

@@ -302,8 +302,8 @@ fn physical_grid(
             box_lengths,
             plan.max_spacing(),
             [
-                grid::one_odd_factor_at_least,
-                grid::one_odd_factor_at_least,
+                grid::small_odd_part_at_least,
+                grid::small_odd_part_at_least,
                 grid::no_factor_five_at_least,
             ],
         ),
