@@ -198,6 +198,8 @@ fn fft_pair(c: &mut Criterion) {
         [75, 75, 20],
         [80, 80, 24],
         [80, 80, 20],
+        // the full model's lattice grid since sizes may have an odd part of 9
+        [72, 72, 24],
     ] {
         let n: usize = cells.iter().product();
         let mut rng = SplitMix64(5);
