@@ -34,15 +34,8 @@ impl Case {
 
     fn with_random_loads(box_lengths: [f64; 3], positions: Vec<Vec3>, radii: Vec<f64>) -> Self {
         let mut rng = SplitMix64(17);
-        let mut v = || {
-            Vec3::new(
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-                rng.uniform() - 0.5,
-            )
-        };
-        let forces = positions.iter().map(|_| v()).collect();
-        let torques = positions.iter().map(|_| v()).collect();
+        let forces = positions.iter().map(|_| rng.centred_vector()).collect();
+        let torques = positions.iter().map(|_| rng.centred_vector()).collect();
         Self {
             box_lengths,
             positions,

@@ -25,15 +25,8 @@ struct Case {
 fn lattice() -> Case {
     let (lengths, positions, radii) = lattice_case(false);
     let mut rng = SplitMix64(17);
-    let mut v = || {
-        Vec3::new(
-            rng.uniform() - 0.5,
-            rng.uniform() - 0.5,
-            rng.uniform() - 0.5,
-        )
-    };
-    let forces = positions.iter().map(|_| v()).collect();
-    let torques = positions.iter().map(|_| v()).collect();
+    let forces = positions.iter().map(|_| rng.centred_vector()).collect();
+    let torques = positions.iter().map(|_| rng.centred_vector()).collect();
     Case {
         lengths,
         positions,

@@ -130,6 +130,15 @@ impl SplitMix64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// A vector with each component uniform in [-1/2, 1/2), drawn x, y, z.
+    pub fn centred_vector(&mut self) -> Vec3 {
+        Vec3::new(
+            self.uniform() - 0.5,
+            self.uniform() - 0.5,
+            self.uniform() - 0.5,
+        )
+    }
+
     /// Uniform point in the box [0, L0) x [0, L1) x [0, L2).
     pub fn point_in(&mut self, lengths: [f64; 3]) -> Vec3 {
         Vec3::new(

@@ -124,15 +124,8 @@ fn solve_in_pool(
 fn results_are_bit_identical_across_thread_counts() {
     let (positions, radii) = configuration(30, 9);
     let mut rng = SplitMix64(99);
-    let mut random_vec = || {
-        Vec3::new(
-            rng.uniform() - 0.5,
-            rng.uniform() - 0.5,
-            rng.uniform() - 0.5,
-        )
-    };
-    let forces: Vec<Vec3> = (0..30).map(|_| random_vec()).collect();
-    let torques: Vec<Vec3> = (0..30).map(|_| random_vec()).collect();
+    let forces: Vec<Vec3> = (0..30).map(|_| rng.centred_vector()).collect();
+    let torques: Vec<Vec3> = (0..30).map(|_| rng.centred_vector()).collect();
     let loads = Loads {
         positions: &positions,
         radii: &radii,

@@ -309,45 +309,78 @@ impl GaussianTerms {
 }
 
 /// The near-field corrections of the fast split for one set of particle radii: the
-/// cutoff of every pair of distinct radii, and the correction blocks of the last call,
-/// each summed over the pair's periodic images within the cutoff. The blocks of a pair
-/// whose two particles are where they were in the last call (bit for bit: held pillars)
-/// are kept instead of recomputed; every block is formed and applied the same way either
-/// way, so the result does not depend on what was kept.
+/// cutoff of every pair of distinct radii, and the correction blocks of the last
+/// positions, each summed over the pair's periodic images within the cutoff. The blocks
+/// of a pair whose two particles did not move are kept (`KeptPairBlocks`).
 #[derive(Debug, Clone, Default)]
 pub struct Corrections {
-    cutoffs: PairCutoffs,
-    /// Positions of the last call (unwrapped, as given).
-    positions: Vec<Vec3>,
-    /// Per particle, whether it is where it was in the last call.
-    still: Vec<bool>,
-    /// Per receiving particle i, (source j, blocks summed over images) of the last call,
-    /// in increasing j.
-    blocks: Vec<Vec<(usize, PairMobility)>>,
+    blocks: KeptPairBlocks<PairMobility>,
 }
 
 impl Corrections {
     /// Cutoffs for particles of these radii; nothing kept yet.
     pub fn new(plan: &FastPlan, radii: &[f64]) -> Self {
         Self {
-            cutoffs: PairCutoffs::new(plan, radii),
-            positions: Vec::new(),
-            still: vec![false; radii.len()],
-            blocks: vec![Vec::new(); radii.len()],
+            blocks: KeptPairBlocks::new(PairCutoffs::new(plan, radii)),
         }
     }
 
     /// Cutoff of the pair of particles i and j.
     pub fn cutoff(&self, i: usize, j: usize) -> f64 {
-        self.cutoffs.of(i, j)
+        self.blocks.cutoffs.of(i, j)
     }
 
-    /// Add the closed-form correction of every pair (i, j) and periodic image within the
-    /// pair's cutoff, self terms included, to the grid's motion. `loads` must carry the
-    /// radii these corrections were made for; `lengths` are the physical box edges, and
-    /// positions may be unwrapped. The partners j of each i come from a cell list as
-    /// wide as the largest cutoff (so the cost is linear in the particle count) and are
-    /// summed in increasing j.
+    /// The blocks of every pair (i, j) and periodic image within the pair's cutoff, self
+    /// terms included, for `positions` (physical axes, may be unwrapped) of particles of
+    /// the radii these corrections were made for, in a box of physical edges `lengths`.
+    pub fn update(
+        &mut self,
+        plan: &FastPlan,
+        eta: f64,
+        lengths: [f64; 3],
+        positions: &[Vec3],
+        radii: &[f64],
+    ) {
+        self.blocks
+            .rebuild(lengths, positions, |i, j, separation, cutoff, out| {
+                let block = image_sum(plan, eta, lengths, separation, cutoff, radii[i], radii[j]);
+                if let Some(block) = block {
+                    out.push((j, block));
+                }
+            });
+    }
+
+    /// Add the corrections of the last `update` for these forces and torques to the
+    /// grid's motion, each receiver's partners summed in increasing index.
+    pub fn apply(&self, forces: &[Vec3], torques: &[Vec3], motion: &mut Motion) {
+        self.blocks
+            .receivers
+            .par_iter()
+            .zip(motion.velocities.par_iter_mut())
+            .zip(motion.angular_velocities.par_iter_mut())
+            .for_each(|((entries, v), w)| {
+                for (j, m) in entries {
+                    *v += m.translation * forces[*j] + m.translation_from_torque * torques[*j];
+                    *w += m.rotation_from_force * forces[*j] + m.rotation * torques[*j];
+                }
+            });
+    }
+
+    /// Receiver `i`'s correction alone from the last `update`, for these forces and
+    /// torques: the held particles' motion before their own loads are known (`Fcm`'s
+    /// held block).
+    pub fn receiver(&self, i: usize, forces: &[Vec3], torques: &[Vec3]) -> (Vec3, Vec3) {
+        let (mut v, mut w) = (Vec3::zeros(), Vec3::zeros());
+        for (j, m) in &self.blocks.receivers[i] {
+            v += m.translation * forces[*j] + m.translation_from_torque * torques[*j];
+            w += m.rotation_from_force * forces[*j] + m.rotation * torques[*j];
+        }
+        (v, w)
+    }
+
+    /// `update` for `loads`, then `apply` of their forces and torques. The partners j of
+    /// each i come from a cell list as wide as the largest cutoff (so the cost is linear
+    /// in the particle count).
     pub fn add(
         &mut self,
         plan: &FastPlan,
@@ -356,54 +389,114 @@ impl Corrections {
         loads: &Loads<'_>,
         motion: &mut Motion,
     ) {
-        let positions = loads.positions;
-        let kept = self.positions.len() == positions.len();
-        for (i, still) in self.still.iter_mut().enumerate() {
-            *still = kept && self.positions[i] == positions[i];
+        self.update(plan, eta, lengths, loads.positions, loads.radii);
+        self.apply(loads.forces, loads.torques, motion);
+    }
+}
+
+/// Per receiving particle, the correction blocks of its partners within each pair's
+/// cutoff, in increasing partner index. The blocks of a pair whose two particles are
+/// where they were at the last rebuild (bit for bit: held pillars) are kept, in the same
+/// order, so they are always those of a fresh rebuild.
+#[derive(Debug, Clone)]
+pub(super) struct KeptPairBlocks<B> {
+    pub cutoffs: PairCutoffs,
+    /// Positions of the last rebuild (unwrapped, as given).
+    positions: Vec<Vec3>,
+    /// Per particle, whether it is where it was at the last rebuild.
+    pub still: Vec<bool>,
+    /// Per receiver i, (source j, block) in increasing j.
+    pub receivers: Vec<Vec<(usize, B)>>,
+}
+
+impl<B> Default for KeptPairBlocks<B> {
+    fn default() -> Self {
+        Self::new(PairCutoffs::default())
+    }
+}
+
+impl<B> KeptPairBlocks<B> {
+    /// No blocks yet, for pairs with these cutoffs.
+    pub fn new(cutoffs: PairCutoffs) -> Self {
+        Self {
+            cutoffs,
+            positions: Vec::new(),
+            still: Vec::new(),
+            receivers: Vec::new(),
         }
+    }
+
+    /// Keep nothing at the next rebuild (the cutoffs changed).
+    pub fn forget(&mut self) {
+        self.positions.clear();
+    }
+}
+
+impl<B: Send> KeptPairBlocks<B> {
+    /// The blocks of `positions` in a box of physical edges `lengths`:
+    /// `pair(i, j, Y_i - Y_j, cutoff, out)` pushes pair (i, j)'s blocks (none when no
+    /// image is within the cutoff) for every candidate j from a cell list as wide as the
+    /// largest cutoff, except the pairs kept.
+    pub fn rebuild<F>(&mut self, lengths: [f64; 3], positions: &[Vec3], pair: F)
+    where
+        F: Fn(usize, usize, Vec3, f64, &mut Vec<(usize, B)>) + Sync,
+    {
+        let kept = self.positions.len() == positions.len();
+        self.still.clear();
+        self.still
+            .extend((0..positions.len()).map(|i| kept && self.positions[i] == positions[i]));
         self.positions.clear();
         self.positions.extend_from_slice(positions);
-        let cells = CellList::of(positions, self.cutoffs.widest, Some(lengths));
-        let mut blocks = std::mem::take(&mut self.blocks);
-        let this = &*self;
-        blocks
-            .par_iter_mut()
-            .zip(motion.velocities.par_iter_mut())
-            .zip(motion.angular_velocities.par_iter_mut())
-            .enumerate()
-            .for_each_init(Vec::new, |partners, (i, ((entries, v), w))| {
-                let still = &this.still;
+        let (cutoffs, still) = (&self.cutoffs, &self.still);
+        let cells = CellList::of(positions, cutoffs.widest, Some(lengths));
+        self.receivers.resize_with(positions.len(), Vec::new);
+        self.receivers.par_iter_mut().enumerate().for_each_init(
+            Vec::new,
+            |partners, (i, blocks)| {
                 if still[i] {
-                    entries.retain(|&(j, _)| still[j]);
+                    blocks.retain(|&(j, _)| still[j]);
                 } else {
-                    entries.clear();
+                    blocks.clear();
                 }
-                let kept_pairs = entries.len();
+                let kept_blocks = blocks.len();
                 cells.sorted_candidates(positions[i], partners);
                 for &j in partners.iter().filter(|&&j| !(still[i] && still[j])) {
-                    let separation = positions[i] - positions[j];
-                    if let Some(block) = image_sum(
-                        plan,
-                        eta,
-                        lengths,
-                        separation,
-                        this.cutoff(i, j),
-                        loads.radii[i],
-                        loads.radii[j],
-                    ) {
-                        entries.push((j, block));
-                    }
+                    pair(i, j, positions[i] - positions[j], cutoffs.of(i, j), blocks);
                 }
-                if kept_pairs > 0 && kept_pairs < entries.len() {
-                    entries.sort_unstable_by_key(|&(j, _)| j);
+                // Kept and new pairs back in index order; a stable sort keeps each pair's
+                // images in their order.
+                if kept_blocks > 0 && kept_blocks < blocks.len() {
+                    blocks.sort_by_key(|&(j, _)| j);
                 }
-                for (j, m) in entries.iter() {
-                    *v += m.translation * loads.forces[*j]
-                        + m.translation_from_torque * loads.torques[*j];
-                    *w += m.rotation_from_force * loads.forces[*j] + m.rotation * loads.torques[*j];
+            },
+        );
+    }
+}
+
+/// Call `image` with every periodic image r = separation + n L of a pair closer than
+/// `cutoff`, in a fixed order.
+pub(super) fn for_each_image(
+    separation: Vec3,
+    cutoff: f64,
+    lengths: [f64; 3],
+    mut image: impl FnMut(Vec3),
+) {
+    let mut nearest = separation;
+    for d in 0..3 {
+        nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
+    }
+    // Images n with |nearest + n L| < cutoff; |nearest_d| <= L_d / 2.
+    let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
+    for nx in -reach[0]..=reach[0] {
+        for ny in -reach[1]..=reach[1] {
+            for nz in -reach[2]..=reach[2] {
+                let n = [nx, ny, nz];
+                let r = nearest + Vec3::from_fn(|d, _| n[d] as f64 * lengths[d]);
+                if r.norm() < cutoff {
+                    image(r);
                 }
-            });
-        self.blocks = blocks;
+            }
+        }
     }
 }
 
@@ -468,39 +561,6 @@ impl PairCutoffs {
     }
 }
 
-impl Corrections {
-    /// The correction of receiver `i`'s velocity and angular velocity from the forces and
-    /// torques of every particle (itself included) within the pair's cutoff, computed
-    /// afresh without touching the kept blocks, summed in increasing source index: the
-    /// held particles' motion before their own loads are known (`Fcm`'s held block).
-    #[allow(clippy::too_many_arguments)]
-    pub fn receiver(
-        &self,
-        plan: &FastPlan,
-        eta: f64,
-        lengths: [f64; 3],
-        positions: &[Vec3],
-        radii: &[f64],
-        forces: &[Vec3],
-        torques: &[Vec3],
-        i: usize,
-    ) -> (Vec3, Vec3) {
-        let (mut v, mut w) = (Vec3::zeros(), Vec3::zeros());
-        for j in 0..positions.len() {
-            if forces[j] == Vec3::zeros() && torques[j] == Vec3::zeros() {
-                continue;
-            }
-            let separation = positions[i] - positions[j];
-            let cutoff = self.cutoff(i, j);
-            if let Some(m) = image_sum(plan, eta, lengths, separation, cutoff, radii[i], radii[j]) {
-                v += m.translation * forces[j] + m.translation_from_torque * torques[j];
-                w += m.rotation_from_force * forces[j] + m.rotation * torques[j];
-            }
-        }
-        (v, w)
-    }
-}
-
 /// The correction blocks of a pair at `separation` summed over every periodic image
 /// closer than `cutoff`, or None when no image is.
 fn image_sum(
@@ -512,34 +572,19 @@ fn image_sum(
     a_i: f64,
     a_j: f64,
 ) -> Option<PairMobility> {
-    let mut nearest = separation;
-    for d in 0..3 {
-        nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
-    }
-    // Images n with |nearest + n L| < cutoff; |nearest_d| <= L_d / 2.
-    let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
     let mut sum: Option<PairMobility> = None;
-    for nx in -reach[0]..=reach[0] {
-        for ny in -reach[1]..=reach[1] {
-            for nz in -reach[2]..=reach[2] {
-                let image = [nx, ny, nz];
-                let r = nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
-                if r.norm() >= cutoff {
-                    continue;
-                }
-                let m = pair_correction(plan, r, a_i, a_j, eta);
-                match &mut sum {
-                    None => sum = Some(m),
-                    Some(total) => {
-                        total.translation += m.translation;
-                        total.translation_from_torque += m.translation_from_torque;
-                        total.rotation_from_force += m.rotation_from_force;
-                        total.rotation += m.rotation;
-                    }
-                }
+    for_each_image(separation, cutoff, lengths, |r| {
+        let m = pair_correction(plan, r, a_i, a_j, eta);
+        match &mut sum {
+            None => sum = Some(m),
+            Some(total) => {
+                total.translation += m.translation;
+                total.translation_from_torque += m.translation_from_torque;
+                total.rotation_from_force += m.rotation_from_force;
+                total.rotation += m.rotation;
             }
         }
-    }
+    });
     sum
 }
 

@@ -8,11 +8,10 @@
 //! with s the family's exact width. The blocks of one set of positions are computed once
 //! and applied to the force-torque solve and to every stresslet iteration.
 
-use super::fast::{FastPlan, PairCutoffs};
+use super::fast::{FastPlan, KeptPairBlocks, for_each_image};
 use super::grid::AxisOrder;
 use super::spread::{Moments, Source};
 use crate::Vec3;
-use crate::geometry::CellList;
 use crate::systems::hydro::fcm_grand_pair::{
     FamilyPotentials, GrandBlock, GrandVector, Radial, family_widths, fcm_widths, gaussian,
     gaussian_potential, grand_block, stokeslet_potential,
@@ -42,22 +41,16 @@ pub fn grand_correction(plan: &FastPlan, r: Vec3, a_i: f64, a_j: f64, eta: f64) 
 /// The corrections of one set of positions: for each receiver, its sources and blocks.
 #[derive(Debug, Clone, Default)]
 pub struct GrandCorrections {
-    receivers: Vec<Vec<(usize, GrandBlock)>>,
+    /// One block per pair and periodic image within the cutoff, kept for pairs that did
+    /// not move.
+    blocks: KeptPairBlocks<GrandBlock>,
     sources: Vec<GrandVector>,
-    /// The radii the pair cutoffs were found for, and the cutoffs.
-    cutoffs: PairCutoffs,
-    /// Positions of the last rebuild, and per particle whether it is still there.
-    positions: Vec<Vec3>,
-    still: Vec<bool>,
 }
 
 impl GrandCorrections {
     /// Compute the blocks of every pair (i, j) and image within the pair's cutoff, self
     /// terms included, for `positions` (physical axes, may be unwrapped) in a periodic box
-    /// of physical edges `lengths`. Partners come from a cell list as wide as the largest
-    /// pair's cutoff and are kept in index order. The blocks of a pair whose particles are
-    /// both where they were at the last rebuild (bit for bit: held pillars) are kept, in
-    /// the same order, so the result is that of a fresh rebuild.
+    /// of physical edges `lengths` (see `KeptPairBlocks`).
     pub fn rebuild(
         &mut self,
         plan: &FastPlan,
@@ -66,53 +59,15 @@ impl GrandCorrections {
         positions: &[Vec3],
         radii: &[f64],
     ) {
-        let kept = !self.cutoffs.update(plan, radii) && self.positions.len() == positions.len();
-        self.still.clear();
-        self.still
-            .extend((0..positions.len()).map(|i| kept && self.positions[i] == positions[i]));
-        self.positions.clear();
-        self.positions.extend_from_slice(positions);
-        let (cutoffs, still) = (&self.cutoffs, &self.still);
-        let cells = CellList::of(positions, cutoffs.widest, Some(lengths));
-        self.receivers.resize_with(positions.len(), Vec::new);
-        self.receivers.par_iter_mut().enumerate().for_each_init(
-            Vec::new,
-            |partners, (i, blocks)| {
-                if still[i] {
-                    blocks.retain(|&(j, _)| still[j]);
-                } else {
-                    blocks.clear();
-                }
-                let kept_blocks = blocks.len();
-                cells.sorted_candidates(positions[i], partners);
-                for &j in partners.iter().filter(|&&j| !(still[i] && still[j])) {
-                    let cutoff = cutoffs.of(i, j);
-                    let mut nearest = positions[i] - positions[j];
-                    for d in 0..3 {
-                        nearest[d] -= lengths[d] * (nearest[d] / lengths[d]).round();
-                    }
-                    let reach = [0, 1, 2].map(|d| (cutoff / lengths[d] + 0.5).ceil() as i64);
-                    for nx in -reach[0]..=reach[0] {
-                        for ny in -reach[1]..=reach[1] {
-                            for nz in -reach[2]..=reach[2] {
-                                let image = [nx, ny, nz];
-                                let r =
-                                    nearest + Vec3::from_fn(|d, _| image[d] as f64 * lengths[d]);
-                                if r.norm() < cutoff {
-                                    let block = grand_correction(plan, r, radii[i], radii[j], eta);
-                                    blocks.push((j, block));
-                                }
-                            }
-                        }
-                    }
-                }
-                // Kept and new pairs back in index order; a stable sort keeps each pair's
-                // images in their order.
-                if kept_blocks > 0 && kept_blocks < blocks.len() {
-                    blocks.sort_by_key(|&(j, _)| j);
-                }
-            },
-        );
+        if self.blocks.cutoffs.update(plan, radii) {
+            self.blocks.forget();
+        }
+        self.blocks
+            .rebuild(lengths, positions, |i, j, separation, cutoff, out| {
+                for_each_image(separation, cutoff, lengths, |r| {
+                    out.push((j, grand_correction(plan, r, radii[i], radii[j], eta)));
+                });
+            });
     }
 
     /// Add the corrections for `sources` (storage axes of `order`) to `moments` (physical
@@ -136,7 +91,7 @@ impl GrandCorrections {
         let vectors = &self.sources;
         moments
             .par_iter_mut()
-            .zip(self.receivers[first..].par_iter())
+            .zip(self.blocks.receivers[first..].par_iter())
             .for_each(|(m, blocks)| {
                 let mut sum = GrandVector::zeros();
                 for (j, block) in blocks {
@@ -200,7 +155,8 @@ mod tests {
             p.y -= 0.2;
         }
         kept.rebuild(&plan, 1.0, lengths, &positions, &radii);
-        assert!(kept.still[..2].iter().all(|&s| s) && !kept.still[2..].iter().any(|&s| s));
+        let still = &kept.blocks.still;
+        assert!(still[..2].iter().all(|&s| s) && !still[2..].iter().any(|&s| s));
         let mut fresh = GrandCorrections::default();
         fresh.rebuild(&plan, 1.0, lengths, &positions, &radii);
         let mut a = vec![Moments::default(); radii.len()];

@@ -43,9 +43,8 @@ pub(super) struct HeldBlock {
     /// The loads the hold added over the last call of the backend.
     pub forces: Vec<Vec3>,
     pub torques: Vec<Vec3>,
-    /// Positions of the current loads, and the forces and torques of the current sources
-    /// (physical axes): what the fast split's corrections of the held rows read.
-    pub all_positions: Vec<Vec3>,
+    /// The forces and torques of the current sources (physical axes): what the fast
+    /// split's corrections of the held rows read.
     pub all_forces: Vec<Vec3>,
     pub all_torques: Vec<Vec3>,
     /// Corrections of the held rows (the fast split with stresslets).
@@ -74,7 +73,6 @@ impl HeldBlock {
             sources: vec![Source::default(); count],
             forces: zeros.clone(),
             torques: zeros.clone(),
-            all_positions: Vec::new(),
             all_forces: Vec::new(),
             all_torques: Vec::new(),
             row_moments: vec![Moments::default(); count],

@@ -678,12 +678,9 @@ impl Fcm {
                     held,
                     &self.sources,
                     self.order,
-                    self.fast.as_ref(),
+                    self.fast.is_some(),
                     self.grand.as_mut(),
                     &parts.corrections,
-                    self.viscosity,
-                    self.order.to_physical(self.grid.lengths),
-                    &parts.radii,
                 );
                 held.cancel(self.order);
                 let held = &*held;
@@ -710,13 +707,7 @@ impl Fcm {
                 // The spreaders borrow the sources; the hold's loads join them now.
                 drop((spread, spread_spectral));
                 for (h, source) in held.sources.iter().enumerate() {
-                    let target = &mut self.sources[held.first + h];
-                    for c in 0..3 {
-                        target.force[c] += source.force[c];
-                        for d in 0..3 {
-                            target.dipole[c][d] += source.dipole[c][d];
-                        }
-                    }
+                    self.sources[held.first + h] += *source;
                 }
             }
         }
@@ -772,8 +763,6 @@ impl Fcm {
                 Route::Grid(_) => return Ok(()),
             }
         }
-        held.all_positions.clear();
-        held.all_positions.extend_from_slice(loads.positions);
         if !held.built_for(&loads.positions[held.first..]) {
             self.build_held_block(loads)?;
         }
@@ -791,7 +780,6 @@ impl Fcm {
         };
         let (count, first) = (held.len(), held.first);
         let stokes_solves = self.stats.stokes_solves;
-        let lengths = self.order.to_physical(self.grid.lengths);
         let mut block = DMatrix::zeros(6 * count, 6 * count);
         let mut forces = vec![Vec3::zeros(); loads.len()];
         let mut torques = vec![Vec3::zeros(); loads.len()];
@@ -813,17 +801,11 @@ impl Fcm {
             for g in 0..count {
                 let m = &self.moments[first + g];
                 let (mut v, mut w) = (Vec3::from(m.velocity), Vec3::from(m.angular_velocity()));
-                if let (Some(plan), None) = (&self.fast, &self.grand) {
-                    let (dv, dw) = self.particles.corrections.receiver(
-                        plan,
-                        self.viscosity,
-                        lengths,
-                        loads.positions,
-                        loads.radii,
-                        &forces,
-                        &torques,
-                        first + g,
-                    );
+                if let (Some(_), None) = (&self.fast, &self.grand) {
+                    let (dv, dw) =
+                        self.particles
+                            .corrections
+                            .receiver(first + g, &forces, &torques);
                     v += dv;
                     w += dw;
                 }
@@ -1136,9 +1118,21 @@ impl Fcm {
             ..FcmSolveStats::default()
         };
         self.load_sources(loads)?;
-        if let (Some(plan), Some(grand)) = (&self.fast, &mut self.grand) {
-            let lengths = self.order.to_physical(self.grid.lengths);
-            grand.rebuild(plan, self.viscosity, lengths, loads.positions, loads.radii);
+        // The fast split's near-field blocks of these positions, before the solve reads
+        // the held particles' rows of them.
+        let lengths = self.order.to_physical(self.grid.lengths);
+        match (&self.fast, &mut self.grand) {
+            (Some(plan), Some(grand)) => {
+                grand.rebuild(plan, self.viscosity, lengths, loads.positions, loads.radii)
+            }
+            (Some(plan), None) => self.particles.corrections.update(
+                plan,
+                self.viscosity,
+                lengths,
+                loads.positions,
+                loads.radii,
+            ),
+            (None, _) => {}
         }
         self.begin_hold(loads)?;
         let warm =
@@ -1159,14 +1153,10 @@ impl Fcm {
         }
         // Without stresslets the fast split corrects the motion; with them `solve_sources`
         // already corrected every moment.
-        if let (Some(plan), None) = (&self.fast, &self.grand) {
-            let lengths = self.order.to_physical(self.grid.lengths);
+        if let (Some(_), None) = (&self.fast, &self.grand) {
+            let corrections = &self.particles.corrections;
             match held {
-                None => {
-                    self.particles
-                        .corrections
-                        .add(plan, self.viscosity, lengths, loads, motion)
-                }
+                None => corrections.apply(loads.forces, loads.torques, motion),
                 Some(held) => {
                     // The held particles' loads are the given ones plus the hold's.
                     held.all_forces.clear();
@@ -1177,14 +1167,7 @@ impl Fcm {
                         held.all_forces[held.first + h] += held.forces[h];
                         held.all_torques[held.first + h] += held.torques[h];
                     }
-                    let total = Loads {
-                        forces: &held.all_forces,
-                        torques: &held.all_torques,
-                        ..*loads
-                    };
-                    self.particles
-                        .corrections
-                        .add(plan, self.viscosity, lengths, &total, motion);
+                    corrections.apply(&held.all_forces, &held.all_torques, motion);
                 }
             }
         }
@@ -1207,12 +1190,7 @@ impl Fcm {
 
 /// Add the stresslet S (physical axes) to a source's dipole (storage axes of `order`).
 fn add_stresslet(source: &mut Source, order: AxisOrder, stresslet: [[f64; 3]; 3]) {
-    let stresslet = order.tensor_to_storage(stresslet);
-    for (row, s) in source.dipole.iter_mut().zip(stresslet) {
-        for (d, s) in row.iter_mut().zip(s) {
-            *d += s;
-        }
-    }
+    *source += Source::stresslet(stresslet).to_storage(order);
 }
 
 /// The real-space spreading callback of a solve of `sources`: each slab's Gaussians.
@@ -1305,23 +1283,19 @@ fn fourier_sum(
     m
 }
 
-/// Add the fast split's near-field corrections from `sources` to the held particles'
-/// motion in `held` (nothing for the exact solve).
-#[allow(clippy::too_many_arguments)]
+/// Add the fast split's near-field corrections (`fast`) from `sources` to the held
+/// particles' motion in `held`, from the blocks of the current positions.
 fn add_held_corrections(
     held: &mut HeldBlock,
     sources: &[Source],
     order: AxisOrder,
-    fast: Option<&FastPlan>,
+    fast: bool,
     grand: Option<&mut GrandCorrections>,
     corrections: &fast::Corrections,
-    viscosity: f64,
-    lengths: [f64; 3],
-    radii: &[f64],
 ) {
-    let Some(plan) = fast else {
+    if !fast {
         return;
-    };
+    }
     match grand {
         Some(grand) => {
             held.row_moments.fill(Moments::default());
@@ -1340,16 +1314,8 @@ fn add_held_corrections(
                 held.all_torques.push(torque);
             }
             for h in 0..held.len() {
-                let (v, w) = corrections.receiver(
-                    plan,
-                    viscosity,
-                    lengths,
-                    &held.all_positions,
-                    radii,
-                    &held.all_forces,
-                    &held.all_torques,
-                    held.first + h,
-                );
+                let (v, w) =
+                    corrections.receiver(held.first + h, &held.all_forces, &held.all_torques);
                 held.velocities[h] += v;
                 held.angular_velocities[h] += w;
             }

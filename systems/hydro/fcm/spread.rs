@@ -50,6 +50,17 @@ impl Source {
     }
 }
 
+impl AddAssign for Source {
+    fn add_assign(&mut self, rhs: Self) {
+        for c in 0..3 {
+            self.force[c] += rhs.force[c];
+            for d in 0..3 {
+                self.dipole[c][d] += rhs.dipole[c][d];
+            }
+        }
+    }
+}
+
 /// The moments read back for one particle: V_i = int u_i Delta, W_ij = int u_i d_j Xi.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Moments {
