@@ -6,10 +6,11 @@
 //! have the pillar-pillar block M_pp of the grand mobility built once per run (6P
 //! unit-load solves with the pillars alone) and inverted; each solve then costs two
 //! backend solves: one with the pillars unloaded, which gives their slip V_p = M_pw F,
-//! and one with the loads F_p = -M_pp^{-1} V_p that cancel it. Backends whose pillar block depends on the other
-//! particles (FCM with stresslets) take further corrections of the same kind until the
-//! slip is below [`SLIP_TOLERANCE`] of the fastest particle's speed, or, for a backend
-//! whose solve is itself accurate only to a tolerance (stresslets), below
+//! and one with the loads F_p = -M_pp^{-1} V_p that cancel it. Backends whose pillar
+//! block depends on the other particles (FCM with stresslets) take further corrections
+//! of the same kind until the slip is below [`SLIP_TOLERANCE`] of the fastest
+//! particle's speed, or, for a backend whose solve is itself accurate only to a
+//! tolerance (stresslets), below
 //! [`SLIP_PER_SOLVE_TOLERANCE`] times that tolerance: a tighter slip would be below the
 //! solve's own error. Such a backend's held solve also starts from the last solve's
 //! pillar loads, so that a constraint iterate close to the last one is often held by
