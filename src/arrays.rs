@@ -130,6 +130,13 @@ pub struct SolverArrays {
     pub multipliers: Vec<Vec3>,
     /// g_j of the current iterate's tentative configuration.
     pub residuals: Vec<Vec3>,
+    /// Implicit scheme with the stresslets in the step: the stresslet coordinates of every
+    /// bead and sphere (five each) the current iterate's mobility solve is given; empty
+    /// otherwise.
+    pub inner_unknowns: Vec<f64>,
+    /// The backend's residuals of the inner conditions after that solve (FCM: W_p of
+    /// every particle of the solve, five each); empty when no inner unknowns were given.
+    pub inner_residuals: Vec<f64>,
 }
 
 impl SolverArrays {

@@ -235,6 +235,39 @@ pub trait Mobility: Send + Sync {
         false
     }
 
+    /// Inner unknowns per particle (FCM's five stresslet coordinates) that a caller may
+    /// carry in its own nonlinear iteration instead of the backend's inner solve
+    /// (`give_inner_unknowns`); 0 when the backend has none or keeps them to itself.
+    fn inner_unknowns_per_particle(&self) -> usize {
+        0
+    }
+
+    /// Which of a particle's inner unknowns belong to motion out of the xy-plane (FCM:
+    /// the xz and yz stresslet coordinates), which planar motion keeps at zero.
+    fn out_of_plane_inner(&self) -> &'static [usize] {
+        &[]
+    }
+
+    /// The inner unknowns per unit of their own residual for an isolated particle of
+    /// `radius` (FCM: S = 20 pi eta a^3 W / 3), the scale a caller gives them.
+    fn inner_resistance(&self, _radius: f64) -> f64 {
+        1.0
+    }
+
+    /// Solve the calls that follow with these inner unknowns given (those of the loads'
+    /// particles that are not held inside the solve, `inner_unknowns_per_particle` each)
+    /// instead of solving for them, or solve for them again (None). After such a solve
+    /// `inner_residuals` gives the conditions they must meet. A backend without inner
+    /// unknowns ignores it.
+    fn give_inner_unknowns(&mut self, _unknowns: Option<&[f64]>) {}
+
+    /// The residuals of the inner conditions after the last solve with given inner
+    /// unknowns, per particle of its loads (FCM: the Xi-weighted strain-rate coordinates
+    /// W_p, zero for rigid particles); None after any other solve.
+    fn inner_residuals(&self) -> Option<&[f64]> {
+        None
+    }
+
     /// The forces and torques the hold added to the held particles (those the loads
     /// gave them not included) in the last solve, or None when it held none.
     fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {

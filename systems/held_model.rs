@@ -12,6 +12,7 @@
 use crate::Vec3;
 use crate::arrays::PillarView;
 use crate::geometry::separation;
+use crate::systems::hydro::fcm_grand_pair::unbounded_grand_mobility;
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::hydro::rpy::Rpy;
 use nalgebra::DMatrix;
@@ -19,6 +20,13 @@ use nalgebra::DMatrix;
 /// Pillar images whose surface is within this many worm lengths of a bead enter the
 /// model.
 pub const MODEL_REACH: f64 = 0.5;
+
+/// The reach of the held pillars in the model that keeps the stresslets
+/// (`held_grand_mobility`): 11 unknowns an image make a wider reach costly, and the
+/// stresslets' coupling is short-ranged. On the paper's lattice (0.6 periods, full model)
+/// reaches of 0.5, 0.2, 0.1 and 0.05 worm lengths took 3.21, 3.38, 3.53 and 3.82
+/// constraint iterations per step, and 0.2 the least time.
+pub const RIGID_MODEL_REACH: f64 = 0.2;
 
 /// The held pillars as a backend sees them.
 #[derive(Debug, Clone, Copy)]
@@ -142,6 +150,46 @@ pub fn reduce_by_held_pillars(
     };
     let solved = cholesky.solve(&coupling.transpose());
     *mobility -= &coupling * solved;
+}
+
+/// The worm's unbounded FCM grand mobility (11N x 11N, particle by particle
+/// [F_p, tau_p, S_p] -> [V_p, Omega_p, E_p]) with the pillar images within `reach`
+/// held still and rigid: the Schur complement G_ww - G_wp G_pp^{-1} G_pw of the grand
+/// mobility of beads and images, with every image's force, torque and stresslet
+/// eliminated (G_pp is symmetric and indefinite, so it is solved by LU). The grand
+/// mobility alone when no image is near or G_pp is singular.
+pub fn held_grand_mobility(
+    viscosity: f64,
+    positions: &[Vec3],
+    radius: f64,
+    held: &HeldPillars,
+    reach: f64,
+) -> DMatrix<f64> {
+    let n = positions.len();
+    let images = nearby_images(positions, held, reach);
+    let all: Vec<Vec3> = positions
+        .iter()
+        .copied()
+        .chain(images.iter().map(|(c, _)| *c))
+        .collect();
+    let radii: Vec<f64> = std::iter::repeat_n(radius, n)
+        .chain(images.iter().map(|(_, r)| *r))
+        .collect();
+    let grand = unbounded_grand_mobility(&all, &radii, viscosity);
+    let (w, p) = (11 * n, 11 * images.len());
+    let worm = grand.view((0, 0), (w, w)).into_owned();
+    if p == 0 {
+        return worm;
+    }
+    let Some(solved) = grand
+        .view((w, w), (p, p))
+        .into_owned()
+        .lu()
+        .solve(&grand.view((w, 0), (p, w)).into_owned())
+    else {
+        return worm;
+    };
+    worm - grand.view((0, w), (w, p)) * solved
 }
 
 #[cfg(test)]

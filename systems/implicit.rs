@@ -16,7 +16,14 @@
 //! holds the engine's own loads (bending, drive, constraints, barrier), not user loads.
 //! Passive spheres add their (Y / a, theta) to the unknowns with the same R_Y and
 //! R_theta; their block of the initial Jacobian is the identity (a sphere's own
-//! velocity hardly depends on its position). This module packs and unpacks the
+//! velocity hardly depends on its position). A backend with inner unknowns that it lets
+//! the step carry (FCM's stresslets, `FcmSettings::stresslets_in_step`) adds them to
+//! every bead's and sphere's unknowns, scaled as u = c dt S / R(a) with R(a) the
+//! isolated particle's inner resistance, with residual R_S = c dt W (W: the backend's
+//! inner residual, FCM's Xi-weighted strain rate), so that each iterate costs one
+//! backend solve; the step then ends when these residuals too are below the kinematic
+//! tolerance, and the Jacobian model keeps the stresslets with the worm's unbounded
+//! grand mobility (`rigid_model::grand_bead_blocks`). This module packs and unpacks the
 //! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
@@ -31,12 +38,17 @@ use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
 use crate::systems::elastic::add_bending_torques;
-use crate::systems::held_model::{HeldPillars, MODEL_REACH, reduce_by_held_pillars};
+use crate::systems::held_model::{
+    HeldPillars, MODEL_REACH, RIGID_MODEL_REACH, held_grand_mobility, reduce_by_held_pillars,
+};
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::hydro::rpy::Rpy;
 use crate::systems::inexact::{ERROR_PER_TOLERANCE, InnerAccuracy};
 use crate::systems::integrate::{rotate, velocity_weights};
-use crate::systems::rigid_model::rigid_bead_mobility;
+use crate::systems::hydro::pillars::PillarHold;
+use crate::systems::rigid_model::{
+    GrandBlocks, STRESSLET_COORDINATES, rigid_bead_mobility, split_grand,
+};
 use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
@@ -59,8 +71,24 @@ pub struct ImplicitStep {
     pub offsets: Vec<usize>,
     /// Multiplier scale per worm: lambda = lambda_scale * unknown.
     pub multiplier_scales: Vec<f64>,
-    /// Start of the spheres' unknowns (6 per sphere, after every worm's block).
+    /// Start of the spheres' unknowns (6 + `inner` per sphere, after every worm's block).
     pub sphere_offset: usize,
+    /// Inner unknowns per bead and sphere carried by the step (0, or FCM's 5 stresslet
+    /// coordinates).
+    pub inner: usize,
+    /// Per bead and sphere: S = scale * unknown for its inner unknowns, R(a) / (c dt).
+    pub inner_scales: Vec<f64>,
+}
+
+impl ImplicitStep {
+    /// The scales of worm `w`'s unknowns, whose beads are `beads`.
+    fn scales(&self, w: usize, beads: std::ops::Range<usize>) -> Scales<'_> {
+        Scales {
+            multiplier: self.multiplier_scales[w],
+            inner: self.inner,
+            inner_scales: self.inner_scales.get(beads).unwrap_or(&[]),
+        }
+    }
 }
 
 /// The inverted initial Jacobian, kept across steps while it stays good.
@@ -78,22 +106,25 @@ pub struct JacobianCache {
 
 impl JacobianCache {
     /// Whether the cached inverse may serve a step with weight c and `dt`.
-    fn serves(&self, weight: f64, dt: f64, reuse_steps: usize) -> bool {
-        self.inverses.is_some()
+    fn serves(&self, weight: f64, dt: f64, reuse_steps: usize, unknowns: usize) -> bool {
+        let size = |inverses: &InverseBlocks| inverses.iter().map(|(r, _)| r.len()).sum::<usize>();
+        self.inverses.as_ref().is_some_and(|i| size(i) == unknowns)
             && self.built_for == (weight, dt)
             && self.age < reuse_steps
             && self.last_evaluations <= 3
     }
 }
 
-/// Length of a worm's block of unknowns: 3N positions, 3N rotations, 3(N-1) multipliers.
-fn block_len(beads: usize) -> usize {
-    9 * beads - 3
+/// Length of a worm's block of unknowns: 3N positions, 3N rotations, 3(N-1)
+/// multipliers and `inner` N inner unknowns.
+fn block_len(beads: usize, inner: usize) -> usize {
+    (9 + inner) * beads - 3
 }
 
 /// Where a worm's unknowns sit within its block.
 struct BlockLayout {
     beads: usize,
+    inner: usize,
 }
 
 impl BlockLayout {
@@ -105,6 +136,9 @@ impl BlockLayout {
     }
     fn multiplier(&self, j: usize) -> usize {
         3 * (2 * self.beads + j)
+    }
+    fn inner(&self, n: usize) -> usize {
+        9 * self.beads - 3 + self.inner * n
     }
 }
 
@@ -122,16 +156,24 @@ struct WormIterate {
     rotations: Vec<Vec3>,
     tangents: Vec<Vec3>,
     multipliers: Vec<Vec3>,
+    /// Inner unknowns in physical units (`inner` per bead), empty when none.
+    inner: Vec<f64>,
 }
 
-fn unpack(
-    x: &[f64],
-    worm: &WormLayout,
-    tangents_now: &[Vec3],
-    multiplier_scale: f64,
-) -> WormIterate {
+/// How a worm's unknowns are scaled: multipliers and, per bead, inner unknowns.
+#[derive(Clone, Copy)]
+struct Scales<'a> {
+    multiplier: f64,
+    inner: usize,
+    inner_scales: &'a [f64],
+}
+
+fn unpack(x: &[f64], worm: &WormLayout, tangents_now: &[Vec3], scales: Scales<'_>) -> WormIterate {
     let beads = worm.beads.len();
-    let layout = BlockLayout { beads };
+    let layout = BlockLayout {
+        beads,
+        inner: scales.inner,
+    };
     let positions: Vec<Vec3> = (0..beads)
         .map(|n| worm.link_length * read(x, layout.position(n)))
         .collect();
@@ -140,13 +182,22 @@ fn unpack(
         .map(|n| rotate(tangents_now[n], rotations[n]))
         .collect();
     let multipliers = (0..beads - 1)
-        .map(|j| multiplier_scale * read(x, layout.multiplier(j)))
+        .map(|j| scales.multiplier * read(x, layout.multiplier(j)))
+        .collect();
+    let inner = (0..beads)
+        .flat_map(|n| {
+            let at = layout.inner(n);
+            x[at..at + scales.inner]
+                .iter()
+                .map(move |u| scales.inner_scales[n] * u)
+        })
         .collect();
     WormIterate {
         positions,
         rotations,
         tangents,
         multipliers,
+        inner,
     }
 }
 
@@ -178,20 +229,32 @@ fn worm_loads(worm: &WormLayout, iterate: &WormIterate, time: f64) -> (Vec<Vec3>
     (forces, torques)
 }
 
-/// Scaled residual block of one worm given its iterate and motion.
+/// Scaled residual block of one worm given its iterate, motion and inner residuals
+/// (`inner` per bead: R_S = c dt W).
 #[allow(clippy::too_many_arguments)]
 fn residual_block(
     worm: &WormLayout,
     iterate: &WormIterate,
     velocities: &[Vec3],
     angular_velocities: &[Vec3],
+    inner_residuals: &[f64],
     target_positions: &[Vec3],
     target_rotations: &[Vec3],
     step_weight: f64,
     out: &mut [f64],
 ) {
     let beads = worm.beads.len();
-    let layout = BlockLayout { beads };
+    let inner = inner_residuals.len() / beads;
+    let layout = BlockLayout { beads, inner };
+    for n in 0..beads {
+        let at = layout.inner(n);
+        for (r, w) in out[at..at + inner]
+            .iter_mut()
+            .zip(&inner_residuals[inner * n..inner * (n + 1)])
+        {
+            *r = step_weight * w;
+        }
+    }
     let dl = worm.link_length;
     for n in 0..beads {
         let r_y = iterate.positions[n] - target_positions[n] - step_weight * velocities[n];
@@ -213,14 +276,17 @@ fn residual_block(
 }
 
 /// The 6N x 6N mobility of one worm's beads at `positions` used by the Jacobian model:
-/// generalized vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}].
+/// generalized vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}]; with `stresslets` (the step
+/// carries them and the model is `RigidFcm`) G_AA of the grand mobility, returned with
+/// the grand blocks that couple the stresslets.
 fn worm_mobility(
     kind: InitialJacobianSpec,
     viscosity: f64,
     positions: &[Vec3],
     radius: f64,
     held: &HeldPillars,
-) -> DMatrix<f64> {
+    stresslets: bool,
+) -> (DMatrix<f64>, Option<GrandBlocks>) {
     let n = positions.len();
     let mut m = DMatrix::zeros(6 * n, 6 * n);
     let drag = LocalDrag::new(viscosity);
@@ -231,11 +297,30 @@ fn worm_mobility(
         }
     }
     if kind == InitialJacobianSpec::LocalDrag {
-        return m;
+        return (m, None);
     }
-    let rigid = (kind == InitialJacobianSpec::RigidFcm)
+    let rigid_kind = kind == InitialJacobianSpec::RigidFcm;
+    let length = positions
+        .windows(2)
+        .map(|w| (w[1] - w[0]).norm())
+        .sum::<f64>();
+    // With the stresslets kept, the pillars near the worm are held rigid in the grand
+    // mobility itself (their stresslets strain the beads' too).
+    let grand = (rigid_kind && stresslets).then(|| {
+        split_grand(&held_grand_mobility(
+            viscosity,
+            positions,
+            radius,
+            held,
+            RIGID_MODEL_REACH * length,
+        ))
+    });
+    let rigid = (rigid_kind && grand.is_none())
         .then(|| rigid_bead_mobility(positions, radius, viscosity))
         .flatten();
+    if let Some(grand) = grand {
+        return (grand.loads.clone(), Some(grand));
+    }
     match rigid {
         Some(rigid) => m = rigid,
         None => {
@@ -250,10 +335,6 @@ fn worm_mobility(
             }
         }
     }
-    let length = positions
-        .windows(2)
-        .map(|w| (w[1] - w[0]).norm())
-        .sum::<f64>();
     reduce_by_held_pillars(
         &mut m,
         viscosity,
@@ -262,7 +343,7 @@ fn worm_mobility(
         held,
         MODEL_REACH * length,
     );
-    m
+    (m, grand)
 }
 
 /// Everything the Jacobian model of one worm needs.
@@ -272,17 +353,20 @@ struct WormModel<'a> {
     target_positions: &'a [Vec3],
     target_rotations: &'a [Vec3],
     mobility: DMatrix<f64>,
+    /// The grand blocks coupling the stresslets, when the model keeps them; else an
+    /// inner unknown's model is its isolated self response.
+    grand: Option<GrandBlocks>,
     radii: &'a [f64],
     barrier: &'a BarrierBodies,
     step: &'a ImplicitStep,
-    multiplier_scale: f64,
+    scales: Scales<'a>,
 }
 
 impl WormModel<'_> {
     /// The scaled residual with the model mobility in place of the backend.
     fn residual(&self, x: &[f64]) -> DVector<f64> {
         let beads = self.worm.beads.len();
-        let iterate = unpack(x, self.worm, self.tangents_now, self.multiplier_scale);
+        let iterate = unpack(x, self.worm, self.tangents_now, self.scales);
         let (mut forces, torques) = worm_loads(self.worm, &iterate, self.step.time);
         self.barrier.add_forces_within(
             self.worm.beads.clone(),
@@ -297,18 +381,35 @@ impl WormModel<'_> {
                 .chain(&torques)
                 .flat_map(|v| v.iter().copied()),
         );
-        let motion = &self.mobility * loads;
+        let step_weight = self.step.weight * self.step.dt;
+        let inner = DVector::from_column_slice(&iterate.inner);
+        let mut motion = &self.mobility * &loads;
+        let strains = match &self.grand {
+            Some(grand) => {
+                motion += &grand.loads_from_stresslets * &inner;
+                // W = -E: the backend's residual is minus the grand strain rate.
+                -(&grand.strains_from_loads * &loads + &grand.strains_from_stresslets * &inner)
+            }
+            None => DVector::from_iterator(
+                inner.len(),
+                inner.iter().enumerate().map(|(k, s)| {
+                    let resistance = self.scales.inner_scales[k / self.scales.inner] * step_weight;
+                    s / resistance
+                }),
+            ),
+        };
         let velocities: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, p)).collect();
         let angular: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, beads + p)).collect();
-        let mut out = DVector::zeros(block_len(beads));
+        let mut out = DVector::zeros(block_len(beads, self.scales.inner));
         residual_block(
             self.worm,
             &iterate,
             &velocities,
             &angular,
+            strains.as_slice(),
             self.target_positions,
             self.target_rotations,
-            self.step.weight * self.step.dt,
+            step_weight,
             out.as_mut_slice(),
         );
         out
@@ -338,6 +439,7 @@ impl WormModel<'_> {
 pub fn start_implicit_solve(
     config: Res<SolverConfig>,
     mut backend: ResMut<Hydrodynamics>,
+    hold: Option<ResMut<PillarHold>>,
     pillars: Res<PillarView>,
     periodic_box: Res<PeriodicBox>,
     barrier: Res<BarrierBodies>,
@@ -353,6 +455,22 @@ pub fn start_implicit_solve(
     let (weight, _) = velocity_weights(config.scheme, history.is_some());
     let dt = clock.step_dt();
     let count = arrays.positions.len();
+    // The step carries the backend's inner unknowns only where the backend also holds
+    // the pillars inside its solve (their inner unknowns are then its own).
+    let held_in_solve = hold.map_or(true, |mut hold| hold.holds_in_solve(backend.0.as_mut()));
+    let inner = if held_in_solve {
+        backend.0.inner_unknowns_per_particle()
+    } else {
+        0
+    };
+    let inner_scales: Vec<f64> = match inner {
+        0 => Vec::new(),
+        _ => arrays
+            .radii
+            .iter()
+            .map(|&a| backend.0.inner_resistance(a) / (weight * dt))
+            .collect(),
+    };
     let mut targets = ImplicitStep {
         weight,
         dt,
@@ -362,6 +480,8 @@ pub fn start_implicit_solve(
         offsets: Vec::new(),
         multiplier_scales: Vec::new(),
         sphere_offset: 0,
+        inner,
+        inner_scales,
     };
     if let Some(h) = history {
         for p in 0..count {
@@ -373,18 +493,30 @@ pub fn start_implicit_solve(
     let total: usize = arrays
         .worms
         .iter()
-        .map(|w| block_len(w.beads.len()))
+        .map(|w| block_len(w.beads.len(), inner))
         .sum::<usize>()
-        + 6 * arrays.spheres.len();
+        + (6 + inner) * arrays.spheres.len();
+    // Inner unknowns start from the backend's last solve (the last step's, or the
+    // snapshot's) when it was of these particles.
+    let warm = backend.0.warm_state().filter(|warm| {
+        inner > 0
+            && warm.radii.len() >= count
+            && warm.radii[..count] == arrays.radii[..]
+            && warm.unknowns.len() >= inner * count
+    });
+    let inner_guess = |p: usize, c: usize| {
+        warm.as_ref()
+            .map_or(0.0, |warm| warm.unknowns[inner * p + c] / targets.inner_scales[p])
+    };
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
     for worm in &arrays.worms {
         let beads = worm.beads.len();
-        let layout = BlockLayout { beads };
+        let layout = BlockLayout { beads, inner };
         let a = arrays.radii[worm.beads.start];
         // A multiplier change of one unit moves a bead by about one link length.
         let scale = worm.link_length / (weight * dt * drag.translational(a));
-        let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads)];
+        let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads, inner)];
         for (n, p) in worm.beads.clone().enumerate() {
             let (guess_position, guess_rotation) = match history {
                 Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
@@ -396,9 +528,14 @@ pub fn start_implicit_solve(
         for (j, link) in worm.links.clone().enumerate() {
             write(x, layout.multiplier(j), arrays.multipliers[link] / scale);
         }
+        for (n, p) in worm.beads.clone().enumerate() {
+            for c in 0..inner {
+                x[layout.inner(n) + c] = inner_guess(p, c);
+            }
+        }
         targets.offsets.push(offset);
         targets.multiplier_scales.push(scale);
-        offset += block_len(beads);
+        offset += block_len(beads, inner);
     }
     targets.sphere_offset = offset;
     for (k, p) in arrays.spheres.clone().enumerate() {
@@ -406,18 +543,22 @@ pub fn start_implicit_solve(
             Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
             None => (arrays.positions[p], Vec3::zeros()),
         };
-        let at = offset + 6 * k;
+        let at = offset + (6 + inner) * k;
         let x = unknowns.as_mut_slice();
         write(x, at, guess_position / arrays.radii[p]);
         write(x, at + 3, guess_rotation);
+        for c in 0..inner {
+            x[at + 6 + c] = inner_guess(p, c);
+        }
     }
-    if !cache.serves(weight, dt, config.jacobian_reuse_steps) {
+    drop(warm);
+    if !cache.serves(weight, dt, config.jacobian_reuse_steps, total) {
         let held = HeldPillars {
             pillars: &pillars,
             periodic_box: periodic_box.0,
             every_image: backend.0.every_periodic_image(),
         };
-        let sphere_unknowns = 6 * arrays.spheres.len();
+        let sphere_unknowns = (6 + inner) * arrays.spheres.len();
         // Each worm's model is its own: built side by side.
         let mut blocks: Vec<_> = arrays
             .worms
@@ -425,25 +566,28 @@ pub fn start_implicit_solve(
             .enumerate()
             .map(|(w, worm)| {
                 let range = worm.beads.clone();
+                let (mobility, grand) = worm_mobility(
+                    config.initial_jacobian,
+                    fluid.viscosity,
+                    &arrays.positions[range.clone()],
+                    arrays.radii[range.start],
+                    &held,
+                    inner == STRESSLET_COORDINATES,
+                );
                 let model = WormModel {
                     worm,
                     tangents_now: &arrays.tangents[range.clone()],
                     target_positions: &targets.target_positions[range.clone()],
                     target_rotations: &targets.target_rotations[range.clone()],
-                    mobility: worm_mobility(
-                        config.initial_jacobian,
-                        fluid.viscosity,
-                        &arrays.positions[range.clone()],
-                        arrays.radii[range.start],
-                        &held,
-                    ),
+                    mobility,
+                    grand,
                     radii: &arrays.radii[range.clone()],
                     barrier: &barrier,
                     step: &targets,
-                    multiplier_scale: targets.multiplier_scales[w],
+                    scales: targets.scales(w, range.clone()),
                 };
                 let start = targets.offsets[w];
-                let x = &unknowns.as_slice()[start..start + block_len(worm.beads.len())];
+                let x = &unknowns.as_slice()[start..start + block_len(worm.beads.len(), inner)];
                 (start..start + x.len(), model.jacobian(x))
             })
             .collect();
@@ -471,10 +615,16 @@ pub fn start_implicit_solve(
     cache.age += 1;
     arrays.loads_at_iterate = true;
     arrays.load_time = targets.time;
+    arrays.inner_unknowns = vec![0.0; inner * count];
+    arrays.inner_residuals.clear();
     *progress = ConstraintProgress {
         unknowns,
         broyden: cache.inverses.clone().map(Broyden::from_inverses),
-        inner: InnerAccuracy::start(backend.0.as_mut()),
+        // Inner unknowns carried by the step leave the backend no inner solve to relax.
+        inner: match inner {
+            0 => InnerAccuracy::start(backend.0.as_mut()),
+            _ => InnerAccuracy::default(),
+        },
         ..Default::default()
     };
     *step = targets;
@@ -491,24 +641,30 @@ pub fn unpack_iterate(
     for (w, worm) in arrays.worms.iter().enumerate() {
         let range = worm.beads.clone();
         let start = step.offsets[w];
-        let x = &progress.unknowns.as_slice()[start..start + block_len(range.len())];
+        let x = &progress.unknowns.as_slice()[start..start + block_len(range.len(), step.inner)];
         let iterate = unpack(
             x,
             worm,
             &arrays.tangents[range.clone()],
-            step.multiplier_scales[w],
+            step.scales(w, range.clone()),
         );
         arrays.trial_positions[range.clone()].copy_from_slice(&iterate.positions);
         arrays.trial_rotations[range.clone()].copy_from_slice(&iterate.rotations);
-        arrays.trial_tangents[range].copy_from_slice(&iterate.tangents);
+        arrays.trial_tangents[range.clone()].copy_from_slice(&iterate.tangents);
         arrays.multipliers[worm.links.clone()].copy_from_slice(&iterate.multipliers);
+        arrays.inner_unknowns[step.inner * range.start..step.inner * range.end]
+            .copy_from_slice(&iterate.inner);
     }
     let x = progress.unknowns.as_slice();
+    let inner = step.inner;
     for (k, p) in arrays.spheres.clone().enumerate() {
-        let at = step.sphere_offset + 6 * k;
+        let at = step.sphere_offset + (6 + inner) * k;
         arrays.trial_positions[p] = arrays.radii[p] * read(x, at);
         arrays.trial_rotations[p] = read(x, at + 3);
         arrays.trial_tangents[p] = rotate(arrays.tangents[p], arrays.trial_rotations[p]);
+        for c in 0..inner {
+            arrays.inner_unknowns[inner * p + c] = step.inner_scales[p] * x[at + 6 + c];
+        }
     }
 }
 
@@ -526,6 +682,7 @@ pub fn implicit_residual_and_update(
     let arrays = &mut *arrays;
     let mut residual = DVector::zeros(progress.unknowns.len());
     let step_weight = step.weight * step.dt;
+    let inner = step.inner;
     for (w, worm) in arrays.worms.iter().enumerate() {
         let range = worm.beads.clone();
         let iterate = WormIterate {
@@ -533,20 +690,25 @@ pub fn implicit_residual_and_update(
             rotations: arrays.trial_rotations[range.clone()].to_vec(),
             tangents: arrays.trial_tangents[range.clone()].to_vec(),
             multipliers: arrays.multipliers[worm.links.clone()].to_vec(),
+            inner: Vec::new(),
         };
         let start = step.offsets[w];
-        let out = &mut residual.as_mut_slice()[start..start + block_len(range.len())];
+        let out = &mut residual.as_mut_slice()[start..start + block_len(range.len(), inner)];
         residual_block(
             worm,
             &iterate,
             &arrays.motion.velocities[range.clone()],
             &arrays.motion.angular_velocities[range.clone()],
+            &arrays.inner_residuals[inner * range.start..inner * range.end],
             &step.target_positions[range.clone()],
             &step.target_rotations[range.clone()],
             step_weight,
             out,
         );
-        let layout = BlockLayout { beads: range.len() };
+        let layout = BlockLayout {
+            beads: range.len(),
+            inner,
+        };
         for p in range.clone() {
             let n = p - range.start;
             arrays.position_residuals[p] = worm.link_length * read(out, layout.position(n));
@@ -563,17 +725,28 @@ pub fn implicit_residual_and_update(
         let r_theta = arrays.trial_rotations[p]
             - step.target_rotations[p]
             - step_weight * arrays.motion.angular_velocities[p];
-        let at = step.sphere_offset + 6 * k;
+        let at = step.sphere_offset + (6 + inner) * k;
         write(residual.as_mut_slice(), at, r_y / arrays.radii[p]);
         write(residual.as_mut_slice(), at + 3, r_theta);
+        for c in 0..inner {
+            residual[at + 6 + c] = step_weight * arrays.inner_residuals[inner * p + c];
+        }
         arrays.position_residuals[p] = r_y;
         arrays.rotation_residuals[p] = r_theta;
     }
+    // The kinematic rows, and the inner ones (c dt W is a strain over the step).
     let kinematic = step
         .offsets
         .iter()
         .zip(&arrays.worms)
-        .flat_map(|(start, worm)| residual.as_slice()[*start..*start + 6 * worm.beads.len()].iter())
+        .flat_map(|(start, worm)| {
+            let beads = worm.beads.len();
+            let layout = BlockLayout { beads, inner };
+            let x = residual.as_slice();
+            x[*start..*start + 6 * beads]
+                .iter()
+                .chain(&x[*start + layout.inner(0)..*start + block_len(beads, inner)])
+        })
         .chain(&residual.as_slice()[step.sphere_offset..])
         .fold(0.0f64, |m, r| m.max(r.abs()));
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
@@ -600,6 +773,7 @@ pub fn implicit_residual_and_update(
             .settled(error_per_tolerance, config.kinematic_tolerance);
     if progress.converged {
         cache.last_evaluations = progress.evaluations;
+        arrays.inner_unknowns.clear();
         InnerAccuracy::finish(backend.0.as_mut());
     } else {
         progress

@@ -5,7 +5,9 @@
 //! stresslet coordinates of each bead), which is the rigid-sphere mobility the backend
 //! approaches in a large box. Between beads one link apart the stresslets slow the
 //! relative motion well below the RPY value, which is what a model without them leaves
-//! Broyden to learn.
+//! Broyden to learn. When the step carries the stresslets as unknowns
+//! (`FcmSettings::stresslets_in_step`) the model keeps them too, with the same blocks
+//! (`grand_bead_blocks`) instead of their elimination.
 
 use crate::Vec3;
 use crate::systems::hydro::fcm_grand_pair::unbounded_grand_mobility;
@@ -14,6 +16,58 @@ use nalgebra::DMatrix;
 /// Unknowns per particle in the unbounded grand mobility: F, tau and five S coordinates.
 const GRAND_LEN: usize = 11;
 
+/// Stresslet coordinates per bead in the grand blocks.
+pub const STRESSLET_COORDINATES: usize = GRAND_LEN - 6;
+
+/// A worm's unbounded FCM grand mobility in the model's order: loads A =
+/// [F_0..F_{N-1}, T_0..T_{N-1}] and stresslet coordinates S = [S_0..S_{N-1}] (five
+/// each) to [V.., Omega..] and the strain-rate coordinates [E_0..E_{N-1}].
+pub struct GrandBlocks {
+    /// G_AA, 6N x 6N.
+    pub loads: DMatrix<f64>,
+    /// G_AS, 6N x 5N.
+    pub loads_from_stresslets: DMatrix<f64>,
+    /// G_SA, 5N x 6N.
+    pub strains_from_loads: DMatrix<f64>,
+    /// G_SS, 5N x 5N, negative definite (a stresslet strains the fluid against itself).
+    pub strains_from_stresslets: DMatrix<f64>,
+}
+
+/// The grand blocks of beads of `radius` at `positions`.
+pub fn grand_bead_blocks(positions: &[Vec3], radius: f64, viscosity: f64) -> GrandBlocks {
+    let n = positions.len();
+    split_grand(&unbounded_grand_mobility(positions, &vec![radius; n], viscosity))
+}
+
+/// The model's blocks of an 11N x 11N grand mobility of N beads ordered particle by
+/// particle.
+pub fn split_grand(grand: &DMatrix<f64>) -> GrandBlocks {
+    let n = grand.nrows() / GRAND_LEN;
+    // Force and torque rows of bead p go to 3p.. and 3(n + p).. of the model's order.
+    let loads: Vec<usize> = (0..6 * n)
+        .map(|k| {
+            let (p, d) = if k < 3 * n {
+                (k / 3, k % 3)
+            } else {
+                ((k - 3 * n) / 3, 3 + k % 3)
+            };
+            GRAND_LEN * p + d
+        })
+        .collect();
+    let stresslets: Vec<usize> = (0..n)
+        .flat_map(|p| (6..GRAND_LEN).map(move |d| GRAND_LEN * p + d))
+        .collect();
+    let pick = |rows: &[usize], cols: &[usize]| {
+        DMatrix::from_fn(rows.len(), cols.len(), |i, j| grand[(rows[i], cols[j])])
+    };
+    GrandBlocks {
+        loads: pick(&loads, &loads),
+        loads_from_stresslets: pick(&loads, &stresslets),
+        strains_from_loads: pick(&stresslets, &loads),
+        strains_from_stresslets: pick(&stresslets, &stresslets),
+    }
+}
+
 /// The 6N x 6N rigid-bead mobility of beads of `radius` at `positions`, generalized
 /// vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}]; None if -G_SS is not positive definite.
 pub fn rigid_bead_mobility(
@@ -21,39 +75,12 @@ pub fn rigid_bead_mobility(
     radius: f64,
     viscosity: f64,
 ) -> Option<DMatrix<f64>> {
-    let n = positions.len();
-    let grand = unbounded_grand_mobility(positions, &vec![radius; n], viscosity);
-    // Force and torque rows of bead p go to 3p.. and 3(n + p).. of the model's order.
-    let loads: Vec<usize> = (0..n)
-        .flat_map(|p| (0..6).map(move |d| GRAND_LEN * p + d))
-        .collect();
-    let model_index = |k: usize| {
-        let (p, d) = (k / 6, k % 6);
-        if d < 3 {
-            3 * p + d
-        } else {
-            3 * (n + p) + d - 3
-        }
-    };
-    let stresslets: Vec<usize> = (0..n)
-        .flat_map(|p| (6..GRAND_LEN).map(move |d| GRAND_LEN * p + d))
-        .collect();
-    let pick = |rows: &[usize], cols: &[usize]| {
-        DMatrix::from_fn(rows.len(), cols.len(), |i, j| grand[(rows[i], cols[j])])
-    };
-    // E <- S is negative definite (a stresslet strains the fluid against itself), so
+    let grand = grand_bead_blocks(positions, radius, viscosity);
     // G_SS^{-1} = -(-G_SS)^{-1}.
-    let opposed = -pick(&stresslets, &stresslets);
-    let g_sa = pick(&stresslets, &loads);
-    let reduced =
-        pick(&loads, &loads) + pick(&loads, &stresslets) * opposed.cholesky()?.solve(&g_sa);
-    let mut m = DMatrix::zeros(6 * n, 6 * n);
-    for i in 0..6 * n {
-        for j in 0..6 * n {
-            m[(model_index(i), model_index(j))] = 0.5 * (reduced[(i, j)] + reduced[(j, i)]);
-        }
-    }
-    Some(m)
+    let opposed = -&grand.strains_from_stresslets;
+    let reduced = &grand.loads
+        + &grand.loads_from_stresslets * opposed.cholesky()?.solve(&grand.strains_from_loads);
+    Some((&reduced + reduced.transpose()) * 0.5)
 }
 
 #[cfg(test)]

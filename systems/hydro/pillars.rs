@@ -111,6 +111,14 @@ impl PillarHold {
         Ok(())
     }
 
+    /// Whether `backend` holds the pillars inside its solves (asked once, at the first
+    /// solve or before it).
+    pub fn holds_in_solve(&mut self, backend: &mut dyn Mobility) -> bool {
+        *self
+            .in_solve
+            .get_or_insert_with(|| backend.hold_in_solve(self.pillars.radii()))
+    }
+
     /// Solve for the moving particles' motion with the pillars held still; returns the
     /// number of backend solves this took (the one-off M_pp build not counted).
     pub fn solve(
@@ -119,9 +127,7 @@ impl PillarHold {
         loads: &Loads<'_>,
         motion: &mut Motion,
     ) -> Result<usize, MobilityError> {
-        let in_solve = *self
-            .in_solve
-            .get_or_insert_with(|| backend.hold_in_solve(self.pillars.radii()));
+        let in_solve = self.holds_in_solve(backend);
         if !in_solve {
             self.ensure_inverse(backend)?;
         }

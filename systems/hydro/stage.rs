@@ -5,11 +5,13 @@
 //! motion when the scene asks for it. The solve runs in the simulation's worker pool
 //! (`Workers`). The backend's inner-solve work goes to the step's
 //! diagnostics; an inner solve that missed its tolerance (FCM's stresslets) fails the
-//! step with the backend's error.
+//! step with the backend's error. When the implicit step carries the backend's inner
+//! unknowns (`SolverArrays::inner_unknowns`), the solve is given them and the backend's
+//! inner residuals go back to the step.
 
 use crate::arrays::{PillarView, SolverArrays, pick};
 use crate::failure::StepFailure;
-use crate::mobility::Loads;
+use crate::mobility::{Loads, MobilityError};
 use crate::resources::{
     Failure, Hydrodynamics, PeriodicBox, PlanarMotion, StepDiagnostics, Workers,
 };
@@ -37,8 +39,18 @@ pub fn mobility_solve(
         forces,
         torques,
         motion,
+        inner_unknowns,
+        inner_residuals,
         ..
     } = &mut *arrays;
+    // The step's inner unknowns are given to this solve alone. Planar motion keeps their
+    // out-of-plane part at zero, as it does the out-of-plane motion.
+    let given = *loads_at_iterate && !inner_unknowns.is_empty();
+    let per_particle = backend.0.inner_unknowns_per_particle();
+    let out_of_plane = backend.0.out_of_plane_inner();
+    if given && planar.0 {
+        zero_components(inner_unknowns, per_particle, out_of_plane);
+    }
     let loads = Loads {
         positions: pick(*loads_at_iterate, positions, trial_positions),
         radii,
@@ -55,14 +67,38 @@ pub fn mobility_solve(
                 failure.0 = Some(contact);
                 return;
             }
+            if given {
+                backend.0.give_inner_unknowns(Some(inner_unknowns));
+            }
             workers
                 .0
                 .install(|| hold.solve(backend.0.as_mut(), &loads, motion))
         }
-        None => workers
-            .0
-            .install(|| backend.0.apply(&loads, motion).map(|()| 1)),
+        None => {
+            if given {
+                backend.0.give_inner_unknowns(Some(inner_unknowns));
+            }
+            workers
+                .0
+                .install(|| backend.0.apply(&loads, motion).map(|()| 1))
+        }
     };
+    if given {
+        inner_residuals.clear();
+        inner_residuals.extend_from_slice(backend.0.inner_residuals().unwrap_or_default());
+        if planar.0 {
+            zero_components(inner_residuals, per_particle, out_of_plane);
+        }
+        backend.0.give_inner_unknowns(None);
+        if solved.is_ok() && inner_residuals.len() < inner_unknowns.len() {
+            failure.0 = Some(StepFailure::Hydrodynamics(MobilityError::LengthMismatch {
+                positions: inner_unknowns.len(),
+                other: inner_residuals.len(),
+                what: "inner residuals (the backend took inner unknowns it did not answer)",
+            }));
+            return;
+        }
+    }
     diagnostics.hydrodynamics_iterations += backend.0.take_solve_stats().iterations;
     match solved {
         Ok(solves) => diagnostics.mobility_solves += solves,
@@ -74,5 +110,14 @@ pub fn mobility_solve(
             w.x = 0.0;
             w.y = 0.0;
         });
+    }
+}
+
+/// Zero the given components of every particle's `per_particle` values.
+fn zero_components(values: &mut [f64], per_particle: usize, components: &[usize]) {
+    for particle in values.chunks_exact_mut(per_particle.max(1)) {
+        for &c in components {
+            particle[c] = 0.0;
+        }
     }
 }

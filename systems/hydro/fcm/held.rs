@@ -10,9 +10,15 @@
 //! planes, and leaves the held particles still to round-off. With stresslets every
 //! conjugate-gradient solve is held the same way, so the iteration runs on the Schur
 //! complement G_SS - G_Sh G_hh^{-1} G_hS, symmetric positive definite like G itself.
+//! When the caller gives the stresslets of the moving particles (`Mobility::give_inner_unknowns`,
+//! the implicit step), the held particles are made rigid in the same pass: their
+//! stresslets join the held loads and their Xi-weighted strain rates the held motion,
+//! (F_h, T_h, S_h) = -G_hh^{-1} (V_h, Omega_h, W_h) with the 11H x 11H block of unit
+//! forces, torques and stresslets, built once from 11H unit solves.
 
 use super::grid::AxisOrder;
 use super::spread::{Moments, Source};
+use super::stresslet::{self, PER_PARTICLE};
 use crate::Vec3;
 use nalgebra::{DMatrix, DVector};
 
@@ -31,13 +37,19 @@ pub(super) struct HeldBlock {
     pub first: usize,
     /// Fourier stencil index of each held particle in the current loads.
     pub fourier: Vec<usize>,
-    /// Held positions the inverse was built for.
-    positions: Vec<Vec3>,
-    /// G_hh^{-1}, generalized vectors ordered [F_0..F_{H-1}, T_0..T_{H-1}].
-    inverse: Option<DMatrix<f64>>,
+    /// Whether the current call also holds the stresslets (rigid held particles).
+    pub rigid: bool,
+    /// G_hh^{-1} of forces and torques, generalized vectors ordered
+    /// [F_0..F_{H-1}, T_0..T_{H-1}], and the held positions it was built for.
+    inverse: Option<(DMatrix<f64>, Vec<Vec3>)>,
+    /// G_hh^{-1} with the stresslets, ordered [F.., T.., S..] (5 coordinates each) from
+    /// [V.., Omega.., W..], and the held positions it was built for.
+    rigid_inverse: Option<(DMatrix<f64>, Vec<Vec3>)>,
     /// The loads the last Stokes solve added to the held particles (physical axes).
     pub solve_forces: Vec<Vec3>,
     pub solve_torques: Vec<Vec3>,
+    /// The stresslet coordinates the last Stokes solve gave the held particles (rigid).
+    pub solve_stresslets: Vec<[f64; PER_PARTICLE]>,
     /// The same loads as sources in storage axes.
     pub sources: Vec<Source>,
     /// The loads the hold added over the last call of the backend.
@@ -52,6 +64,9 @@ pub(super) struct HeldBlock {
     /// Velocity and angular velocity of each held particle before its loads.
     pub velocities: Vec<Vec3>,
     pub angular_velocities: Vec<Vec3>,
+    /// Xi-weighted strain-rate coordinates of each held particle before its loads
+    /// (`stresslet::coordinates` of its gradient moment; rigid only).
+    pub strains: Vec<[f64; PER_PARTICLE]>,
 }
 
 impl HeldBlock {
@@ -66,10 +81,12 @@ impl HeldBlock {
             held_last: false,
             first: 0,
             fourier: Vec::with_capacity(count),
-            positions: Vec::new(),
+            rigid: false,
             inverse: None,
+            rigid_inverse: None,
             solve_forces: zeros.clone(),
             solve_torques: zeros.clone(),
+            solve_stresslets: vec![[0.0; PER_PARTICLE]; count],
             sources: vec![Source::default(); count],
             forces: zeros.clone(),
             torques: zeros.clone(),
@@ -78,7 +95,13 @@ impl HeldBlock {
             row_moments: vec![Moments::default(); count],
             velocities: zeros.clone(),
             angular_velocities: zeros,
+            strains: vec![[0.0; PER_PARTICLE]; count],
         }
+    }
+
+    /// Unknowns per held particle in the current mode: F and T, and S when rigid.
+    pub fn per_particle(&self) -> usize {
+        if self.rigid { 6 + PER_PARTICLE } else { 6 }
     }
 
     /// Number of held particles.
@@ -93,34 +116,63 @@ impl HeldBlock {
         radii.len() > count && radii[radii.len() - count..] == self.radii[..]
     }
 
-    /// Whether the inverse was built for the held particles at these positions.
-    pub fn built_for(&self, held_positions: &[Vec3]) -> bool {
-        self.inverse.is_some() && self.positions == held_positions
+    /// The current mode's inverse and the positions it was built for.
+    fn mode_inverse(&self) -> Option<&(DMatrix<f64>, Vec<Vec3>)> {
+        if self.rigid {
+            self.rigid_inverse.as_ref()
+        } else {
+            self.inverse.as_ref()
+        }
     }
 
-    /// Invert the block G_hh whose columns are the held motion of each unit load
-    /// (symmetrized first); false when it is not positive definite.
+    /// Whether the current mode's inverse was built for the held particles at these
+    /// positions.
+    pub fn built_for(&self, held_positions: &[Vec3]) -> bool {
+        self.mode_inverse()
+            .is_some_and(|(_, positions)| positions == held_positions)
+    }
+
+    /// Invert the current mode's block G_hh, whose columns are the held motion of each
+    /// unit load. Forces and torques alone: symmetrized first, false when it is not
+    /// positive definite. Rigid: [[M, B], [-B^T, A]] with M and A positive definite (the
+    /// W rows are minus the strain rates), so x^T G x > 0 and it is inverted by LU; false
+    /// when singular.
     pub fn set_block(&mut self, block: DMatrix<f64>, held_positions: &[Vec3]) -> bool {
-        let symmetric = (&block + block.transpose()) * 0.5;
-        self.inverse = symmetric.cholesky().map(|c| c.inverse());
-        self.positions = held_positions.to_vec();
-        self.inverse.is_some()
+        let positions = held_positions.to_vec();
+        if self.rigid {
+            self.rigid_inverse = block.lu().try_inverse().map(|inverse| (inverse, positions));
+            self.rigid_inverse.is_some()
+        } else {
+            let symmetric = (&block + block.transpose()) * 0.5;
+            self.inverse = symmetric
+                .cholesky()
+                .map(|c| (c.inverse(), positions));
+            self.inverse.is_some()
+        }
     }
 
     /// The loads that cancel `velocities` and `angular_velocities` (the held particles'
     /// motion from every other source): into `solve_forces`, `solve_torques` and
     /// `sources`.
+    /// When rigid, `strains` is cancelled too and the stresslets join the loads
+    /// (`solve_stresslets`).
     pub fn cancel(&mut self, order: AxisOrder) {
         let count = self.len();
-        let Some(inverse) = &self.inverse else {
+        let Some((inverse, _)) = self.mode_inverse() else {
             return;
         };
+        let strains = self
+            .strains
+            .iter()
+            .take(if self.rigid { count } else { 0 })
+            .flatten();
         let motion = DVector::from_iterator(
-            6 * count,
+            self.per_particle() * count,
             self.velocities
                 .iter()
                 .chain(&self.angular_velocities)
-                .flat_map(|v| v.iter().copied()),
+                .flat_map(|v| v.iter().copied())
+                .chain(strains.copied()),
         );
         let loads = -(inverse * motion);
         for h in 0..count {
@@ -130,6 +182,12 @@ impl HeldBlock {
             self.solve_forces[h] = f;
             self.solve_torques[h] = t;
             self.sources[h] = Source::force_torque(f.into(), t.into()).to_storage(order);
+            if self.rigid {
+                let at = 6 * count + PER_PARTICLE * h;
+                let s: [f64; PER_PARTICLE] = std::array::from_fn(|c| loads[at + c]);
+                self.solve_stresslets[h] = s;
+                self.sources[h] += Source::stresslet(stresslet::matrix(&s)).to_storage(order);
+            }
         }
     }
 }

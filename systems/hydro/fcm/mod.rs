@@ -229,6 +229,12 @@ pub struct Fcm {
     /// A looser stresslet tolerance for the solves that follow (early constraint
     /// iterates), if any.
     relaxed_tolerance: Option<f64>,
+    /// The stresslet coordinates of the moving particles the caller gives for the solves
+    /// that follow (`Mobility::give_inner_unknowns`): no rigidity iteration then.
+    given: Option<Vec<f64>>,
+    /// The strain-rate coordinates W_p of every particle after the last solve with given
+    /// stresslets (`Mobility::inner_residuals`); None after any other solve.
+    strain_residuals: Option<Vec<f64>>,
     stats: FcmSolveStats,
     /// Stresslet iterations since `take_solve_stats` last took them.
     pending: SolveStats,
@@ -387,6 +393,8 @@ impl Fcm {
             cg_products: Vec::new(),
             cg_has_solution: false,
             relaxed_tolerance: None,
+            given: None,
+            strain_residuals: None,
             stats: FcmSolveStats::default(),
             pending: SolveStats::default(),
             held: None,
@@ -673,6 +681,7 @@ impl Fcm {
                         .to_physical(self.order);
                     held.velocities[h] = Vec3::from(m.velocity);
                     held.angular_velocities[h] = Vec3::from(m.angular_velocity());
+                    held.strains[h] = stresslet::coordinates(&m.gradient);
                 }
                 add_held_corrections(
                     held,
@@ -756,6 +765,7 @@ impl Fcm {
             return Ok(());
         }
         held.first = loads.len() - held.len();
+        held.rigid = self.given.is_some();
         held.fourier.clear();
         for route in &self.particles.routes[held.first..] {
             match *route {
@@ -772,29 +782,47 @@ impl Fcm {
         Ok(())
     }
 
-    /// G_hh from 6H unit solves of the held particles (one Stokes solve each, with the
-    /// fast split's corrections), inverted; the sources of `loads` are set again after.
+    /// G_hh from 6H unit solves of the held particles (11H when they are rigid: unit
+    /// stresslets too, and their strain rates as rows), one Stokes solve each with the
+    /// fast split's corrections, inverted; the sources of `loads` are set again after.
     fn build_held_block(&mut self, loads: &Loads<'_>) -> Result<(), MobilityError> {
         let Some(held) = &self.held else {
             return Ok(());
         };
-        let (count, first) = (held.len(), held.first);
+        let (count, first, rigid) = (held.len(), held.first, held.rigid);
+        let size = held.per_particle() * count;
         let stokes_solves = self.stats.stokes_solves;
-        let mut block = DMatrix::zeros(6 * count, 6 * count);
+        let mut block = DMatrix::zeros(size, size);
         let mut forces = vec![Vec3::zeros(); loads.len()];
         let mut torques = vec![Vec3::zeros(); loads.len()];
-        for k in 0..6 * count {
-            let h = (k % (3 * count)) / 3;
-            let mut unit = Vec3::zeros();
-            unit[k % 3] = 1.0;
-            let (force, torque) = if k < 3 * count {
-                (unit, Vec3::zeros())
+        for k in 0..size {
+            let h = if k < 6 * count {
+                (k % (3 * count)) / 3
             } else {
+                (k - 6 * count) / PER_PARTICLE
+            };
+            let mut unit = Vec3::zeros();
+            let (force, torque) = if k < 3 * count {
+                unit[k % 3] = 1.0;
+                (unit, Vec3::zeros())
+            } else if k < 6 * count {
+                unit[k % 3] = 1.0;
                 (Vec3::zeros(), unit)
+            } else {
+                (Vec3::zeros(), Vec3::zeros())
             };
             self.sources.fill(Source::default());
             self.sources[first + h] =
                 Source::force_torque(force.into(), torque.into()).to_storage(self.order);
+            if k >= 6 * count {
+                let mut coordinates = [0.0; PER_PARTICLE];
+                coordinates[(k - 6 * count) % PER_PARTICLE] = 1.0;
+                add_stresslet(
+                    &mut self.sources[first + h],
+                    self.order,
+                    stresslet::matrix(&coordinates),
+                );
+            }
             self.solve_sources();
             forces[first + h] = force;
             torques[first + h] = torque;
@@ -812,6 +840,12 @@ impl Fcm {
                 for i in 0..3 {
                     block[(3 * g + i, k)] = v[i];
                     block[(3 * (count + g) + i, k)] = w[i];
+                }
+                if rigid {
+                    let strain = stresslet::coordinates(&m.gradient);
+                    for (c, value) in strain.into_iter().enumerate() {
+                        block[(6 * count + PER_PARTICLE * g + c, k)] = value;
+                    }
                 }
             }
             forces[first + h] = Vec3::zeros();
@@ -1033,7 +1067,7 @@ impl Mobility for Fcm {
     }
 
     fn solve_tolerance(&self) -> f64 {
-        if self.settings.stresslets {
+        if self.settings.stresslets && self.given.is_none() {
             self.stresslet_tolerance()
         } else {
             0.0
@@ -1092,6 +1126,38 @@ impl Mobility for Fcm {
         true
     }
 
+    fn inner_unknowns_per_particle(&self) -> usize {
+        if self.settings.stresslets && self.settings.stresslets_in_step {
+            PER_PARTICLE
+        } else {
+            0
+        }
+    }
+
+    /// B4 = (xz + zx)/sqrt2 and B5 = (yz + zy)/sqrt2.
+    fn out_of_plane_inner(&self) -> &'static [usize] {
+        &[3, 4]
+    }
+
+    fn inner_resistance(&self, radius: f64) -> f64 {
+        stresslet::self_resistance(self.viscosity, radius)
+    }
+
+    fn give_inner_unknowns(&mut self, unknowns: Option<&[f64]>) {
+        match unknowns.filter(|_| self.settings.stresslets) {
+            Some(unknowns) => {
+                let given = self.given.get_or_insert_with(Vec::new);
+                given.clear();
+                given.extend_from_slice(unknowns);
+            }
+            None => self.given = None,
+        }
+    }
+
+    fn inner_residuals(&self) -> Option<&[f64]> {
+        self.strain_residuals.as_deref()
+    }
+
     fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {
         self.held
             .as_ref()
@@ -1117,6 +1183,7 @@ impl Fcm {
             stresslet_converged: true,
             ..FcmSolveStats::default()
         };
+        self.strain_residuals = None;
         self.load_sources(loads)?;
         // The fast split's near-field blocks of these positions, before the solve reads
         // the held particles' rows of them.
@@ -1135,6 +1202,11 @@ impl Fcm {
             (None, _) => {}
         }
         self.begin_hold(loads)?;
+        if let Some(given) = self.given.take() {
+            let solved = self.given_solve(loads, &given, motion);
+            self.given = Some(given);
+            return solved;
+        }
         let warm =
             self.settings.stresslets && self.settings.stresslet_warm_start && self.cg_has_solution;
         if warm {
@@ -1184,6 +1256,57 @@ impl Fcm {
                 });
             }
         }
+        Ok(())
+    }
+}
+
+impl Fcm {
+    /// One Stokes solve with the stresslet coordinates of the moving particles (the first
+    /// `given.len() / 5` of the loads) given and the held ones made rigid inside it: the
+    /// motion, and every particle's strain-rate coordinates W_p in `strain_residuals`
+    /// (zero at the solution of the rigidity condition; the held ones are zero to
+    /// round-off). The stresslets used become the warm state.
+    fn given_solve(
+        &mut self,
+        loads: &Loads<'_>,
+        given: &[f64],
+        motion: &mut Motion,
+    ) -> Result<(), MobilityError> {
+        let n = loads.len();
+        let held = self.held.as_ref().filter(|held| held.active);
+        let moving = n - held.map_or(0, HeldBlock::len);
+        if given.len() != PER_PARTICLE * moving {
+            return Err(MobilityError::LengthMismatch {
+                positions: moving,
+                other: given.len() / PER_PARTICLE,
+                what: "given stresslets (of the particles not held)",
+            });
+        }
+        for (p, s) in given.chunks_exact(PER_PARTICLE).enumerate() {
+            add_stresslet(&mut self.sources[p], self.order, stresslet::matrix(s));
+        }
+        self.solve_sources();
+        motion.reset(n);
+        let mut solution = vec![0.0; PER_PARTICLE * n];
+        solution[..given.len()].copy_from_slice(given);
+        let mut residuals = vec![0.0; PER_PARTICLE * n];
+        for (p, m) in self.moments.iter().enumerate() {
+            motion.velocities[p] = Vec3::from(m.velocity);
+            motion.angular_velocities[p] = Vec3::from(m.angular_velocity());
+            residuals[p * PER_PARTICLE..(p + 1) * PER_PARTICLE]
+                .copy_from_slice(&stresslet::coordinates(&m.gradient));
+        }
+        if let Some(held) = self.held.as_mut().filter(|held| held.active) {
+            held.forces.copy_from_slice(&held.solve_forces);
+            held.torques.copy_from_slice(&held.solve_torques);
+            for (h, s) in held.solve_stresslets.iter().enumerate() {
+                let at = (held.first + h) * PER_PARTICLE;
+                solution[at..at + PER_PARTICLE].copy_from_slice(s);
+            }
+        }
+        self.cg.set_solution(&solution);
+        self.cg_has_solution = true;
+        self.strain_residuals = Some(residuals);
         Ok(())
     }
 }
@@ -1303,6 +1426,8 @@ fn add_held_corrections(
             for (h, m) in held.row_moments.iter().enumerate() {
                 held.velocities[h] += Vec3::from(m.velocity);
                 held.angular_velocities[h] += Vec3::from(m.angular_velocity());
+                let w = stresslet::coordinates(&m.gradient);
+                held.strains[h].iter_mut().zip(w).for_each(|(s, w)| *s += w);
             }
         }
         None => {

@@ -79,6 +79,15 @@ pub struct FcmSettings {
     /// docs/fcm.md section 2); the iterate that ends the step always meets
     /// `stresslet_tolerance`. Default: true.
     pub stresslet_inexact_early_iterates: bool,
+    /// Under `Bdf2`, make the stresslets of the moving particles unknowns of the implicit
+    /// step itself, with their Xi-weighted strain rates as residuals (systems/implicit.rs,
+    /// docs/fcm.md section 2, "Stresslets in the step"), instead of solving for them by
+    /// conjugate gradients inside each mobility solve: every constraint iterate then costs
+    /// one Stokes solve, and the held pillars are made rigid inside it. The step ends
+    /// when the strain residuals, like the kinematic ones, are below
+    /// `kinematic_tolerance`. Needs the pillars held inside the solve (spread in Fourier
+    /// space), else the step falls back to the iteration. Default: true.
+    pub stresslets_in_step: bool,
 }
 
 /// The stresslet tolerance per unit of the constraint solve's kinematic tolerance, when
@@ -105,6 +114,7 @@ impl Default for FcmSettings {
             stresslet_max_iterations: 100,
             stresslet_warm_start: true,
             stresslet_inexact_early_iterates: true,
+            stresslets_in_step: true,
         }
     }
 }
