@@ -42,10 +42,10 @@ use crate::systems::held_model::{
     HeldPillars, MODEL_REACH, RIGID_MODEL_REACH, held_grand_mobility, reduce_by_held_pillars,
 };
 use crate::systems::hydro::local::LocalDrag;
+use crate::systems::hydro::pillars::PillarHold;
 use crate::systems::hydro::rpy::Rpy;
 use crate::systems::inexact::{ERROR_PER_TOLERANCE, InnerAccuracy};
 use crate::systems::integrate::{rotate, velocity_weights};
-use crate::systems::hydro::pillars::PillarHold;
 use crate::systems::rigid_model::{
     GrandBlocks, STRESSLET_COORDINATES, rigid_bead_mobility, split_grand,
 };
@@ -104,14 +104,36 @@ pub struct JacobianCache {
     pub last_evaluations: usize,
 }
 
+/// A reused Jacobian model serves the next step while the last one needed at most this
+/// many residual evaluations.
+const REUSE_EVALUATIONS: usize = 3;
+
+/// The same with the backend's inner unknowns in the step, whose steps take about two
+/// evaluations more (on the paper's lattice with the full model, 0.6 periods: 4.5
+/// evaluations per step with a fresh model, and limits of 5 and 6 with 3 steps of reuse
+/// took the same time).
+const REUSE_EVALUATIONS_WITH_INNER: usize = 5;
+
 impl JacobianCache {
-    /// Whether the cached inverse may serve a step with weight c and `dt`.
-    fn serves(&self, weight: f64, dt: f64, reuse_steps: usize, unknowns: usize) -> bool {
+    /// Whether the cached inverse may serve a step with weight c and `dt` and this many
+    /// unknowns, `inner` of them per particle.
+    fn serves(
+        &self,
+        weight: f64,
+        dt: f64,
+        reuse_steps: usize,
+        unknowns: usize,
+        inner: usize,
+    ) -> bool {
         let size = |inverses: &InverseBlocks| inverses.iter().map(|(r, _)| r.len()).sum::<usize>();
+        let limit = match inner {
+            0 => REUSE_EVALUATIONS,
+            _ => REUSE_EVALUATIONS_WITH_INNER,
+        };
         self.inverses.as_ref().is_some_and(|i| size(i) == unknowns)
             && self.built_for == (weight, dt)
             && self.age < reuse_steps
-            && self.last_evaluations <= 3
+            && self.last_evaluations <= limit
     }
 }
 
@@ -505,8 +527,9 @@ pub fn start_implicit_solve(
             && warm.unknowns.len() >= inner * count
     });
     let inner_guess = |p: usize, c: usize| {
-        warm.as_ref()
-            .map_or(0.0, |warm| warm.unknowns[inner * p + c] / targets.inner_scales[p])
+        warm.as_ref().map_or(0.0, |warm| {
+            warm.unknowns[inner * p + c] / targets.inner_scales[p]
+        })
     };
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
@@ -552,7 +575,7 @@ pub fn start_implicit_solve(
         }
     }
     drop(warm);
-    if !cache.serves(weight, dt, config.jacobian_reuse_steps, total) {
+    if !cache.serves(weight, dt, config.jacobian_reuse_steps, total, inner) {
         let held = HeldPillars {
             pillars: &pillars,
             periodic_box: periodic_box.0,

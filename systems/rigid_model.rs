@@ -36,7 +36,11 @@ pub struct GrandBlocks {
 /// The grand blocks of beads of `radius` at `positions`.
 pub fn grand_bead_blocks(positions: &[Vec3], radius: f64, viscosity: f64) -> GrandBlocks {
     let n = positions.len();
-    split_grand(&unbounded_grand_mobility(positions, &vec![radius; n], viscosity))
+    split_grand(&unbounded_grand_mobility(
+        positions,
+        &vec![radius; n],
+        viscosity,
+    ))
 }
 
 /// The model's blocks of an 11N x 11N grand mobility of N beads ordered particle by

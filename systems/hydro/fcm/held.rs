@@ -144,9 +144,7 @@ impl HeldBlock {
             self.rigid_inverse.is_some()
         } else {
             let symmetric = (&block + block.transpose()) * 0.5;
-            self.inverse = symmetric
-                .cholesky()
-                .map(|c| (c.inverse(), positions));
+            self.inverse = symmetric.cholesky().map(|c| (c.inverse(), positions));
             self.inverse.is_some()
         }
     }

@@ -1053,9 +1053,17 @@ impl Mobility for Fcm {
         }
     }
 
-    /// Each step's positions change the grid mobility enough that a fresh Jacobian pays.
+    /// Each step's positions change the grid mobility enough that a fresh Jacobian pays,
+    /// unless the step carries the stresslets: one Stokes solve per iterate then costs
+    /// less than the larger model (on the paper's lattice, 0.6 periods: 5.70 s with a
+    /// fresh model every step, 4.38, 4.25, 4.38 and 4.33 s with reuse over 2, 3, 4 and 6
+    /// steps).
     fn default_jacobian_reuse_steps(&self) -> usize {
-        1
+        if self.inner_unknowns_per_particle() > 0 {
+            3
+        } else {
+            1
+        }
     }
 
     fn report(&self) -> Option<String> {

@@ -1,0 +1,242 @@
+//! The stresslets as unknowns of the implicit step (`FcmSettings::stresslets_in_step`,
+//! docs/fcm.md section 2, "Stresslets in the step"). Backend level: one Stokes solve with
+//! the moving particles' stresslets given and the held pillars made rigid inside it
+//! reproduces the conjugate-gradient rigid solve when it is given that solve's
+//! stresslets, its inner residuals (the Xi-weighted strain rates) vanish there and not
+//! elsewhere, and the pillars are still and strain-free to round-off. Engine level: a
+//! worm among held pillars follows the iterated full model within the tolerances, with
+//! one Stokes solve per residual evaluation, and planar motion keeps the out-of-plane
+//! stresslets at zero.
+
+use std::path::Path;
+use wormsim::arrays::PillarView;
+use wormsim::mobility::{Loads, Mobility, Motion};
+use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
+use wormsim::systems::hydro::pillars::PillarHold;
+use wormsim::{Simulation, Vec3, scene};
+
+/// Part of the paper's lattice box: two pillars of R = 5.841 and a six-bead chain
+/// passing between them (one bead 0.4 a from a pillar's surface), with forces and
+/// torques of every direction.
+const BOX: [f64; 3] = [46.53, 46.53, 12.14928];
+const STRESSLET: usize = 5;
+
+fn pillars() -> PillarView {
+    PillarView::new(
+        vec![Vec3::new(15.51, 15.51, 6.0), Vec3::new(31.02, 15.51, 6.0)],
+        vec![5.841, 5.841],
+    )
+}
+
+fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
+    let positions = (0..6)
+        .map(|k| Vec3::new(17.0 + 2.2 * k as f64, 22.75 + 0.3 * k as f64, 6.0))
+        .collect();
+    let forces = (0..6)
+        .map(|k| {
+            let k = k as f64;
+            Vec3::new((0.7 * k).sin(), (1.3 * k).cos(), 0.4 - 0.1 * k)
+        })
+        .collect();
+    let torques = (0..6)
+        .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
+        .collect();
+    (positions, forces, torques)
+}
+
+fn backend(method: FcmMethod) -> Fcm {
+    let settings = FcmSettings {
+        method,
+        stresslets: true,
+        stresslet_tolerance: Some(1e-12),
+        stresslet_warm_start: false,
+        ..FcmSettings::default()
+    };
+    let mut radii = vec![1.0; 6];
+    radii.extend_from_slice(pillars().radii());
+    Fcm::new(&settings, 1.0, BOX, &radii, 2).expect("FCM builds")
+}
+
+/// One held solve of the chain, with the beads' stresslets given or iterated on.
+fn held_solve(fcm: &mut Fcm, given: Option<&[f64]>) -> (Motion, usize, f64) {
+    let (positions, forces, torques) = beads();
+    let radii = vec![1.0; positions.len()];
+    let loads = Loads {
+        positions: &positions,
+        radii: &radii,
+        forces: &forces,
+        torques: &torques,
+    };
+    let mut hold = PillarHold::new(pillars());
+    assert!(
+        hold.holds_in_solve(fcm),
+        "the pillars are held in the solve"
+    );
+    let mut motion = Motion::default();
+    fcm.give_inner_unknowns(given);
+    let solves = hold.solve(fcm, &loads, &mut motion).expect("held solve");
+    fcm.give_inner_unknowns(None);
+    (motion, solves, hold.relative_slip)
+}
+
+fn largest(values: impl Iterator<Item = f64>) -> f64 {
+    values.map(f64::abs).fold(0.0, f64::max)
+}
+
+fn check(method: FcmMethod) {
+    let label = format!("{method:?}");
+    let mut iterated = backend(method);
+    let (reference, _, _) = held_solve(&mut iterated, None);
+    let warm = iterated
+        .warm_state()
+        .expect("the rigid solve keeps its stresslets");
+    let moving = STRESSLET * 6;
+    let bead_stresslets = &warm.unknowns[..moving];
+
+    let mut given = backend(method);
+    assert_eq!(given.inner_unknowns_per_particle(), STRESSLET);
+    let (motion, solves, slip) = held_solve(&mut given, Some(bead_stresslets));
+    assert_eq!(solves, 1, "{label}: one Stokes solve");
+    assert_eq!(
+        given.last_solve().stokes_solves,
+        1,
+        "{label}: no iteration inside the solve"
+    );
+    assert!(slip < 1e-12, "{label}: slip {slip:e}");
+    // The strain-rate scale of the motion, as the iteration measures it.
+    let scale = largest(reference.velocities.iter().map(|v| v.norm()));
+    let residuals = given
+        .inner_residuals()
+        .expect("the given solve answers")
+        .to_vec();
+    assert_eq!(residuals.len(), STRESSLET * 8);
+    let beads_left = largest(residuals[..moving].iter().copied());
+    let pillars_left = largest(residuals[moving..].iter().copied());
+    assert!(
+        beads_left < 1e-11 * scale,
+        "{label}: the iterated stresslets leave strain {beads_left:e} of {scale:e}"
+    );
+    assert!(
+        pillars_left < 1e-14 * scale,
+        "{label}: rigid pillars strain at {pillars_left:e}"
+    );
+    let dv = largest(
+        motion
+            .velocities
+            .iter()
+            .zip(&reference.velocities)
+            .map(|(a, b)| (a - b).norm()),
+    );
+    assert!(dv < 1e-12 * scale, "{label}: velocities differ by {dv:e}");
+    // The pillars' stresslets found inside the solve are the iterated ones.
+    let rigid = given
+        .warm_state()
+        .expect("the given solve keeps its stresslets");
+    let pillar_scale = largest(warm.unknowns[moving..].iter().copied());
+    let ds = largest(
+        rigid.unknowns[moving..]
+            .iter()
+            .zip(&warm.unknowns[moving..])
+            .map(|(a, b)| a - b),
+    );
+    assert!(
+        pillar_scale > 0.0 && ds < 1e-8 * pillar_scale,
+        "{label}: pillar stresslets differ by {ds:e} of {pillar_scale:e}"
+    );
+
+    // Without their stresslets the beads are not rigid: the residual is of the order of
+    // the strain rates themselves.
+    let zeros = vec![0.0; moving];
+    held_solve(&mut given, Some(&zeros));
+    let unbalanced = largest(
+        given.inner_residuals().expect("answers")[..moving]
+            .iter()
+            .copied(),
+    );
+    assert!(
+        unbalanced > 1e-2 * scale,
+        "{label}: zero stresslets leave strain {unbalanced:e} of {scale:e}"
+    );
+}
+
+#[test]
+fn exact_fcm_with_given_stresslets_reproduces_the_rigid_solve_in_one_stokes_solve() {
+    check(FcmMethod::Exact);
+}
+
+#[test]
+fn fast_fcm_with_given_stresslets_reproduces_the_rigid_solve_in_one_stokes_solve() {
+    check(FcmMethod::Fast);
+}
+
+/// A six-bead worm between two pillars of the paper's lattice in its box, the seed's full
+/// model by the fast split; `extra` adds FCM settings.
+fn worm_between_pillars(extra: &str) -> Simulation {
+    let text = format!(
+        r#"Scene(
+    worms: [(beads: 6, bending: WormNumber(20.0),
+             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
+             placement: (head: (30.0, 23.3, 6.07), heading_degrees: 180.0))],
+    periodic_box: (46.53, 46.53, 12.14928),
+    pillars: [
+        At(center: (15.51, 15.51, 6.07), radius: 5.841),
+        At(center: (31.02, 15.51, 6.07), radius: 5.841),
+    ],
+    planar_motion: true,
+    hydrodynamics: Fcm((method: Fast, stresslets: true{extra})),
+    time: (step: StepsPerPeriod(200), duration: Periods(1.0)),
+)"#
+    );
+    let source = scene::parse(&text, Path::new("<test>")).expect("scene parses");
+    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
+    Simulation::new(&resolved).expect("simulation builds")
+}
+
+/// Bead positions after `steps` steps, and the Stokes solves they took.
+fn run(simulation: &mut Simulation, steps: usize, in_step: bool) -> (Vec<[f64; 3]>, usize) {
+    let mut stokes = 0;
+    for step in 0..steps {
+        simulation
+            .step()
+            .unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let d = simulation.diagnostics();
+        stokes += d.mobility_solves + d.hydrodynamics_iterations;
+        if in_step {
+            assert_eq!(d.hydrodynamics_iterations, 0, "step {step}: {d:?}");
+            assert_eq!(d.mobility_solves, d.iterations + 1, "step {step}: {d:?}");
+        }
+        assert!(d.pillar_slip < 1e-12, "step {step}: {d:?}");
+    }
+    (simulation.snapshot().positions, stokes)
+}
+
+#[test]
+fn the_step_with_the_stresslets_follows_the_iterated_full_model_at_a_third_of_the_solves() {
+    let steps = 12;
+    let mut carried = worm_between_pillars("");
+    let (positions, stokes) = run(&mut carried, steps, true);
+    let mut iterated = worm_between_pillars(", stresslets_in_step: false");
+    let (expected, iterated_stokes) = run(&mut iterated, steps, false);
+    let apart = positions
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (Vec3::from(*a) - Vec3::from(*b)).norm())
+        .fold(0.0, f64::max);
+    // Both end their steps at kinematic residuals of 1e-7 dL a step.
+    assert!(apart < 2e-6, "the two full models are {apart:e} a apart");
+    assert!(
+        3 * stokes <= iterated_stokes,
+        "{stokes} Stokes solves against {iterated_stokes} iterated"
+    );
+    // Planar motion: the out-of-plane stresslets (coordinates B4, B5) stay zero.
+    let warm = carried
+        .snapshot()
+        .hydrodynamics
+        .and_then(|h| h.warm)
+        .expect("the backend keeps its stresslets");
+    for bead in 0..6 {
+        let s = &warm.unknowns[STRESSLET * bead..STRESSLET * (bead + 1)];
+        assert_eq!((s[3], s[4]), (0.0, 0.0), "bead {bead}: {s:?}");
+        assert!(s[..3].iter().any(|c| *c != 0.0), "bead {bead}: {s:?}");
+    }
+}
