@@ -122,6 +122,7 @@ const RIGID_SPHERES: &str = r#"Scene(
         stresslet_tolerance: 1e-10,
         stresslet_max_iterations: LIMIT,
         stresslet_inexact_early_iterates: false,
+        stresslets_in_step: false,
     )),
     time: (step: Dt(0.5), duration: Time(1.0)),
 )"#;

@@ -240,3 +240,46 @@ fn the_step_with_the_stresslets_follows_the_iterated_full_model_at_a_third_of_th
         assert!(s[..3].iter().any(|c| *c != 0.0), "bead {bead}: {s:?}");
     }
 }
+
+/// Three unequal rigid spheres about 0.2 a apart, pushed and twisted, in a periodic box:
+/// their stresslets are unknowns of the step too (after each sphere's position and
+/// rotation), and the run follows the iterated rigid solve.
+fn rigid_spheres(extra: &str) -> Simulation {
+    let text = format!(
+        r#"Scene(
+    periodic_box: (10.0, 10.0, 10.0),
+    worms: [],
+    spheres: [
+        (center: (3.9, 5.0, 5.0), radius: 1.0, force: (0.3, 0.0, -1.0)),
+        (center: (6.1, 5.3, 5.0), radius: 1.2, force: (0.0, 0.5, -1.0)),
+        (center: (5.0, 7.2, 5.6), radius: 0.9, torque: (0.0, 0.0, 1.0)),
+    ],
+    hydrodynamics: Fcm((stresslets: true, stresslet_tolerance: 1e-9{extra})),
+    time: (step: Dt(0.05), duration: Time(1.0)),
+)"#
+    );
+    let source = scene::parse(&text, Path::new("<test>")).expect("scene parses");
+    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
+    Simulation::new(&resolved).expect("simulation builds")
+}
+
+#[test]
+fn rigid_spheres_carry_their_stresslets_in_the_step() {
+    let steps = 6;
+    let (positions, stokes) = run(&mut rigid_spheres(""), steps, true);
+    let (expected, iterated_stokes) = run(
+        &mut rigid_spheres(", stresslets_in_step: false"),
+        steps,
+        false,
+    );
+    let apart = positions
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (Vec3::from(*a) - Vec3::from(*b)).norm())
+        .fold(0.0, f64::max);
+    assert!(apart < 1e-6, "the two rigid runs are {apart:e} a apart");
+    assert!(
+        stokes < iterated_stokes,
+        "{stokes} Stokes solves against {iterated_stokes} iterated"
+    );
+}
