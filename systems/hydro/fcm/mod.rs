@@ -448,6 +448,7 @@ impl Fcm {
                 .settings
                 .stresslets
                 .then(|| self.settings.effective_stresslet_tolerance()),
+            stresslets_in_step: self.inner_unknowns_per_particle() > 0,
             spread_points: self
                 .particles
                 .grid_stencils

@@ -45,6 +45,8 @@ pub struct FcmReport {
     pub radii: Vec<RadiusReport>,
     /// The stresslet tolerance in force, None without stresslets.
     pub stresslets: Option<f64>,
+    /// Whether a `Bdf2` step carries the stresslets as its own unknowns.
+    pub stresslets_in_step: bool,
     /// Grid points and Fourier modes touched when every particle is spread once (the
     /// same count again is read back).
     pub spread_points: usize,
@@ -113,6 +115,11 @@ impl fmt::Display for FcmReport {
             self.spread_points, self.spread_modes
         )?;
         match self.stresslets {
+            Some(tolerance) if self.stresslets_in_step => writeln!(
+                f,
+                "  stresslets   on: unknowns of a Bdf2 step (to its kinematic tolerance), \
+                 else iterated to tolerance {tolerance:e}"
+            )?,
             Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:e}")?,
             None => writeln!(f, "  stresslets   off")?,
         }
