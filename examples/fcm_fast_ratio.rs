@@ -7,9 +7,12 @@
 //! core). The beads alternate between two positions with the pillars still, as in a run.
 //! Run it with
 //!
-//!     cargo run --release --example fcm_fast_ratio -- [threads] [rounds]
+//!     cargo run --release --example fcm_fast_ratio -- [threads] [rounds] [stresslets]
 //!
-//! (defaults 1 and 31); it prints one line per quantity.
+//! (defaults 1 and 31); it prints one line per quantity. With `stresslets` both backends
+//! carry them and every solve is given every particle's stresslets
+//! (`Mobility::give_inner_unknowns`): the one Stokes solve per evaluation of the full
+//! model's implicit step, timed whole (its parts are not split out).
 
 use std::time::Instant;
 use wormsim::Vec3;
@@ -52,6 +55,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let threads: usize = args.next().map_or(1, |a| a.parse().expect("threads"));
     let rounds: usize = args.next().map_or(31, |a| a.parse().expect("rounds"));
+    let stresslets = args.next().is_some_and(|a| a == "stresslets");
     // The lattice of benches/fcm.rs.
     let (lengths, positions, radii) = lattice_case(false);
     let moved: Vec<Vec3> = positions
@@ -75,17 +79,25 @@ fn main() {
         forces: &forces,
         torques: &torques,
     });
-    let fast_settings = FcmSettings {
-        method: FcmMethod::Fast,
+    let exact_settings = FcmSettings {
+        stresslets,
         ..FcmSettings::default()
     };
+    let fast_settings = FcmSettings {
+        method: FcmMethod::Fast,
+        ..exact_settings.clone()
+    };
+    // Stresslet coordinates of the order of a strain rate's (given to every solve).
+    let given: Vec<f64> = (0..5 * radii.len())
+        .map(|k| 0.05 * ((0.37 * k as f64).sin()) * radii[k / 5].powi(3))
+        .collect();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("thread pool");
     pool.install(|| {
-        let mut exact = Fcm::new(&FcmSettings::default(), 1.0, lengths, &radii, threads)
-            .expect("exact backend");
+        let mut exact =
+            Fcm::new(&exact_settings, 1.0, lengths, &radii, threads).expect("exact backend");
         let mut fcm = Fcm::new(&fast_settings, 1.0, lengths, &radii, threads).expect("fast");
         let plan = FastPlan::new(&fast_settings, lengths, 1.0).expect("plan");
         let mut corrections = fast::Corrections::new(&plan, &radii);
@@ -105,11 +117,13 @@ fn main() {
         for round in 0..rounds + 1 {
             let parts = [
                 timed(1, |k| {
+                    exact.give_inner_unknowns(stresslets.then_some(&given[..]));
                     exact
                         .apply(&loads[(round + k) % 2], &mut motion)
                         .expect("exact")
                 }),
                 timed(FAST_PER_ROUND, |k| {
+                    fcm.give_inner_unknowns(stresslets.then_some(&given[..]));
                     fcm.apply(&loads[k % 2], &mut motion).expect("fast")
                 }),
                 timed(FAST_PER_ROUND, |k| {
@@ -133,6 +147,16 @@ fn main() {
             samples.map(|s| [0, 1].map(|c| median(s.iter().map(|p| p[c]).collect())));
         for (clock, c) in [("wall", 0), ("thread CPU", 1)] {
             if c == 1 && threads > 1 {
+                continue;
+            }
+            if stresslets {
+                println!(
+                    "{clock}: one Stokes solve with given stresslets: exact {:.2} ms, fast \
+                     {:.3} ms, ratio fast / exact {:.4}",
+                    exact_ms[c],
+                    fast_ms[c],
+                    fast_ms[c] / exact_ms[c]
+                );
                 continue;
             }
             println!(
