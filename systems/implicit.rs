@@ -479,7 +479,7 @@ pub fn start_implicit_solve(
     let count = arrays.positions.len();
     // The step carries the backend's inner unknowns only where the backend also holds
     // the pillars inside its solve (their inner unknowns are then its own).
-    let held_in_solve = hold.map_or(true, |mut hold| hold.holds_in_solve(backend.0.as_mut()));
+    let held_in_solve = hold.is_none_or(|mut hold| hold.holds_in_solve(backend.0.as_mut()));
     let inner = if held_in_solve {
         backend.0.inner_unknowns_per_particle()
     } else {
