@@ -6,12 +6,14 @@
 //! every residual evaluation is one backend solve and whose restored run continues bit
 //! for bit.
 
-use std::path::Path;
+mod common;
+
+use common::{LATTICE_PART_BOX, chain_between_pillars, lattice_pillars, worm_between_pillars};
 use wormsim::arrays::PillarView;
 use wormsim::mobility::{Loads, Mobility, MobilityError, Motion, WarmState};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::systems::hydro::pillars::PillarHold;
-use wormsim::{Simulation, Vec3, scene};
+use wormsim::{Simulation, Vec3};
 
 /// The same FCM with the in-solve hold refused, so `PillarHold` corrects with extra solves.
 struct TwoSolves(Fcm);
@@ -34,31 +36,12 @@ impl Mobility for TwoSolves {
     }
 }
 
-/// Part of the paper's lattice box: two pillars of R = 5.841 and a six-bead chain
-/// passing between them, with forces and torques of every direction.
-const BOX: [f64; 3] = [46.53, 46.53, 12.14928];
-
 fn pillars() -> PillarView {
-    PillarView::new(
-        vec![Vec3::new(15.51, 15.51, 6.0), Vec3::new(31.02, 15.51, 6.0)],
-        vec![5.841, 5.841],
-    )
+    lattice_pillars()
 }
 
 fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
-    let positions = (0..6)
-        .map(|k| Vec3::new(17.0 + 2.2 * k as f64, 23.3 + 0.3 * k as f64, 6.0))
-        .collect();
-    let forces = (0..6)
-        .map(|k| {
-            let k = k as f64;
-            Vec3::new((0.7 * k).sin(), (1.3 * k).cos(), 0.4 - 0.1 * k)
-        })
-        .collect();
-    let torques = (0..6)
-        .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
-        .collect();
-    (positions, forces, torques)
+    chain_between_pillars(23.3)
 }
 
 fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
@@ -72,7 +55,7 @@ fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
     };
     let mut radii = vec![1.0; 6];
     radii.extend_from_slice(pillars().radii());
-    Fcm::new(&settings, 1.0, BOX, &radii, 2).expect("FCM builds")
+    Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
 struct Held {
@@ -183,28 +166,6 @@ fn fast_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
     check(FcmMethod::Fast, true, 1e-7);
 }
 
-/// A six-bead worm between two pillars of the paper's lattice (R = 5.841, spread in
-/// Fourier space) in its box, the seed's full model by the fast split.
-const WORM_BETWEEN_PILLARS: &str = r#"Scene(
-    worms: [(beads: 6, bending: WormNumber(20.0),
-             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
-             placement: (head: (30.0, 23.3, 6.07), heading_degrees: 180.0))],
-    periodic_box: (46.53, 46.53, 12.14928),
-    pillars: [
-        At(center: (15.51, 15.51, 6.07), radius: 5.841),
-        At(center: (31.02, 15.51, 6.07), radius: 5.841),
-    ],
-    planar_motion: true,
-    hydrodynamics: Fcm((method: Fast, stresslets: true)),
-    time: (step: StepsPerPeriod(200), duration: Periods(1.0)),
-)"#;
-
-fn worm_between_pillars() -> Simulation {
-    let source = scene::parse(WORM_BETWEEN_PILLARS, Path::new("<test>")).expect("scene parses");
-    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
-    Simulation::new(&resolved).expect("simulation builds")
-}
-
 /// Steps `count` steps, checking that every evaluation took one backend solve and left
 /// the pillars still.
 fn advance_held(simulation: &mut Simulation, count: usize) {
@@ -225,13 +186,13 @@ fn advance_held(simulation: &mut Simulation, count: usize) {
 
 #[test]
 fn a_worm_between_held_pillars_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
-    let mut simulation = worm_between_pillars();
+    let mut simulation = worm_between_pillars("");
     advance_held(&mut simulation, 4);
     let written = ron::to_string(&simulation.snapshot()).expect("snapshot serialises");
     advance_held(&mut simulation, 3);
     let expected = simulation.snapshot();
 
-    let mut resumed = worm_between_pillars();
+    let mut resumed = worm_between_pillars("");
     resumed
         .restore(&ron::from_str(&written).expect("snapshot reads back"))
         .expect("snapshot fits");

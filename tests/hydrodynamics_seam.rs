@@ -109,27 +109,21 @@ fn check_prints_the_fcm_report_of_the_backend_the_engine_builds() {
     assert!(checked >= 5, "only {checked} FCM scenes found");
 }
 
-const RIGID_SPHERES: &str = r#"Scene(
-    periodic_box: (10.0, 10.0, 10.0),
-    worms: [],
-    spheres: [
-        (center: (3.9, 5.0, 5.0), radius: 1.0, force: (0.3, 0.0, -1.0)),
-        (center: (6.1, 5.3, 5.0), radius: 1.2, force: (0.0, 0.5, -1.0)),
-        (center: (5.0, 7.2, 5.6), radius: 0.9, torque: (0.0, 0.0, 1.0)),
-    ],
-    hydrodynamics: Fcm((
-        stresslets: true,
-        stresslet_tolerance: 1e-10,
-        stresslet_max_iterations: LIMIT,
-        stresslet_inexact_early_iterates: false,
-        stresslets_in_step: false,
-    )),
-    time: (step: Dt(0.5), duration: Time(1.0)),
-)"#;
+/// The rigid spheres with the stresslet iteration capped at `limit` conjugate-gradient
+/// steps (the stresslets are solved inside each mobility solve, not by the step).
+fn capped_spheres(limit: usize) -> wormsim::scene::ResolvedScene {
+    rigid_spheres(
+        &format!(
+            "stresslet_tolerance: 1e-10, stresslet_max_iterations: {limit}, \
+             stresslet_inexact_early_iterates: false, stresslets_in_step: false"
+        ),
+        "Dt(0.5)",
+    )
+}
 
 #[test]
 fn stresslet_iterations_reach_the_step_diagnostics() {
-    let resolved = scene(&RIGID_SPHERES.replace("LIMIT", "100"));
+    let resolved = capped_spheres(100);
     let mut simulation = Simulation::new(&resolved).unwrap();
     simulation.step().unwrap();
     let diagnostics = simulation.diagnostics();
@@ -145,7 +139,7 @@ fn stresslet_iterations_reach_the_step_diagnostics() {
 
 #[test]
 fn a_stresslet_solve_at_its_iteration_limit_fails_the_step() {
-    let resolved = scene(&RIGID_SPHERES.replace("LIMIT", "1"));
+    let resolved = capped_spheres(1);
     let mut simulation = Simulation::new(&resolved).unwrap();
     let error = simulation
         .step()

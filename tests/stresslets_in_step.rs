@@ -8,40 +8,26 @@
 //! one Stokes solve per residual evaluation, and planar motion keeps the out-of-plane
 //! stresslets at zero.
 
-use std::path::Path;
+mod common;
+
+use common::{
+    LATTICE_PART_BOX, chain_between_pillars, lattice_pillars, rigid_spheres, worm_between_pillars,
+};
 use wormsim::arrays::PillarView;
 use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::systems::hydro::pillars::PillarHold;
-use wormsim::{Simulation, Vec3, scene};
+use wormsim::{Simulation, Vec3};
 
-/// Part of the paper's lattice box: two pillars of R = 5.841 and a six-bead chain
-/// passing between them (one bead 0.4 a from a pillar's surface), with forces and
-/// torques of every direction.
-const BOX: [f64; 3] = [46.53, 46.53, 12.14928];
 const STRESSLET: usize = 5;
 
 fn pillars() -> PillarView {
-    PillarView::new(
-        vec![Vec3::new(15.51, 15.51, 6.0), Vec3::new(31.02, 15.51, 6.0)],
-        vec![5.841, 5.841],
-    )
+    lattice_pillars()
 }
 
+/// The chain with one bead 0.4 a from a pillar's surface.
 fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
-    let positions = (0..6)
-        .map(|k| Vec3::new(17.0 + 2.2 * k as f64, 22.75 + 0.3 * k as f64, 6.0))
-        .collect();
-    let forces = (0..6)
-        .map(|k| {
-            let k = k as f64;
-            Vec3::new((0.7 * k).sin(), (1.3 * k).cos(), 0.4 - 0.1 * k)
-        })
-        .collect();
-    let torques = (0..6)
-        .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
-        .collect();
-    (positions, forces, torques)
+    chain_between_pillars(22.75)
 }
 
 fn backend(method: FcmMethod) -> Fcm {
@@ -54,7 +40,7 @@ fn backend(method: FcmMethod) -> Fcm {
     };
     let mut radii = vec![1.0; 6];
     radii.extend_from_slice(pillars().radii());
-    Fcm::new(&settings, 1.0, BOX, &radii, 2).expect("FCM builds")
+    Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
 /// One held solve of the chain, with the beads' stresslets given or iterated on.
@@ -169,29 +155,6 @@ fn fast_fcm_with_given_stresslets_reproduces_the_rigid_solve_in_one_stokes_solve
     check(FcmMethod::Fast);
 }
 
-/// A six-bead worm between two pillars of the paper's lattice in its box, the seed's full
-/// model by the fast split; `extra` adds FCM settings.
-fn worm_between_pillars(extra: &str) -> Simulation {
-    let text = format!(
-        r#"Scene(
-    worms: [(beads: 6, bending: WormNumber(20.0),
-             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
-             placement: (head: (30.0, 23.3, 6.07), heading_degrees: 180.0))],
-    periodic_box: (46.53, 46.53, 12.14928),
-    pillars: [
-        At(center: (15.51, 15.51, 6.07), radius: 5.841),
-        At(center: (31.02, 15.51, 6.07), radius: 5.841),
-    ],
-    planar_motion: true,
-    hydrodynamics: Fcm((method: Fast, stresslets: true{extra})),
-    time: (step: StepsPerPeriod(200), duration: Periods(1.0)),
-)"#
-    );
-    let source = scene::parse(&text, Path::new("<test>")).expect("scene parses");
-    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
-    Simulation::new(&resolved).expect("simulation builds")
-}
-
 /// Bead positions after `steps` steps, and the Stokes solves they took.
 fn run(simulation: &mut Simulation, steps: usize, in_step: bool) -> (Vec<[f64; 3]>, usize) {
     let mut stokes = 0;
@@ -241,37 +204,18 @@ fn the_step_with_the_stresslets_follows_the_iterated_full_model_at_a_third_of_th
     }
 }
 
-/// Three unequal rigid spheres about 0.2 a apart, pushed and twisted, in a periodic box:
-/// their stresslets are unknowns of the step too (after each sphere's position and
-/// rotation), and the run follows the iterated rigid solve.
-fn rigid_spheres(extra: &str) -> Simulation {
-    let text = format!(
-        r#"Scene(
-    periodic_box: (10.0, 10.0, 10.0),
-    worms: [],
-    spheres: [
-        (center: (3.9, 5.0, 5.0), radius: 1.0, force: (0.3, 0.0, -1.0)),
-        (center: (6.1, 5.3, 5.0), radius: 1.2, force: (0.0, 0.5, -1.0)),
-        (center: (5.0, 7.2, 5.6), radius: 0.9, torque: (0.0, 0.0, 1.0)),
-    ],
-    hydrodynamics: Fcm((stresslets: true, stresslet_tolerance: 1e-9{extra})),
-    time: (step: Dt(0.05), duration: Time(1.0)),
-)"#
-    );
-    let source = scene::parse(&text, Path::new("<test>")).expect("scene parses");
-    let resolved = scene::resolve::resolve(&source).expect("scene resolves");
+/// The rigid spheres, their stresslets carried by the step unless `extra` says otherwise.
+fn spheres(extra: &str) -> Simulation {
+    let resolved = rigid_spheres(&format!("stresslet_tolerance: 1e-9{extra}"), "Dt(0.05)");
     Simulation::new(&resolved).expect("simulation builds")
 }
 
 #[test]
 fn rigid_spheres_carry_their_stresslets_in_the_step() {
     let steps = 6;
-    let (positions, stokes) = run(&mut rigid_spheres(""), steps, true);
-    let (expected, iterated_stokes) = run(
-        &mut rigid_spheres(", stresslets_in_step: false"),
-        steps,
-        false,
-    );
+    let (positions, stokes) = run(&mut spheres(""), steps, true);
+    let (expected, iterated_stokes) =
+        run(&mut spheres(", stresslets_in_step: false"), steps, false);
     let apart = positions
         .iter()
         .zip(&expected)

@@ -1,5 +1,6 @@
 //! Helpers shared by the integration tests: scenes from inline RON, runs without output,
-//! centre-of-mass bookkeeping, the Python interpreter that reads Parquet back.
+//! centre-of-mass bookkeeping, the Python interpreter that reads Parquet back, and the
+//! small held-pillar and rigid-sphere cases of the FCM tests.
 
 #![allow(dead_code)]
 
@@ -7,6 +8,7 @@ pub mod python_env;
 
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
+use wormsim::arrays::PillarView;
 use wormsim::scene::{self, ResolvedScene};
 use wormsim::{Simulation, Vec3};
 
@@ -86,4 +88,74 @@ pub fn python() -> PathBuf {
         Ok((interpreter, _)) => interpreter,
         Err(reason) => panic!("{reason}"),
     }
+}
+
+/// Part of the paper's lattice box, holding `lattice_pillars`.
+pub const LATTICE_PART_BOX: [f64; 3] = [46.53, 46.53, 12.14928];
+
+/// Two pillars of the paper's lattice (R = 5.841), spread in Fourier space by FCM.
+pub fn lattice_pillars() -> PillarView {
+    PillarView::new(
+        vec![Vec3::new(15.51, 15.51, 6.0), Vec3::new(31.02, 15.51, 6.0)],
+        vec![5.841, 5.841],
+    )
+}
+
+/// A six-bead chain passing between `lattice_pillars` from height `y` (its beads 2.2 a
+/// apart, rising 0.3 a each), with forces and torques of every direction: positions,
+/// forces, torques.
+pub fn chain_between_pillars(y: f64) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
+    let positions = (0..6)
+        .map(|k| Vec3::new(17.0 + 2.2 * k as f64, y + 0.3 * k as f64, 6.0))
+        .collect();
+    let forces = (0..6)
+        .map(|k| {
+            let k = k as f64;
+            Vec3::new((0.7 * k).sin(), (1.3 * k).cos(), 0.4 - 0.1 * k)
+        })
+        .collect();
+    let torques = (0..6)
+        .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
+        .collect();
+    (positions, forces, torques)
+}
+
+/// A six-bead worm between `lattice_pillars` in their box, the seed's full model by the
+/// fast split, with `extra` FCM settings (", name: value" pairs).
+pub fn worm_between_pillars(extra: &str) -> Simulation {
+    let text = format!(
+        r#"Scene(
+    worms: [(beads: 6, bending: WormNumber(20.0),
+             gait: Wave((amplitude_times_length: 8.0, wavelengths_per_body: 0.75)),
+             placement: (head: (30.0, 23.3, 6.07), heading_degrees: 180.0))],
+    periodic_box: (46.53, 46.53, 12.14928),
+    pillars: [
+        At(center: (15.51, 15.51, 6.07), radius: 5.841),
+        At(center: (31.02, 15.51, 6.07), radius: 5.841),
+    ],
+    planar_motion: true,
+    hydrodynamics: Fcm((method: Fast, stresslets: true{extra})),
+    time: (step: StepsPerPeriod(200), duration: Periods(1.0)),
+)"#
+    );
+    Simulation::new(&scene(&text)).expect("simulation builds")
+}
+
+/// Three unequal rigid spheres about 0.2 a apart, pushed and twisted, in a periodic box
+/// of edge 10, with the FCM settings `fcm` (inside `Fcm((stresslets: true, ...))`) and
+/// the time step `step` (RON).
+pub fn rigid_spheres(fcm: &str, step: &str) -> ResolvedScene {
+    scene(&format!(
+        r#"Scene(
+    periodic_box: (10.0, 10.0, 10.0),
+    worms: [],
+    spheres: [
+        (center: (3.9, 5.0, 5.0), radius: 1.0, force: (0.3, 0.0, -1.0)),
+        (center: (6.1, 5.3, 5.0), radius: 1.2, force: (0.0, 0.5, -1.0)),
+        (center: (5.0, 7.2, 5.6), radius: 0.9, torque: (0.0, 0.0, 1.0)),
+    ],
+    hydrodynamics: Fcm((stresslets: true, {fcm})),
+    time: (step: {step}, duration: Time(1.0)),
+)"#
+    ))
 }
