@@ -86,12 +86,13 @@ impl UnitRadial {
     /// D^0..D^4 of f_s at distance r.
     fn at(&self, r: f64, s: f64) -> Radial {
         let t = r / s;
+        // erf and exp once for all five derivatives.
+        let factors = (t >= SERIES_BELOW).then(|| closed_factors(t));
         let mut out = [0.0; 5];
         for (k, v) in out.iter_mut().enumerate() {
-            let unit = if t < SERIES_BELOW {
-                self.series_value(k, t)
-            } else {
-                self.closed_value(k, t)
+            let unit = match factors {
+                None => self.series_value(k, t),
+                Some(factors) => self.closed_with(k, t, factors),
             };
             // D_r^k f_s = s^(scaling - 2k) D_t^k F.
             *v = unit * s.powi(self.scaling - 2 * k as i32);
@@ -106,8 +107,13 @@ impl UnitRadial {
     }
 
     /// D^k F(t) from the closed-form terms.
+    #[cfg(test)]
     fn closed_value(&self, k: usize, t: f64) -> f64 {
-        let (e, g) = (erf(t / 2f64.sqrt()), (-0.5 * t * t).exp());
+        self.closed_with(k, t, closed_factors(t))
+    }
+
+    /// D^k F(t) from the closed-form terms, given `closed_factors(t)`.
+    fn closed_with(&self, k: usize, t: f64, (e, g): (f64, f64)) -> f64 {
         self.terms[k]
             .iter()
             .map(|term| {
@@ -119,6 +125,11 @@ impl UnitRadial {
             })
             .sum()
     }
+}
+
+/// The factors of the closed forms at t: erf(t / sqrt2) and exp(-t^2 / 2).
+fn closed_factors(t: f64) -> (f64, f64) {
+    (erf(t / 2f64.sqrt()), (-0.5 * t * t).exp())
 }
 
 /// D of a sum of terms: D(t^p erf) = p t^(p-2) erf + sqrt(2/pi) t^(p-1) exp,
