@@ -441,15 +441,8 @@ impl<B: Send> KeptPairBlocks<B> {
     where
         F: Fn(usize, usize, Vec3, f64, &mut Vec<(usize, B)>) + Sync,
     {
-        let kept = self.positions.len() == positions.len();
-        self.still.clear();
-        self.still
-            .extend((0..positions.len()).map(|i| kept && self.positions[i] == positions[i]));
-        self.positions.clear();
-        self.positions.extend_from_slice(positions);
+        let cells = self.begin(lengths, positions);
         let (cutoffs, still) = (&self.cutoffs, &self.still);
-        let cells = CellList::of(positions, cutoffs.widest, Some(lengths));
-        self.receivers.resize_with(positions.len(), Vec::new);
         self.receivers.par_iter_mut().enumerate().for_each_init(
             Vec::new,
             |partners, (i, blocks)| {
@@ -470,6 +463,86 @@ impl<B: Send> KeptPairBlocks<B> {
                 }
             },
         );
+    }
+}
+
+impl<B: Send + Sync> KeptPairBlocks<B> {
+    /// `rebuild` for blocks with the symmetry B_ji(-r) = mirror(B_ij(r)) (the grand
+    /// mobility's): only the partners j >= i are computed (or kept), and each receiver's
+    /// partners j < i are mirrored from j's list, image by image, so a pair costs one
+    /// evaluation instead of two. Kept blocks still give a fresh rebuild's result bit for
+    /// bit.
+    pub fn rebuild_mirrored<F, M>(
+        &mut self,
+        lengths: [f64; 3],
+        positions: &[Vec3],
+        pair: F,
+        mirror: M,
+    ) where
+        F: Fn(usize, usize, Vec3, f64, &mut Vec<(usize, B)>) + Sync,
+        M: Fn(&B) -> B + Sync,
+    {
+        let cells = self.begin(lengths, positions);
+        let (cutoffs, still) = (&self.cutoffs, &self.still);
+        self.receivers.par_iter_mut().enumerate().for_each_init(
+            Vec::new,
+            |partners, (i, blocks)| {
+                if still[i] {
+                    blocks.retain(|&(j, _)| j >= i && still[j]);
+                } else {
+                    blocks.clear();
+                }
+                let kept_blocks = blocks.len();
+                cells.sorted_candidates(positions[i], partners);
+                for &j in partners
+                    .iter()
+                    .filter(|&&j| j >= i && !(still[i] && still[j]))
+                {
+                    pair(i, j, positions[i] - positions[j], cutoffs.of(i, j), blocks);
+                }
+                if kept_blocks > 0 && kept_blocks < blocks.len() {
+                    blocks.sort_by_key(|&(j, _)| j);
+                }
+            },
+        );
+        let upper = &self.receivers;
+        let lower: Vec<Vec<(usize, B)>> = (0..positions.len())
+            .into_par_iter()
+            .map_init(Vec::new, |partners, i| {
+                cells.sorted_candidates(positions[i], partners);
+                let mut mirrored = Vec::new();
+                for &j in partners.iter().filter(|&&j| j < i) {
+                    let list = &upper[j];
+                    let start = list.partition_point(|&(k, _)| k < i);
+                    mirrored.extend(
+                        list[start..]
+                            .iter()
+                            .take_while(|&&(k, _)| k == i)
+                            .map(|(_, block)| (j, mirror(block))),
+                    );
+                }
+                mirrored
+            })
+            .collect();
+        for (blocks, mut mirrored) in self.receivers.iter_mut().zip(lower) {
+            mirrored.append(blocks);
+            *blocks = mirrored;
+        }
+    }
+}
+
+impl<B> KeptPairBlocks<B> {
+    /// Mark the particles that did not move since the last rebuild, remember these
+    /// positions, size the receivers, and list the candidate pairs.
+    fn begin(&mut self, lengths: [f64; 3], positions: &[Vec3]) -> CellList {
+        let kept = self.positions.len() == positions.len();
+        self.still.clear();
+        self.still
+            .extend((0..positions.len()).map(|i| kept && self.positions[i] == positions[i]));
+        self.positions.clear();
+        self.positions.extend_from_slice(positions);
+        self.receivers.resize_with(positions.len(), Vec::new);
+        CellList::of(positions, self.cutoffs.widest, Some(lengths))
     }
 }
 

@@ -62,12 +62,17 @@ impl GrandCorrections {
         if self.blocks.cutoffs.update(plan, radii) {
             self.blocks.forget();
         }
-        self.blocks
-            .rebuild(lengths, positions, |i, j, separation, cutoff, out| {
+        // Pair (j, i) at -r is the transpose of (i, j) at r.
+        self.blocks.rebuild_mirrored(
+            lengths,
+            positions,
+            |i, j, separation, cutoff, out| {
                 for_each_image(separation, cutoff, lengths, |r| {
                     out.push((j, grand_correction(plan, r, radii[i], radii[j], eta)));
                 });
-            });
+            },
+            |block| block.transpose(),
+        );
     }
 
     /// Add the corrections for `sources` (storage axes of `order`) to `moments` (physical
@@ -123,6 +128,26 @@ fn source_vector(source: &Source, order: AxisOrder) -> GrandVector {
 mod tests {
     use super::*;
     use crate::systems::hydro::fcm::FcmSettings;
+
+    /// The block of (j, i) at -r is the transpose of the block of (i, j) at r (the
+    /// symmetry of the grand mobility), for equal and unequal radii.
+    #[test]
+    fn the_reverse_pair_block_is_the_transpose() {
+        let plan = plan(true);
+        for (r, a_i, a_j) in [
+            (Vec3::new(1.3, -0.4, 0.7), 1.0, 1.0),
+            (Vec3::new(4.1, 2.2, -0.9), 1.0, 5.84),
+            (Vec3::new(-2.5, 0.3, 1.9), 1.6, 1.0),
+        ] {
+            let forward = grand_correction(&plan, r, a_i, a_j, 1.3);
+            let reverse = grand_correction(&plan, -r, a_j, a_i, 1.3);
+            let error = (reverse - forward.transpose()).amax();
+            assert!(
+                error <= 1e-13 * forward.amax(),
+                "{r:?} {a_i} {a_j}: {error:e}"
+            );
+        }
+    }
 
     /// Blocks kept for the pairs that did not move give the corrections of a fresh
     /// rebuild, bit for bit.
