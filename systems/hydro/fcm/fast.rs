@@ -442,18 +442,31 @@ impl<B: Send> KeptPairBlocks<B> {
         F: Fn(usize, usize, Vec3, f64, &mut Vec<(usize, B)>) + Sync,
     {
         let cells = self.begin(lengths, positions);
+        self.compute(&cells, positions, pair, false);
+    }
+
+    /// Each receiver's blocks of its candidate partners (only those j >= i with
+    /// `upper_only`), kept for still pairs, computed by `pair` for the others.
+    fn compute<F>(&mut self, cells: &CellList, positions: &[Vec3], pair: F, upper_only: bool)
+    where
+        F: Fn(usize, usize, Vec3, f64, &mut Vec<(usize, B)>) + Sync,
+    {
         let (cutoffs, still) = (&self.cutoffs, &self.still);
         self.receivers.par_iter_mut().enumerate().for_each_init(
             Vec::new,
             |partners, (i, blocks)| {
+                let first = if upper_only { i } else { 0 };
                 if still[i] {
-                    blocks.retain(|&(j, _)| still[j]);
+                    blocks.retain(|&(j, _)| j >= first && still[j]);
                 } else {
                     blocks.clear();
                 }
                 let kept_blocks = blocks.len();
                 cells.sorted_candidates(positions[i], partners);
-                for &j in partners.iter().filter(|&&j| !(still[i] && still[j])) {
+                for &j in partners
+                    .iter()
+                    .filter(|&&j| j >= first && !(still[i] && still[j]))
+                {
                     pair(i, j, positions[i] - positions[j], cutoffs.of(i, j), blocks);
                 }
                 // Kept and new pairs back in index order; a stable sort keeps each pair's
@@ -483,28 +496,7 @@ impl<B: Send + Sync> KeptPairBlocks<B> {
         M: Fn(&B) -> B + Sync,
     {
         let cells = self.begin(lengths, positions);
-        let (cutoffs, still) = (&self.cutoffs, &self.still);
-        self.receivers.par_iter_mut().enumerate().for_each_init(
-            Vec::new,
-            |partners, (i, blocks)| {
-                if still[i] {
-                    blocks.retain(|&(j, _)| j >= i && still[j]);
-                } else {
-                    blocks.clear();
-                }
-                let kept_blocks = blocks.len();
-                cells.sorted_candidates(positions[i], partners);
-                for &j in partners
-                    .iter()
-                    .filter(|&&j| j >= i && !(still[i] && still[j]))
-                {
-                    pair(i, j, positions[i] - positions[j], cutoffs.of(i, j), blocks);
-                }
-                if kept_blocks > 0 && kept_blocks < blocks.len() {
-                    blocks.sort_by_key(|&(j, _)| j);
-                }
-            },
-        );
+        self.compute(&cells, positions, pair, true);
         let upper = &self.receivers;
         let lower: Vec<Vec<(usize, B)>> = (0..positions.len())
             .into_par_iter()
