@@ -23,7 +23,8 @@
 //! inner residual, FCM's Xi-weighted strain rate), so that each iterate costs one
 //! backend solve; the step then ends when these residuals too are below the kinematic
 //! tolerance, and the Jacobian model keeps the stresslets with the worm's unbounded
-//! grand mobility (`rigid_model::grand_bead_blocks`). This module packs and unpacks the
+//! grand mobility, reduced by the rigid held pillars near it (`held_grand_mobility`,
+//! `rigid_model::split_grand`). This module packs and unpacks the
 //! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
@@ -47,7 +48,7 @@ use crate::systems::hydro::rpy::Rpy;
 use crate::systems::inexact::{ERROR_PER_TOLERANCE, InnerAccuracy};
 use crate::systems::integrate::{rotate, velocity_weights};
 use crate::systems::rigid_model::{
-    GrandBlocks, STRESSLET_COORDINATES, rigid_bead_mobility, split_grand,
+    STRESSLET_COORDINATES, StressletCoupling, rigid_bead_mobility, split_grand,
 };
 use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluation, vector_at};
 use bevy_ecs::prelude::*;
@@ -299,8 +300,9 @@ fn residual_block(
 
 /// The 6N x 6N mobility of one worm's beads at `positions` used by the Jacobian model:
 /// generalized vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}]; with `stresslets` (the step
-/// carries them and the model is `RigidFcm`) G_AA of the grand mobility, returned with
-/// the grand blocks that couple the stresslets.
+/// carries them and the model is `RigidFcm`) G_AA of the grand mobility with the rigid
+/// held pillars near the worm eliminated, returned with the blocks that couple the
+/// stresslets.
 fn worm_mobility(
     kind: InitialJacobianSpec,
     viscosity: f64,
@@ -308,7 +310,7 @@ fn worm_mobility(
     radius: f64,
     held: &HeldPillars,
     stresslets: bool,
-) -> (DMatrix<f64>, Option<GrandBlocks>) {
+) -> (DMatrix<f64>, Option<StressletCoupling>) {
     let n = positions.len();
     let mut m = DMatrix::zeros(6 * n, 6 * n);
     let drag = LocalDrag::new(viscosity);
@@ -326,23 +328,22 @@ fn worm_mobility(
         .windows(2)
         .map(|w| (w[1] - w[0]).norm())
         .sum::<f64>();
-    // With the stresslets kept, the pillars near the worm are held rigid in the grand
-    // mobility itself (their stresslets strain the beads' too).
-    let grand = (rigid_kind && stresslets).then(|| {
-        split_grand(&held_grand_mobility(
+    if rigid_kind && stresslets {
+        // With the stresslets kept, the pillars near the worm are held rigid in the
+        // grand mobility itself (their stresslets strain the beads' too).
+        let grand = held_grand_mobility(
             viscosity,
             positions,
             radius,
             held,
             RIGID_MODEL_REACH * length,
-        ))
-    });
-    let rigid = (rigid_kind && grand.is_none())
+        );
+        let (loads, coupling) = split_grand(&grand);
+        return (loads, Some(coupling));
+    }
+    let rigid = rigid_kind
         .then(|| rigid_bead_mobility(positions, radius, viscosity))
         .flatten();
-    if let Some(grand) = grand {
-        return (grand.loads.clone(), Some(grand));
-    }
     match rigid {
         Some(rigid) => m = rigid,
         None => {
@@ -365,7 +366,7 @@ fn worm_mobility(
         held,
         MODEL_REACH * length,
     );
-    (m, grand)
+    (m, None)
 }
 
 /// Everything the Jacobian model of one worm needs.
@@ -377,7 +378,7 @@ struct WormModel<'a> {
     mobility: DMatrix<f64>,
     /// The grand blocks coupling the stresslets, when the model keeps them; else an
     /// inner unknown's model is its isolated self response.
-    grand: Option<GrandBlocks>,
+    coupling: Option<StressletCoupling>,
     radii: &'a [f64],
     barrier: &'a BarrierBodies,
     step: &'a ImplicitStep,
@@ -406,11 +407,12 @@ impl WormModel<'_> {
         let step_weight = self.step.weight * self.step.dt;
         let inner = DVector::from_column_slice(&iterate.inner);
         let mut motion = &self.mobility * &loads;
-        let strains = match &self.grand {
-            Some(grand) => {
-                motion += &grand.loads_from_stresslets * &inner;
+        let strains = match &self.coupling {
+            Some(coupling) => {
+                motion += &coupling.loads_from_stresslets * &inner;
                 // W = -E: the backend's residual is minus the grand strain rate.
-                -(&grand.strains_from_loads * &loads + &grand.strains_from_stresslets * &inner)
+                -(&coupling.strains_from_loads * &loads
+                    + &coupling.strains_from_stresslets * &inner)
             }
             None => DVector::from_iterator(
                 inner.len(),
@@ -574,7 +576,6 @@ pub fn start_implicit_solve(
             x[at + 6 + c] = inner_guess(p, c);
         }
     }
-    drop(warm);
     if !cache.serves(weight, dt, config.jacobian_reuse_steps, total, inner) {
         let held = HeldPillars {
             pillars: &pillars,
@@ -589,7 +590,7 @@ pub fn start_implicit_solve(
             .enumerate()
             .map(|(w, worm)| {
                 let range = worm.beads.clone();
-                let (mobility, grand) = worm_mobility(
+                let (mobility, coupling) = worm_mobility(
                     config.initial_jacobian,
                     fluid.viscosity,
                     &arrays.positions[range.clone()],
@@ -603,7 +604,7 @@ pub fn start_implicit_solve(
                     target_positions: &targets.target_positions[range.clone()],
                     target_rotations: &targets.target_rotations[range.clone()],
                     mobility,
-                    grand,
+                    coupling,
                     radii: &arrays.radii[range.clone()],
                     barrier: &barrier,
                     step: &targets,

@@ -7,7 +7,7 @@
 //! relative motion well below the RPY value, which is what a model without them leaves
 //! Broyden to learn. When the step carries the stresslets as unknowns
 //! (`FcmSettings::stresslets_in_step`) the model keeps them too, with the same blocks
-//! (`grand_bead_blocks`) instead of their elimination.
+//! (`split_grand`) instead of their elimination.
 
 use crate::Vec3;
 use crate::systems::hydro::fcm_grand_pair::unbounded_grand_mobility;
@@ -19,12 +19,11 @@ const GRAND_LEN: usize = 11;
 /// Stresslet coordinates per bead in the grand blocks.
 pub const STRESSLET_COORDINATES: usize = GRAND_LEN - 6;
 
-/// A worm's unbounded FCM grand mobility in the model's order: loads A =
-/// [F_0..F_{N-1}, T_0..T_{N-1}] and stresslet coordinates S = [S_0..S_{N-1}] (five
-/// each) to [V.., Omega..] and the strain-rate coordinates [E_0..E_{N-1}].
-pub struct GrandBlocks {
-    /// G_AA, 6N x 6N.
-    pub loads: DMatrix<f64>,
+/// The blocks of a worm's unbounded FCM grand mobility that involve the stresslets, in
+/// the model's order: loads A = [F_0..F_{N-1}, T_0..T_{N-1}] and stresslet coordinates
+/// S = [S_0..S_{N-1}] (five each) to [V.., Omega..] and the strain-rate coordinates
+/// [E_0..E_{N-1}] (G_AA is returned beside them by `split_grand`).
+pub struct StressletCoupling {
     /// G_AS, 6N x 5N.
     pub loads_from_stresslets: DMatrix<f64>,
     /// G_SA, 5N x 6N.
@@ -33,19 +32,9 @@ pub struct GrandBlocks {
     pub strains_from_stresslets: DMatrix<f64>,
 }
 
-/// The grand blocks of beads of `radius` at `positions`.
-pub fn grand_bead_blocks(positions: &[Vec3], radius: f64, viscosity: f64) -> GrandBlocks {
-    let n = positions.len();
-    split_grand(&unbounded_grand_mobility(
-        positions,
-        &vec![radius; n],
-        viscosity,
-    ))
-}
-
-/// The model's blocks of an 11N x 11N grand mobility of N beads ordered particle by
-/// particle.
-pub fn split_grand(grand: &DMatrix<f64>) -> GrandBlocks {
+/// G_AA and the stresslet blocks of an 11N x 11N grand mobility of N beads ordered
+/// particle by particle.
+pub fn split_grand(grand: &DMatrix<f64>) -> (DMatrix<f64>, StressletCoupling) {
     let n = grand.nrows() / GRAND_LEN;
     // Force and torque rows of bead p go to 3p.. and 3(n + p).. of the model's order.
     let loads: Vec<usize> = (0..6 * n)
@@ -64,12 +53,12 @@ pub fn split_grand(grand: &DMatrix<f64>) -> GrandBlocks {
     let pick = |rows: &[usize], cols: &[usize]| {
         DMatrix::from_fn(rows.len(), cols.len(), |i, j| grand[(rows[i], cols[j])])
     };
-    GrandBlocks {
-        loads: pick(&loads, &loads),
+    let coupling = StressletCoupling {
         loads_from_stresslets: pick(&loads, &stresslets),
         strains_from_loads: pick(&stresslets, &loads),
         strains_from_stresslets: pick(&stresslets, &stresslets),
-    }
+    };
+    (pick(&loads, &loads), coupling)
 }
 
 /// The 6N x 6N rigid-bead mobility of beads of `radius` at `positions`, generalized
@@ -79,11 +68,16 @@ pub fn rigid_bead_mobility(
     radius: f64,
     viscosity: f64,
 ) -> Option<DMatrix<f64>> {
-    let grand = grand_bead_blocks(positions, radius, viscosity);
+    let n = positions.len();
+    let (loads, coupling) = split_grand(&unbounded_grand_mobility(
+        positions,
+        &vec![radius; n],
+        viscosity,
+    ));
     // G_SS^{-1} = -(-G_SS)^{-1}.
-    let opposed = -&grand.strains_from_stresslets;
-    let reduced = &grand.loads
-        + &grand.loads_from_stresslets * opposed.cholesky()?.solve(&grand.strains_from_loads);
+    let opposed = -&coupling.strains_from_stresslets;
+    let reduced = loads
+        + &coupling.loads_from_stresslets * opposed.cholesky()?.solve(&coupling.strains_from_loads);
     Some((&reduced + reduced.transpose()) * 0.5)
 }
 

@@ -8,11 +8,11 @@
 
 mod common;
 
-use common::{LATTICE_PART_BOX, chain_between_pillars, lattice_pillars, worm_between_pillars};
-use wormsim::arrays::PillarView;
+use common::{
+    LATTICE_PART_BOX, chain_between_pillars, hold_chain, lattice_pillars, worm_between_pillars,
+};
 use wormsim::mobility::{Loads, Mobility, MobilityError, Motion, WarmState};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
-use wormsim::systems::hydro::pillars::PillarHold;
 use wormsim::{Simulation, Vec3};
 
 /// The same FCM with the in-solve hold refused, so `PillarHold` corrects with extra solves.
@@ -36,13 +36,8 @@ impl Mobility for TwoSolves {
     }
 }
 
-fn pillars() -> PillarView {
-    lattice_pillars()
-}
-
-fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
-    chain_between_pillars(23.3)
-}
+/// Where the chain passes between the pillars.
+const CHAIN_Y: f64 = 23.3;
 
 fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
     let settings = FcmSettings {
@@ -54,7 +49,7 @@ fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
         ..FcmSettings::default()
     };
     let mut radii = vec![1.0; 6];
-    radii.extend_from_slice(pillars().radii());
+    radii.extend_from_slice(lattice_pillars().radii());
     Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
@@ -67,19 +62,7 @@ struct Held {
 }
 
 fn hold(backend: &mut dyn Mobility) -> Held {
-    let (positions, forces, torques) = beads();
-    let radii = vec![1.0; positions.len()];
-    let loads = Loads {
-        positions: &positions,
-        radii: &radii,
-        forces: &forces,
-        torques: &torques,
-    };
-    let mut hold = PillarHold::new(pillars());
-    let mut motion = Motion::default();
-    let solves = hold
-        .solve(backend, &loads, &mut motion)
-        .expect("held solve");
+    let (motion, solves, hold) = hold_chain(backend, CHAIN_Y);
     Held {
         motion,
         solves,
@@ -104,7 +87,7 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
     let label = format!("{method:?}, stresslets {stresslets}");
     let mut own = backend(method, stresslets);
     assert!(
-        own.hold_in_solve(pillars().radii()),
+        own.hold_in_solve(lattice_pillars().radii()),
         "{label}: pillars of R = 5.841 are spread in Fourier space"
     );
     // A fresh backend: `PillarHold` asks it itself.
@@ -141,7 +124,7 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
     );
     // The pillars do hold: their loads are of the beads' order, not zero.
     assert!(
-        load > 0.1 * largest(&beads().1),
+        load > 0.1 * largest(&chain_between_pillars(CHAIN_Y).1),
         "{label}: holding load {load:e}"
     );
 }

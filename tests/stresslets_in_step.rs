@@ -10,25 +10,12 @@
 
 mod common;
 
-use common::{
-    LATTICE_PART_BOX, chain_between_pillars, lattice_pillars, rigid_spheres, worm_between_pillars,
-};
-use wormsim::arrays::PillarView;
-use wormsim::mobility::{Loads, Mobility, Motion};
+use common::{LATTICE_PART_BOX, hold_chain, lattice_pillars, rigid_spheres, worm_between_pillars};
+use wormsim::mobility::{Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
-use wormsim::systems::hydro::pillars::PillarHold;
 use wormsim::{Simulation, Vec3};
 
 const STRESSLET: usize = 5;
-
-fn pillars() -> PillarView {
-    lattice_pillars()
-}
-
-/// The chain with one bead 0.4 a from a pillar's surface.
-fn beads() -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
-    chain_between_pillars(22.75)
-}
 
 fn backend(method: FcmMethod) -> Fcm {
     let settings = FcmSettings {
@@ -39,29 +26,20 @@ fn backend(method: FcmMethod) -> Fcm {
         ..FcmSettings::default()
     };
     let mut radii = vec![1.0; 6];
-    radii.extend_from_slice(pillars().radii());
+    radii.extend_from_slice(lattice_pillars().radii());
     Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
-/// One held solve of the chain, with the beads' stresslets given or iterated on.
+/// One held solve of the chain (one bead 0.4 a from a pillar's surface), with the
+/// beads' stresslets given or iterated on.
 fn held_solve(fcm: &mut Fcm, given: Option<&[f64]>) -> (Motion, usize, f64) {
-    let (positions, forces, torques) = beads();
-    let radii = vec![1.0; positions.len()];
-    let loads = Loads {
-        positions: &positions,
-        radii: &radii,
-        forces: &forces,
-        torques: &torques,
-    };
-    let mut hold = PillarHold::new(pillars());
+    fcm.give_inner_unknowns(given);
+    let (motion, solves, mut hold) = hold_chain(fcm, 22.75);
+    fcm.give_inner_unknowns(None);
     assert!(
         hold.holds_in_solve(fcm),
         "the pillars are held in the solve"
     );
-    let mut motion = Motion::default();
-    fcm.give_inner_unknowns(given);
-    let solves = hold.solve(fcm, &loads, &mut motion).expect("held solve");
-    fcm.give_inner_unknowns(None);
     (motion, solves, hold.relative_slip)
 }
 

@@ -57,31 +57,25 @@ pub fn mobility_solve(
         forces,
         torques,
     };
+    // A particle inside a pillar has no meaningful mobility: the step was too long for
+    // the barrier to act (it is retried in substeps).
+    if hold.is_some()
+        && let Some(contact) =
+            pillars.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
+    {
+        failure.0 = Some(contact);
+        return;
+    }
+    if given {
+        backend.0.give_inner_unknowns(Some(inner_unknowns));
+    }
     let solved = match hold {
-        Some(mut hold) => {
-            // A particle inside a pillar has no meaningful mobility: the step was too long
-            // for the barrier to act (it is retried in substeps).
-            if let Some(contact) =
-                pillars.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
-            {
-                failure.0 = Some(contact);
-                return;
-            }
-            if given {
-                backend.0.give_inner_unknowns(Some(inner_unknowns));
-            }
-            workers
-                .0
-                .install(|| hold.solve(backend.0.as_mut(), &loads, motion))
-        }
-        None => {
-            if given {
-                backend.0.give_inner_unknowns(Some(inner_unknowns));
-            }
-            workers
-                .0
-                .install(|| backend.0.apply(&loads, motion).map(|()| 1))
-        }
+        Some(mut hold) => workers
+            .0
+            .install(|| hold.solve(backend.0.as_mut(), &loads, motion)),
+        None => workers
+            .0
+            .install(|| backend.0.apply(&loads, motion).map(|()| 1)),
     };
     if given {
         inner_residuals.clear();

@@ -9,7 +9,9 @@ pub mod python_env;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use wormsim::arrays::PillarView;
+use wormsim::mobility::{Loads, Mobility, Motion};
 use wormsim::scene::{self, ResolvedScene};
+use wormsim::systems::hydro::pillars::PillarHold;
 use wormsim::{Simulation, Vec3};
 
 /// Resolve inline scene text (panics with the scene error: the test's own input).
@@ -118,6 +120,26 @@ pub fn chain_between_pillars(y: f64) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
         .map(|k| Vec3::new(0.2, -0.1 * k as f64, 0.3))
         .collect();
     (positions, forces, torques)
+}
+
+/// One solve of `chain_between_pillars(y)` (beads of radius 1) by `backend` with
+/// `lattice_pillars` held: the motion, the backend solves it took, and the hold (its
+/// slip and holding loads).
+pub fn hold_chain(backend: &mut dyn Mobility, y: f64) -> (Motion, usize, PillarHold) {
+    let (positions, forces, torques) = chain_between_pillars(y);
+    let radii = vec![1.0; positions.len()];
+    let loads = Loads {
+        positions: &positions,
+        radii: &radii,
+        forces: &forces,
+        torques: &torques,
+    };
+    let mut hold = PillarHold::new(lattice_pillars());
+    let mut motion = Motion::default();
+    let solves = hold
+        .solve(backend, &loads, &mut motion)
+        .expect("held solve");
+    (motion, solves, hold)
 }
 
 /// A six-bead worm between `lattice_pillars` in their box, the seed's full model by the

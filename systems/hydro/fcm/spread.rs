@@ -52,11 +52,22 @@ impl Source {
 
 impl AddAssign for Source {
     fn add_assign(&mut self, rhs: Self) {
-        for c in 0..3 {
-            self.force[c] += rhs.force[c];
-            for d in 0..3 {
-                self.dipole[c][d] += rhs.dipole[c][d];
-            }
+        add_vector_and_tensor(
+            (&mut self.force, &mut self.dipole),
+            (&rhs.force, &rhs.dipole),
+        );
+    }
+}
+
+/// (v, t) += (dv, dt) for a 3-vector and a 3 x 3 tensor (sources and moments alike).
+fn add_vector_and_tensor(
+    (v, t): (&mut [f64; 3], &mut [[f64; 3]; 3]),
+    (dv, dt): (&[f64; 3], &[[f64; 3]; 3]),
+) {
+    for c in 0..3 {
+        v[c] += dv[c];
+        for d in 0..3 {
+            t[c][d] += dt[c][d];
         }
     }
 }
@@ -95,12 +106,10 @@ impl Moments {
 
 impl AddAssign for Moments {
     fn add_assign(&mut self, rhs: Self) {
-        for c in 0..3 {
-            self.velocity[c] += rhs.velocity[c];
-            for j in 0..3 {
-                self.gradient[c][j] += rhs.gradient[c][j];
-            }
-        }
+        add_vector_and_tensor(
+            (&mut self.velocity, &mut self.gradient),
+            (&rhs.velocity, &rhs.gradient),
+        );
     }
 }
 
