@@ -181,18 +181,17 @@ fn lattice_solve(c: &mut Criterion) {
 fn fft_pair(c: &mut Criterion) {
     let mut group = c.benchmark_group("fft_pair");
     group.sample_size(30);
-    // The lattice grid as given (r2c along the odd 45-point axis) and as the solver
-    // stores it (an even axis last, see AxisOrder).
-    // and the fast split's lattice grid (75 x 75 x 20 at the default accuracy; 80 x 80 x
-    // 24 at accuracy 1e-6 before the per-block cutoffs).
+    // The exact lattice grid as given (r2c along the odd 45-point axis) and as the solver
+    // stores it (the longest even axis last, see AxisOrder); the fast split's lattice
+    // grids, 80 x 80 x 20 and (with stresslets) 72 x 72 x 20, as stored (y last) and with
+    // the short z axis last.
     for cells in [
         [160, 160, 45],
         [160, 45, 160],
-        [75, 75, 20],
-        [80, 80, 24],
+        [80, 20, 80],
         [80, 80, 20],
-        // the full model's lattice grid since sizes may have an odd part of 9
-        [72, 72, 24],
+        [72, 20, 72],
+        [72, 72, 20],
     ] {
         let n: usize = cells.iter().product();
         let mut rng = SplitMix64(5);

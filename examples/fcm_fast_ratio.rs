@@ -102,15 +102,16 @@ fn main() {
         let plan = FastPlan::new(&fast_settings, lengths, 1.0).expect("plan");
         let mut corrections = fast::Corrections::new(&plan, &radii);
         let cells = fcm.cells();
-        let mut fft = RealFft3d::new(cells, (4 * threads).max(8));
+        let mut fft = RealFft3d::new(fcm.storage_cells(), (4 * threads).max(8));
         let field: Vec<f64> = (0..cells.iter().product::<usize>())
             .map(|i| (i as f64 * 0.618).fract() - 0.5)
             .collect();
         let mut sink = vec![0.0; fft.blocks()];
         let read = |_: usize, slab: &[f64], acc: &mut f64| *acc += slab[0];
         println!(
-            "lattice, {threads} thread(s), {rounds} rounds: exact grid {:?}, fast grid {cells:?}",
-            exact.cells()
+            "lattice, {threads} thread(s), {rounds} rounds: exact grid {:?}, fast grid {cells:?} (stored as {:?})",
+            exact.cells(),
+            fcm.storage_cells()
         );
         let mut motion = Motion::default();
         let mut samples: [Vec<[f64; 2]>; 4] = Default::default();

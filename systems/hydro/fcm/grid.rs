@@ -31,17 +31,17 @@ impl Grid {
 
     /// The coarsest FFT-friendly grid whose spacing is at most `max_spacing` on every axis.
     pub fn with_max_spacing(lengths: [f64; 3], max_spacing: f64) -> Self {
-        Self::with_max_spacing_sized(lengths, max_spacing, [fft_friendly_at_least; 3])
+        Self::with_max_spacing_sized(lengths, max_spacing, fft_friendly_at_least)
     }
 
-    /// The coarsest grid whose spacing is at most `max_spacing` on every axis, with the
-    /// cell count of axis d rounded up by `sizes[d]`.
+    /// The coarsest grid whose spacing is at most `max_spacing` on every axis, with each
+    /// cell count rounded up by `size`.
     pub fn with_max_spacing_sized(
         lengths: [f64; 3],
         max_spacing: f64,
-        sizes: [fn(usize) -> usize; 3],
+        size: fn(usize) -> usize,
     ) -> Self {
-        let cells = [0, 1, 2].map(|d| sizes[d](required_cells(lengths[d], max_spacing)));
+        let cells = lengths.map(|length| size(required_cells(length, max_spacing)));
         Self::with_cells(lengths, cells)
     }
 
@@ -71,20 +71,19 @@ impl Grid {
 }
 
 /// Which physical axis each storage axis of the grid holds. The last storage axis is
-/// contiguous and carries the real-to-complex transform, which is much cheaper on an
-/// even length (an odd one becomes a full complex FFT); so when the z count is odd and
-/// another axis has an even count, that axis is stored last instead.
+/// contiguous and carries the real-to-complex transform, one call per grid line. That
+/// transform is much cheaper on an even length (an odd one becomes a full complex FFT),
+/// and a long axis makes fewer, longer lines (on the fast lattice grid 80 x 80 x 24 the
+/// solve took 0.6 of the time with y last instead of the 24 cells of z; BENCHMARKS.md).
+/// So the longest even axis is stored last.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AxisOrder(pub [usize; 3]);
 
 impl AxisOrder {
     /// The order for a grid of `cells` (physical x, y, z).
     pub fn for_cells(cells: [usize; 3]) -> Self {
-        if cells[2].is_multiple_of(2) {
-            return Self([0, 1, 2]);
-        }
         // The largest even axis (the later one on a tie), others kept in order.
-        match (0..2)
+        match (0..3)
             .filter(|&d| cells[d].is_multiple_of(2))
             .max_by_key(|&d| (cells[d], d))
         {
@@ -165,30 +164,15 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
 /// lengths whose odd part is one radix-3, radix-5 or radix-9 pass beside the power-of-two
 /// passes. The FFT pair on 75 x 75 x 24 (3 x 5^2 per edge) took 9.7 ns per point against
 /// 7.5 ns on 80 x 80 x 24, and 72 x 72 x 24 (9 x 8 per edge) 0.934 ms against 1.214 ms
-/// for 80 x 80 x 24 (BENCHMARKS.md, the fast split).
+/// for 80 x 80 x 24 (BENCHMARKS.md, the fast split). A factor 5 on a short contiguous
+/// axis was slow (80 x 80 x 20 with z contiguous), but the longest even axis is the one
+/// stored contiguous (`AxisOrder`), and 80 x 80 x 20 stored as 80 x 20 x 80 is the
+/// fastest grid of the fast lattice plan.
 pub fn small_odd_part_at_least(n: usize) -> usize {
-    power_of_two_multiple_at_least(n, &[1, 3, 5, 9])
-}
-
-/// The smallest size of the form 2^i, 3 2^i or 9 2^i that is at least `n`, for the
-/// contiguous real-to-complex axis: a factor 5 there cost 25 % more per point (the FFT
-/// pair on 80 x 80 z took 9.9, 9.0 and 8.8 ns per point for z = 20, 30, 40 against 7.6,
-/// 7.5 and 7.3 ns for z = 18, 24, 32; BENCHMARKS.md, the fast split).
-pub fn no_factor_five_at_least(n: usize) -> usize {
-    power_of_two_multiple_at_least(n, &[1, 3, 9])
-}
-
-/// The smallest odd * 2^i at least `n` over the given odd factors.
-fn power_of_two_multiple_at_least(n: usize, odds: &[usize]) -> usize {
     let n = n.max(1);
-    odds.iter()
-        .map(|&odd| {
-            let mut m = odd;
-            while m < n {
-                m *= 2;
-            }
-            m
-        })
+    [1, 3, 5, 9]
+        .map(|odd| odd << (n.div_ceil(odd)).next_power_of_two().trailing_zeros())
+        .into_iter()
         .min()
         .unwrap_or(n)
 }
@@ -220,15 +204,6 @@ mod tests {
         assert_eq!(small_odd_part_at_least(19), 20);
         assert_eq!(small_odd_part_at_least(25), 32);
         assert_eq!(small_odd_part_at_least(1090), 1152);
-        for n in 1..=100 {
-            let m = no_factor_five_at_least(n);
-            assert!(
-                m >= n && [1, 3, 9].contains(&(m >> m.trailing_zeros())),
-                "{n} -> {m}"
-            );
-        }
-        assert_eq!(no_factor_five_at_least(19), 24);
-        assert_eq!(no_factor_five_at_least(18), 18);
     }
 
     #[test]
@@ -247,8 +222,11 @@ mod tests {
     }
 
     #[test]
-    fn axis_order_puts_an_even_axis_last() {
-        assert_eq!(AxisOrder::for_cells([160, 160, 48]).0, [0, 1, 2]);
+    fn axis_order_puts_the_longest_even_axis_last() {
+        assert_eq!(AxisOrder::for_cells([160, 160, 48]).0, [0, 2, 1]);
+        assert_eq!(AxisOrder::for_cells([80, 80, 24]).0, [0, 2, 1]);
+        assert_eq!(AxisOrder::for_cells([48, 48, 160]).0, [0, 1, 2]);
+        assert_eq!(AxisOrder::for_cells([64, 64, 64]).0, [0, 1, 2]);
         assert_eq!(AxisOrder::for_cells([160, 160, 45]).0, [0, 2, 1]);
         assert_eq!(AxisOrder::for_cells([160, 45, 45]).0, [1, 2, 0]);
         assert_eq!(AxisOrder::for_cells([45, 45, 45]).0, [0, 1, 2]);

@@ -293,9 +293,8 @@ fn fast_plan(
 }
 
 /// The grid in physical axis order: explicit cells, or the coarsest FFT-friendly grid with
-/// dx <= grid_spacing_factor sigma_X(a_min) (exact), or the coarsest with at most one odd
-/// factor per edge (3 or 5 along x and y, 3 along z, which is even and so carries the
-/// real-to-complex transform) and dx <= Sigma / (Sigma / dx) (fast).
+/// dx <= grid_spacing_factor sigma_X(a_min) (exact), or the coarsest with an odd part of
+/// 1, 3, 5 or 9 per edge and dx <= Sigma / (Sigma / dx) (fast).
 fn physical_grid(
     settings: &FcmSettings,
     fast: Option<&FastPlan>,
@@ -307,11 +306,7 @@ fn physical_grid(
         (None, Some(plan)) => Grid::with_max_spacing_sized(
             box_lengths,
             plan.max_spacing(),
-            [
-                grid::small_odd_part_at_least,
-                grid::small_odd_part_at_least,
-                grid::no_factor_five_at_least,
-            ],
+            grid::small_odd_part_at_least,
         ),
         (None, None) => Grid::with_max_spacing(
             box_lengths,
@@ -474,6 +469,12 @@ impl Fcm {
     /// Cell counts of the grid.
     pub fn cells(&self) -> [usize; 3] {
         self.order.to_physical(self.grid.cells)
+    }
+
+    /// Cell counts of the grid in the order it is stored, the contiguous axis last (see
+    /// `AxisOrder`): the layout its FFTs run on.
+    pub fn storage_cells(&self) -> [usize; 3] {
+        self.grid.cells
     }
 
     /// Grid spacing per axis.
