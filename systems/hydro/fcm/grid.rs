@@ -73,8 +73,8 @@ impl Grid {
 /// Which physical axis each storage axis of the grid holds. The last storage axis is
 /// contiguous and carries the real-to-complex transform, one call per grid line. That
 /// transform is much cheaper on an even length (an odd one becomes a full complex FFT),
-/// and a long axis makes fewer, longer lines (on the fast lattice grid 80 x 80 x 24 the
-/// solve took 0.6 of the time with y last instead of the 24 cells of z; BENCHMARKS.md).
+/// and a long axis makes fewer, longer lines (on the fast lattice grid, y last instead of
+/// z took the fast solve from 0.139-0.155 of the exact one to 0.111-0.118; BENCHMARKS.md).
 /// So the longest even axis is stored last.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AxisOrder(pub [usize; 3]);
@@ -164,10 +164,10 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
 /// lengths whose odd part is one radix-3, radix-5 or radix-9 pass beside the power-of-two
 /// passes. The FFT pair on 75 x 75 x 24 (3 x 5^2 per edge) took 9.7 ns per point against
 /// 7.5 ns on 80 x 80 x 24, and 72 x 72 x 24 (9 x 8 per edge) 0.934 ms against 1.214 ms
-/// for 80 x 80 x 24 (BENCHMARKS.md, the fast split). A factor 5 on a short contiguous
-/// axis was slow (80 x 80 x 20 with z contiguous), but the longest even axis is the one
-/// stored contiguous (`AxisOrder`), and 80 x 80 x 20 stored as 80 x 20 x 80 is the
-/// fastest grid of the fast lattice plan.
+/// for 80 x 80 x 24 (BENCHMARKS.md, the fast split). A factor 5 was slow on a short
+/// contiguous axis (80 x 80 x 20 with z contiguous), but the longest even axis is the one
+/// stored contiguous (`AxisOrder`): the fast lattice grid 80 x 80 x 20 is stored as
+/// 80 x 20 x 80.
 pub fn small_odd_part_at_least(n: usize) -> usize {
     let n = n.max(1);
     [1, 3, 5, 9]
