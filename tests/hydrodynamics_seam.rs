@@ -85,7 +85,9 @@ fn check_prints_the_fcm_report_of_the_backend_the_engine_builds() {
         distinct.dedup();
         for radius in distinct {
             let count = radii.iter().filter(|&&r| r == radius).count();
-            let line = format!("radius {radius}");
+            // The report prints each radius to 12 significant digits.
+            let shown: f64 = format!("{radius:.11e}").parse().unwrap();
+            let line = format!("radius {shown} ");
             let listed = printed
                 .lines()
                 .find(|l| l.trim_start().starts_with(&line))

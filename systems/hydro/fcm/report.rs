@@ -99,7 +99,10 @@ impl fmt::Display for FcmReport {
             write!(
                 f,
                 "  radius {:<8} x{:<5} envelopes {:.5} and {:.5}, ",
-                r.radius, r.count, r.sigma_monopole, r.sigma_dipole
+                concise(r.radius),
+                r.count,
+                r.sigma_monopole,
+                r.sigma_dipole
             )?;
             match r.fourier_modes {
                 Some([mx, my, mz]) => writeln!(
@@ -118,9 +121,9 @@ impl fmt::Display for FcmReport {
             Some(tolerance) if self.stresslets_in_step => writeln!(
                 f,
                 "  stresslets   on: unknowns of a Bdf2 step (to its kinematic tolerance), \
-                 else iterated to tolerance {tolerance:e}"
+                 else iterated to tolerance {tolerance:.3e}"
             )?,
-            Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:e}")?,
+            Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:.3e}")?,
             None => writeln!(f, "  stresslets   off")?,
         }
         writeln!(
@@ -133,5 +136,26 @@ impl fmt::Display for FcmReport {
             "  memory       {:.1} MiB",
             self.memory_bytes as f64 / (1024.0 * 1024.0)
         )
+    }
+}
+
+/// `x` to 12 significant digits, as short as that allows: a radius computed as 0.177 L
+/// prints as 5.841, not as its round-off 5.840999999999999, while radii that differ in
+/// any of those digits still print apart.
+fn concise(x: f64) -> String {
+    let rounded: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    rounded.to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::concise;
+
+    #[test]
+    fn radii_print_without_their_round_off() {
+        assert_eq!(concise(5.840999999999999), "5.841");
+        assert_eq!(concise(1.0), "1");
+        assert_eq!(concise(1.0000001), "1.0000001");
+        assert_eq!(concise(0.25), "0.25");
     }
 }
