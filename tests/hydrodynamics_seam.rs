@@ -85,12 +85,17 @@ fn check_prints_the_fcm_report_of_the_backend_the_engine_builds() {
         distinct.dedup();
         for radius in distinct {
             let count = radii.iter().filter(|&&r| r == radius).count();
-            // The report prints each radius to 12 significant digits.
-            let shown: f64 = format!("{radius:.11e}").parse().unwrap();
-            let line = format!("radius {shown} ");
+            // The report prints each radius rounded (to 12 significant digits).
+            let line = format!("radius {radius}");
             let listed = printed
                 .lines()
-                .find(|l| l.trim_start().starts_with(&line))
+                .find(|l| {
+                    l.trim_start()
+                        .strip_prefix("radius ")
+                        .and_then(|rest| rest.split_whitespace().next())
+                        .and_then(|shown| shown.parse::<f64>().ok())
+                        .is_some_and(|shown| (shown - radius).abs() <= 1e-11 * radius)
+                })
                 .unwrap_or_else(|| panic!("{}: no {line} in\n{printed}", path.display()));
             assert!(
                 listed.contains(&format!("x{count} ")),

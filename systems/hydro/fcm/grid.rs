@@ -171,10 +171,9 @@ pub fn fft_friendly_at_least(n: usize) -> usize {
 pub fn small_odd_part_at_least(n: usize) -> usize {
     let n = n.max(1);
     [1, 3, 5, 9]
-        .map(|odd| odd << (n.div_ceil(odd)).next_power_of_two().trailing_zeros())
         .into_iter()
-        .min()
-        .unwrap_or(n)
+        .map(|odd| odd << n.div_ceil(odd).next_power_of_two().trailing_zeros())
+        .fold(usize::MAX, usize::min)
 }
 
 #[cfg(test)]
