@@ -20,9 +20,6 @@ use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
 const ZERO: Complex64 = Complex64::new(0.0, 0.0);
-/// Rows moved together in the cache-blocked transposes (four complex numbers fill a
-/// 64-byte cache line).
-const TRANSPOSE_BLOCK: usize = 8;
 
 /// Scratch of one block of the slab passes.
 struct SlabWork {
@@ -90,18 +87,28 @@ impl StokesProjection {
                 continue;
             }
             let k2_yz = ky * ky + kz * kz;
-            // Branch-free over kx so the loop vectorises; |k| = 0 only at the origin.
+            let (c, scale) = (self.laplacian, self.scale);
+            // Branch-free over kx so the loop vectorises: 1 / max(k^2, MIN_POSITIVE) is
+            // finite everywhere, and the origin, the one mode with k = 0, is zeroed after.
             for (((f0, f1), f2), &kx) in
                 r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()).zip(kxs)
             {
                 let k2 = kx * kx + k2_yz;
-                let inv_k2 = if k2 > 0.0 { 1.0 / k2 } else { 0.0 };
-                let k_dot_f = (*f0 * kx + *f1 * ky + *f2 * kz) * inv_k2;
-                let correction = 1.0 + self.laplacian * k2;
-                let s = self.scale * inv_k2 * correction * correction;
-                *f0 = (*f0 - k_dot_f * kx) * s;
-                *f1 = (*f1 - k_dot_f * ky) * s;
-                *f2 = (*f2 - k_dot_f * kz) * s;
+                let inv_k2 = 1.0 / k2.max(f64::MIN_POSITIVE);
+                let correction = 1.0 + c * k2;
+                let s = scale * inv_k2 * correction * correction;
+                let d_re = (f0.re * kx + f1.re * ky + f2.re * kz) * inv_k2;
+                let d_im = (f0.im * kx + f1.im * ky + f2.im * kz) * inv_k2;
+                *f0 = Complex64::new((f0.re - d_re * kx) * s, (f0.im - d_im * kx) * s);
+                *f1 = Complex64::new((f1.re - d_re * ky) * s, (f1.im - d_im * ky) * s);
+                *f2 = Complex64::new((f2.re - d_re * kz) * s, (f2.im - d_im * kz) * s);
+            }
+            if k2_yz == 0.0 {
+                if let Some(origin) = kxs.iter().position(|&kx| kx == 0.0) {
+                    r0[origin] = ZERO;
+                    r1[origin] = ZERO;
+                    r2[origin] = ZERO;
+                }
             }
             if let Some(i) = nyquist_x {
                 r0[i] = ZERO;
@@ -361,7 +368,7 @@ impl SpectralStokes {
                             r2c.process_with_scratch(line_in, line_out, &mut work.real_scratch)
                                 .expect("r2c buffers are sized from the plan");
                         }
-                        transpose(&work.lines, spectrum, ny, nzc);
+                        transpose(&work.lines, nzc, spectrum, ny, nzc);
                         fft_y.process_with_scratch(spectrum, &mut work.fft_scratch);
                     }
                 }
@@ -405,15 +412,8 @@ impl SpectralStokes {
                     for c in 0..components {
                         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
                         // plane[ky][i] = slab_store[i][c][kz][ky]
-                        for i0 in (0..nx).step_by(TRANSPOSE_BLOCK) {
-                            let i1 = (i0 + TRANSPOSE_BLOCK).min(nx);
-                            for ky in 0..ny {
-                                for i in i0..i1 {
-                                    plane[ky * nx + i] =
-                                        slab_store[((i * components + c) * nzc + kz) * ny + ky];
-                                }
-                            }
-                        }
+                        let first = (c * nzc + kz) * ny;
+                        transpose(&slab_store[first..], components * nzc * ny, plane, nx, ny);
                         fft_x.process_with_scratch(plane, &mut work.fft_scratch);
                     }
                     spread_spectral(kz, &mut work.planes);
@@ -455,12 +455,14 @@ impl SpectralStokes {
                 for i in block * spb..((block + 1) * spb).min(nx) {
                     for c in 0..self.components {
                         // lines[j][kz] = plane_store[kz][c][i][j]
-                        for kz in 0..nzc {
-                            let src = ((kz * self.components + c) * nx + i) * ny;
-                            for (j, value) in plane_store[src..src + ny].iter().enumerate() {
-                                work.lines[j * nzc + kz] = *value;
-                            }
-                        }
+                        let first = (c * nx + i) * ny;
+                        transpose(
+                            &plane_store[first..],
+                            self.components * nx * ny,
+                            &mut work.lines,
+                            nzc,
+                            ny,
+                        );
                         let real = &mut work.real[c * ny * nz..(c + 1) * ny * nz];
                         for (line_in, line_out) in
                             work.lines.chunks_mut(nzc).zip(real.chunks_mut(nz))
@@ -538,21 +540,42 @@ fn transform_back(
     for (c, dst) in stored.chunks_mut(nx * ny).enumerate() {
         let plane = &mut work.planes[c * nx * ny..(c + 1) * nx * ny];
         ifft_x.process_with_scratch(plane, &mut work.fft_scratch);
-        transpose(plane, dst, ny, nx);
+        transpose(plane, nx, dst, ny, nx);
         ifft_y.process_with_scratch(dst, &mut work.fft_scratch);
     }
 }
 
-/// Cache-blocked transpose of a row-major `rows x cols` matrix into `cols x rows`.
-fn transpose(src: &[Complex64], dst: &mut [Complex64], rows: usize, cols: usize) {
-    debug_assert_eq!(src.len(), rows * cols);
-    debug_assert_eq!(dst.len(), rows * cols);
-    for r0 in (0..rows).step_by(TRANSPOSE_BLOCK) {
-        let r1 = (r0 + TRANSPOSE_BLOCK).min(rows);
-        for c in 0..cols {
-            for r in r0..r1 {
-                dst[c * rows + r] = src[r * cols + c];
+/// dst[c][r] = src[r * stride + c] for r < rows, c < cols: the transpose of a `rows x cols`
+/// matrix whose rows start `stride` apart in `src` into the row-major `cols x rows` `dst`,
+/// by 4 x 4 tiles (each tile's source rows are read while their cache lines are in flight
+/// together, and its columns written as contiguous runs), then the edges.
+fn transpose(src: &[Complex64], stride: usize, dst: &mut [Complex64], rows: usize, cols: usize) {
+    const TILE: usize = 4;
+    assert!(cols <= stride && dst.len() == rows * cols);
+    assert!(rows == 0 || src.len() >= (rows - 1) * stride + cols);
+    let (full_rows, full_cols) = (rows / TILE * TILE, cols / TILE * TILE);
+    for r0 in (0..full_rows).step_by(TILE) {
+        for c0 in (0..full_cols).step_by(TILE) {
+            let mut tile = [[ZERO; TILE]; TILE];
+            for r in 0..TILE {
+                let row = &src[(r0 + r) * stride + c0..][..TILE];
+                for c in 0..TILE {
+                    tile[c][r] = row[c];
+                }
             }
+            for (c, column) in tile.iter().enumerate() {
+                dst[(c0 + c) * rows + r0..][..TILE].copy_from_slice(column);
+            }
+        }
+        for c in full_cols..cols {
+            for r in r0..r0 + TILE {
+                dst[c * rows + r] = src[r * stride + c];
+            }
+        }
+    }
+    for r in full_rows..rows {
+        for c in 0..cols {
+            dst[c * rows + r] = src[r * stride + c];
         }
     }
 }
@@ -623,15 +646,41 @@ mod tests {
 
     #[test]
     fn transpose_round_trips() {
-        let src: Vec<Complex64> = (0..35)
-            .map(|v| Complex64::new(v as f64, -(v as f64)))
+        // Shapes with and without whole 4 x 4 tiles.
+        for (rows, cols) in [(5, 7), (8, 12), (3, 2), (20, 41)] {
+            let src: Vec<Complex64> = (0..rows * cols)
+                .map(|v| Complex64::new(v as f64, -(v as f64)))
+                .collect();
+            let mut t = vec![ZERO; rows * cols];
+            let mut back = vec![ZERO; rows * cols];
+            transpose(&src, cols, &mut t, rows, cols);
+            // Element (row 2, column 1) of the source is (row 1, column 2) of the result.
+            assert_eq!(t[rows + 2], src[2 * cols + 1]);
+            transpose(&t, rows, &mut back, cols, rows);
+            assert_eq!(src, back, "{rows} x {cols}");
+        }
+    }
+
+    /// Rows `stride` apart: the matrix is read out of a wider one, as the gathers of the
+    /// plane pass and the slab pass back read one component's plane out of a store.
+    #[test]
+    fn strided_transpose_reads_every_stride_th_row() {
+        let (rows, cols, stride) = (9, 6, 10);
+        let src: Vec<Complex64> = (0..rows * stride)
+            .map(|v| Complex64::new(v as f64, 0.5 * v as f64))
             .collect();
-        let mut t = vec![ZERO; 35];
-        let mut back = vec![ZERO; 35];
-        transpose(&src, &mut t, 5, 7);
-        // Element (row 2, column 1) of the 5 x 7 source is (row 1, column 2) of the result.
-        assert_eq!(t[5 + 2], src[2 * 7 + 1]);
-        transpose(&t, &mut back, 7, 5);
-        assert_eq!(src, back);
+        let mut t = vec![ZERO; rows * cols];
+        transpose(
+            &src[..(rows - 1) * stride + cols],
+            stride,
+            &mut t,
+            rows,
+            cols,
+        );
+        for r in 0..rows {
+            for c in 0..cols {
+                assert_eq!(t[c * rows + r], src[r * stride + c]);
+            }
+        }
     }
 }
