@@ -103,12 +103,12 @@ impl StokesProjection {
                 *f1 = Complex64::new((f1.re - d_re * ky) * s, (f1.im - d_im * ky) * s);
                 *f2 = Complex64::new((f2.re - d_re * kz) * s, (f2.im - d_im * kz) * s);
             }
-            if k2_yz == 0.0 {
-                if let Some(origin) = kxs.iter().position(|&kx| kx == 0.0) {
-                    r0[origin] = ZERO;
-                    r1[origin] = ZERO;
-                    r2[origin] = ZERO;
-                }
+            if k2_yz == 0.0
+                && let Some(origin) = kxs.iter().position(|&kx| kx == 0.0)
+            {
+                r0[origin] = ZERO;
+                r1[origin] = ZERO;
+                r2[origin] = ZERO;
             }
             if let Some(i) = nyquist_x {
                 r0[i] = ZERO;
