@@ -227,15 +227,22 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
         .output()
         .unwrap();
     assert!(released.status.success(), "{}", describe(&released));
+    // Wait for the restarted task's own last line rather than for the queue to empty:
+    // squeue can list no task for a moment while the released task is being started.
+    let start = Instant::now();
+    let logs = loop {
+        let logs = task_logs(&dir.join("requeue/slurm"));
+        let restart = logs.find("(restart 1)");
+        if restart.is_some_and(|at| logs[at..].contains("task 0: wormsim exited")) {
+            break logs;
+        }
+        assert!(
+            start.elapsed() < ARRAY_LIMIT,
+            "the requeued task did not finish a restart: {logs}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
     cluster.wait_done(&job);
-
-    let logs: String = std::fs::read_dir(dir.join("requeue/slurm"))
-        .unwrap()
-        .flat_map(|submission| std::fs::read_dir(submission.unwrap().path()).unwrap())
-        .map(|f| f.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "out"))
-        .map(|p| std::fs::read_to_string(p).unwrap())
-        .collect();
     assert!(
         logs.contains("wormsim exited 143"),
         "the run was not stopped cleanly: {logs}"
@@ -246,6 +253,20 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
     );
     assert!(logs.trim_end().ends_with("wormsim exited 0"), "{logs}");
     assert_same_data(&reference, &variant);
+}
+
+/// Every task log (`*.out`) of every submission under `slurm`, concatenated (empty while
+/// there is none yet).
+fn task_logs(slurm: &Path) -> String {
+    let Ok(submissions) = std::fs::read_dir(slurm) else {
+        return String::new();
+    };
+    submissions
+        .flat_map(|submission| std::fs::read_dir(submission.unwrap().path()).unwrap())
+        .map(|f| f.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "out"))
+        .map(|p| std::fs::read_to_string(p).unwrap_or_default())
+        .collect()
 }
 
 #[test]
