@@ -144,17 +144,25 @@ pub fn write(directory: &Path, checkpoint: &Checkpoint) -> Result<(), Checkpoint
     let final_path = path(directory);
     let temporary = temporary_path(directory);
     let pretty = ron::ser::PrettyConfig::default().compact_arrays(true);
-    let text =
-        ron::ser::to_string_pretty(checkpoint, pretty).map_err(|e| CheckpointError::Encode {
-            path: final_path.clone(),
-            message: e.to_string(),
-        })?;
-    let text = format!(
-        "{text}\n{CHECKSUM_PREFIX}{:016x}\n",
-        fnv1a64(text.as_bytes())
-    );
-    let mut file = std::fs::File::create(&temporary).map_err(io(&temporary))?;
-    file.write_all(text.as_bytes()).map_err(io(&temporary))?;
+    // Streamed to the file with its checksum taken on the way, so that a large run's
+    // checkpoint never exists as a whole string in memory.
+    let file = std::fs::File::create(&temporary).map_err(io(&temporary))?;
+    let mut out = ChecksummedWriter::new(std::io::BufWriter::new(file));
+    let encoded = ron::ser::to_writer_pretty(&mut out, checkpoint, pretty);
+    if let Some(source) = out.failure.take() {
+        return Err(io(&temporary)(source));
+    }
+    encoded.map_err(|e| CheckpointError::Encode {
+        path: final_path.clone(),
+        message: e.to_string(),
+    })?;
+    let checksum = format!("\n{CHECKSUM_PREFIX}{:016x}\n", out.hash);
+    let mut file = out.inner;
+    file.write_all(checksum.as_bytes())
+        .map_err(io(&temporary))?;
+    let file = file
+        .into_inner()
+        .map_err(|e| io(&temporary)(e.into_error()))?;
     file.sync_all().map_err(io(&temporary))?;
     drop(file);
     std::fs::rename(&temporary, &final_path).map_err(io(&final_path))?;
@@ -205,10 +213,54 @@ fn verified_content(text: &str) -> Result<&str, String> {
 }
 
 /// The 64-bit FNV-1a hash of `bytes` (an integrity check against damage and edits).
+/// FNV-1a's starting value.
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
 fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |hash, &byte| {
+    fnv1a64_continue(FNV_OFFSET, bytes)
+}
+
+/// FNV-1a of `bytes` appended to text whose hash so far is `hash`.
+fn fnv1a64_continue(hash: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(hash, |hash, &byte| {
         (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
     })
+}
+
+/// The serializer's text on its way to a file: written through, hashed as it passes, and
+/// the first I/O error kept (the formatter only sees that writing failed).
+struct ChecksummedWriter<W: Write> {
+    inner: W,
+    hash: u64,
+    failure: Option<std::io::Error>,
+}
+
+impl<W: Write> ChecksummedWriter<W> {
+    fn new(inner: W) -> Self {
+        Self {
+            inner,
+            hash: FNV_OFFSET,
+            failure: None,
+        }
+    }
+}
+
+impl<W: Write> std::fmt::Write for ChecksummedWriter<W> {
+    fn write_str(&mut self, text: &str) -> std::fmt::Result {
+        if self.failure.is_some() {
+            return Err(std::fmt::Error);
+        }
+        match self.inner.write_all(text.as_bytes()) {
+            Ok(()) => {
+                self.hash = fnv1a64_continue(self.hash, text.as_bytes());
+                Ok(())
+            }
+            Err(e) => {
+                self.failure = Some(e);
+                Err(std::fmt::Error)
+            }
+        }
+    }
 }
 
 /// Remove the checkpoint of `directory` (and a leftover temporary), if any.
