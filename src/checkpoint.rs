@@ -212,10 +212,10 @@ fn verified_content(text: &str) -> Result<&str, String> {
     }
 }
 
-/// The 64-bit FNV-1a hash of `bytes` (an integrity check against damage and edits).
 /// FNV-1a's starting value.
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 
+/// The 64-bit FNV-1a hash of `bytes` (an integrity check against damage and edits).
 fn fnv1a64(bytes: &[u8]) -> u64 {
     fnv1a64_continue(FNV_OFFSET, bytes)
 }

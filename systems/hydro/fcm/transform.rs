@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
+use std::ops::Range;
 use std::sync::Arc;
 
 const ZERO: Complex64 = Complex64::new(0.0, 0.0);
@@ -89,7 +90,8 @@ impl StokesProjection {
             let k2_yz = ky * ky + kz * kz;
             let (c, scale) = (self.laplacian, self.scale);
             // Branch-free over kx so the loop vectorises: 1 / max(k^2, MIN_POSITIVE) is
-            // finite everywhere, and the origin, the one mode with k = 0, is zeroed after.
+            // finite everywhere, and the origin (index 0 on every axis, the one mode with
+            // k = 0) is zeroed after.
             for (((f0, f1), f2), &kx) in
                 r0.iter_mut().zip(r1.iter_mut()).zip(r2.iter_mut()).zip(kxs)
             {
@@ -103,12 +105,10 @@ impl StokesProjection {
                 *f1 = Complex64::new((f1.re - d_re * ky) * s, (f1.im - d_im * ky) * s);
                 *f2 = Complex64::new((f2.re - d_re * kz) * s, (f2.im - d_im * kz) * s);
             }
-            if k2_yz == 0.0
-                && let Some(origin) = kxs.iter().position(|&kx| kx == 0.0)
-            {
-                r0[origin] = ZERO;
-                r1[origin] = ZERO;
-                r2[origin] = ZERO;
+            if k2_yz == 0.0 {
+                r0[0] = ZERO;
+                r1[0] = ZERO;
+                r2[0] = ZERO;
             }
             if let Some(i) = nyquist_x {
                 r0[i] = ZERO;
@@ -554,6 +554,14 @@ fn transpose(src: &[Complex64], stride: usize, dst: &mut [Complex64], rows: usiz
     assert!(cols <= stride && dst.len() == rows * cols);
     assert!(rows == 0 || src.len() >= (rows - 1) * stride + cols);
     let (full_rows, full_cols) = (rows / TILE * TILE, cols / TILE * TILE);
+    // The edges outside whole tiles, element by element.
+    let by_element = |dst: &mut [Complex64], rows_in: Range<usize>, cols_in: Range<usize>| {
+        for r in rows_in {
+            for c in cols_in.clone() {
+                dst[c * rows + r] = src[r * stride + c];
+            }
+        }
+    };
     for r0 in (0..full_rows).step_by(TILE) {
         for c0 in (0..full_cols).step_by(TILE) {
             let mut tile = [[ZERO; TILE]; TILE];
@@ -567,17 +575,9 @@ fn transpose(src: &[Complex64], stride: usize, dst: &mut [Complex64], rows: usiz
                 dst[(c0 + c) * rows + r0..][..TILE].copy_from_slice(column);
             }
         }
-        for c in full_cols..cols {
-            for r in r0..r0 + TILE {
-                dst[c * rows + r] = src[r * stride + c];
-            }
-        }
+        by_element(dst, r0..r0 + TILE, full_cols..cols);
     }
-    for r in full_rows..rows {
-        for c in 0..cols {
-            dst[c * rows + r] = src[r * stride + c];
-        }
-    }
+    by_element(dst, full_rows..rows, 0..cols);
 }
 
 #[cfg(test)]
