@@ -9,8 +9,10 @@
 mod common;
 
 use common::{
-    LATTICE_PART_BOX, chain_between_pillars, hold_chain, lattice_pillars, worm_between_pillars,
+    LATTICE_PART_BOX, chain_between_pillars, full_lattice_pillars, hold_chain, lattice_pillars,
+    worm_between_pillars,
 };
+use wormsim::arrays::PillarView;
 use wormsim::mobility::{Loads, Mobility, MobilityError, Motion, WarmState};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::{Simulation, Vec3};
@@ -39,7 +41,7 @@ impl Mobility for TwoSolves {
 /// Where the chain passes between the pillars.
 const CHAIN_Y: f64 = 23.3;
 
-fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
+fn backend(method: FcmMethod, stresslets: bool, pillars: &PillarView) -> Fcm {
     let settings = FcmSettings {
         method,
         stresslets,
@@ -49,7 +51,7 @@ fn backend(method: FcmMethod, stresslets: bool) -> Fcm {
         ..FcmSettings::default()
     };
     let mut radii = vec![1.0; 6];
-    radii.extend_from_slice(lattice_pillars().radii());
+    radii.extend_from_slice(pillars.radii());
     Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
@@ -61,8 +63,8 @@ struct Held {
     torques: Vec<Vec3>,
 }
 
-fn hold(backend: &mut dyn Mobility) -> Held {
-    let (motion, solves, hold) = hold_chain(backend, CHAIN_Y);
+fn hold(backend: &mut dyn Mobility, pillars: &PillarView) -> Held {
+    let (motion, solves, hold) = hold_chain(backend, CHAIN_Y, pillars.clone());
     Held {
         motion,
         solves,
@@ -83,16 +85,22 @@ fn largest_difference(a: &[Vec3], b: &[Vec3]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
-    let label = format!("{method:?}, stresslets {stresslets}");
-    let mut own = backend(method, stresslets);
+fn check(method: FcmMethod, stresslets: bool, agreement: f64, pillars: PillarView) {
+    let label = format!(
+        "{method:?}, stresslets {stresslets}, {} pillars",
+        pillars.len()
+    );
+    let mut own = backend(method, stresslets, &pillars);
     assert!(
-        own.hold_in_solve(lattice_pillars().radii()),
+        own.hold_in_solve(pillars.radii()),
         "{label}: pillars of R = 5.841 are spread in Fourier space"
     );
     // A fresh backend: `PillarHold` asks it itself.
-    let inside = hold(&mut backend(method, stresslets));
-    let outside = hold(&mut TwoSolves(backend(method, stresslets)));
+    let inside = hold(&mut backend(method, stresslets, &pillars), &pillars);
+    let outside = hold(
+        &mut TwoSolves(backend(method, stresslets, &pillars)),
+        &pillars,
+    );
     assert_eq!(inside.solves, 1, "{label}: one backend solve");
     assert!(
         outside.solves >= 2,
@@ -131,22 +139,40 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64) {
 
 #[test]
 fn exact_fcm_holds_the_pillars_in_one_solve() {
-    check(FcmMethod::Exact, false, 1e-9);
+    check(FcmMethod::Exact, false, 1e-9, lattice_pillars());
 }
 
 #[test]
 fn fast_fcm_holds_the_pillars_in_one_solve() {
-    check(FcmMethod::Fast, false, 1e-9);
+    check(FcmMethod::Fast, false, 1e-9, lattice_pillars());
 }
 
 #[test]
 fn exact_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
-    check(FcmMethod::Exact, true, 1e-7);
+    check(FcmMethod::Exact, true, 1e-7, lattice_pillars());
 }
 
 #[test]
 fn fast_fcm_with_stresslets_holds_the_pillars_in_every_iteration() {
-    check(FcmMethod::Fast, true, 1e-7);
+    check(FcmMethod::Fast, true, 1e-7, lattice_pillars());
+}
+
+/// A full lattice of pillars is held through the block-circulant G_hh^{-1} built from
+/// one pillar's unit solves (`held_lattice`); the two-solve correction builds its dense
+/// block from every pillar's.
+#[test]
+fn exact_fcm_holds_a_full_lattice_of_pillars_in_one_solve() {
+    check(FcmMethod::Exact, false, 1e-9, full_lattice_pillars());
+}
+
+#[test]
+fn fast_fcm_holds_a_full_lattice_of_pillars_in_one_solve() {
+    check(FcmMethod::Fast, false, 1e-9, full_lattice_pillars());
+}
+
+#[test]
+fn fast_fcm_with_stresslets_holds_a_full_lattice_of_pillars_in_every_iteration() {
+    check(FcmMethod::Fast, true, 1e-7, full_lattice_pillars());
 }
 
 /// Steps `count` steps, checking that every evaluation took one backend solve and left

@@ -10,14 +10,18 @@
 
 mod common;
 
-use common::{LATTICE_PART_BOX, hold_chain, lattice_pillars, rigid_spheres, worm_between_pillars};
+use common::{
+    LATTICE_PART_BOX, full_lattice_pillars, hold_chain, lattice_pillars, rigid_spheres,
+    worm_between_pillars,
+};
+use wormsim::arrays::PillarView;
 use wormsim::mobility::{Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings};
 use wormsim::{Simulation, Vec3};
 
 const STRESSLET: usize = 5;
 
-fn backend(method: FcmMethod) -> Fcm {
+fn backend(method: FcmMethod, pillars: &PillarView) -> Fcm {
     let settings = FcmSettings {
         method,
         stresslets: true,
@@ -26,15 +30,15 @@ fn backend(method: FcmMethod) -> Fcm {
         ..FcmSettings::default()
     };
     let mut radii = vec![1.0; 6];
-    radii.extend_from_slice(lattice_pillars().radii());
+    radii.extend_from_slice(pillars.radii());
     Fcm::new(&settings, 1.0, LATTICE_PART_BOX, &radii, 2).expect("FCM builds")
 }
 
 /// One held solve of the chain (one bead 0.4 a from a pillar's surface), with the
 /// beads' stresslets given or iterated on.
-fn held_solve(fcm: &mut Fcm, given: Option<&[f64]>) -> (Motion, usize, f64) {
+fn held_solve(fcm: &mut Fcm, given: Option<&[f64]>, pillars: &PillarView) -> (Motion, usize, f64) {
     fcm.give_inner_unknowns(given);
-    let (motion, solves, mut hold) = hold_chain(fcm, 22.75);
+    let (motion, solves, mut hold) = hold_chain(fcm, 22.75, pillars.clone());
     fcm.give_inner_unknowns(None);
     assert!(
         hold.holds_in_solve(fcm),
@@ -47,19 +51,19 @@ fn largest(values: impl Iterator<Item = f64>) -> f64 {
     values.map(f64::abs).fold(0.0, f64::max)
 }
 
-fn check(method: FcmMethod) {
-    let label = format!("{method:?}");
-    let mut iterated = backend(method);
-    let (reference, _, _) = held_solve(&mut iterated, None);
+fn check(method: FcmMethod, pillars: PillarView) {
+    let label = format!("{method:?}, {} pillars", pillars.len());
+    let mut iterated = backend(method, &pillars);
+    let (reference, _, _) = held_solve(&mut iterated, None, &pillars);
     let warm = iterated
         .warm_state()
         .expect("the rigid solve keeps its stresslets");
     let moving = STRESSLET * 6;
     let bead_stresslets = &warm.unknowns[..moving];
 
-    let mut given = backend(method);
+    let mut given = backend(method, &pillars);
     assert_eq!(given.inner_unknowns_per_particle(), STRESSLET);
-    let (motion, solves, slip) = held_solve(&mut given, Some(bead_stresslets));
+    let (motion, solves, slip) = held_solve(&mut given, Some(bead_stresslets), &pillars);
     assert_eq!(solves, 1, "{label}: one Stokes solve");
     assert_eq!(
         given.last_solve().stokes_solves,
@@ -73,7 +77,7 @@ fn check(method: FcmMethod) {
         .inner_residuals()
         .expect("the given solve answers")
         .to_vec();
-    assert_eq!(residuals.len(), STRESSLET * 8);
+    assert_eq!(residuals.len(), STRESSLET * (6 + pillars.len()));
     let beads_left = largest(residuals[..moving].iter().copied());
     let pillars_left = largest(residuals[moving..].iter().copied());
     assert!(
@@ -111,7 +115,7 @@ fn check(method: FcmMethod) {
     // Without their stresslets the beads are not rigid: the residual is of the order of
     // the strain rates themselves.
     let zeros = vec![0.0; moving];
-    held_solve(&mut given, Some(&zeros));
+    held_solve(&mut given, Some(&zeros), &pillars);
     let unbalanced = largest(
         given.inner_residuals().expect("answers")[..moving]
             .iter()
@@ -125,12 +129,19 @@ fn check(method: FcmMethod) {
 
 #[test]
 fn exact_fcm_with_given_stresslets_reproduces_the_rigid_solve_in_one_stokes_solve() {
-    check(FcmMethod::Exact);
+    check(FcmMethod::Exact, lattice_pillars());
 }
 
 #[test]
 fn fast_fcm_with_given_stresslets_reproduces_the_rigid_solve_in_one_stokes_solve() {
-    check(FcmMethod::Fast);
+    check(FcmMethod::Fast, lattice_pillars());
+}
+
+/// The same with a full lattice of rigid pillars, held through the block-circulant
+/// inverse of one pillar's 11 unit solves (`held_lattice`).
+#[test]
+fn fast_fcm_with_given_stresslets_makes_a_full_lattice_of_pillars_rigid_in_one_stokes_solve() {
+    check(FcmMethod::Fast, full_lattice_pillars());
 }
 
 /// Bead positions after `steps` steps, and the Stokes solves they took.

@@ -103,6 +103,14 @@ pub fn lattice_pillars() -> PillarView {
     )
 }
 
+/// The paper's lattice of 3 x 3 pillars filling `LATTICE_PART_BOX`, one row of them
+/// where `lattice_pillars` are: the held block of a lattice (`held_lattice`).
+pub fn full_lattice_pillars() -> PillarView {
+    let sites =
+        (0..9).map(|s| Vec3::new(15.51 * (s / 3) as f64, 15.51 * (s % 3) as f64 + 15.51, 6.0));
+    PillarView::new(sites.collect(), vec![5.841; 9])
+}
+
 /// A six-bead chain passing between `lattice_pillars` from height `y` (its beads 2.2 a
 /// apart, rising 0.3 a each), with forces and torques of every direction: positions,
 /// forces, torques.
@@ -123,9 +131,13 @@ pub fn chain_between_pillars(y: f64) -> (Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
 }
 
 /// One solve of `chain_between_pillars(y)` (beads of radius 1) by `backend` with
-/// `lattice_pillars` held: the motion, the backend solves it took, and the hold (its
-/// slip and holding loads).
-pub fn hold_chain(backend: &mut dyn Mobility, y: f64) -> (Motion, usize, PillarHold) {
+/// `pillars` held: the motion, the backend solves it took, and the hold (its slip and
+/// holding loads).
+pub fn hold_chain(
+    backend: &mut dyn Mobility,
+    y: f64,
+    pillars: PillarView,
+) -> (Motion, usize, PillarHold) {
     let (positions, forces, torques) = chain_between_pillars(y);
     let radii = vec![1.0; positions.len()];
     let loads = Loads {
@@ -134,7 +146,7 @@ pub fn hold_chain(backend: &mut dyn Mobility, y: f64) -> (Motion, usize, PillarH
         forces: &forces,
         torques: &torques,
     };
-    let mut hold = PillarHold::new(lattice_pillars());
+    let mut hold = PillarHold::new(pillars);
     let mut motion = Motion::default();
     let solves = hold
         .solve(backend, &loads, &mut motion)

@@ -17,10 +17,28 @@
 //! forces, torques and stresslets, built once from 11H unit solves.
 
 use super::grid::AxisOrder;
+use super::held_lattice::{CirculantInverse, Lattice};
 use super::spread::{Moments, Source};
 use super::stresslet::{self, PER_PARTICLE};
 use crate::Vec3;
 use nalgebra::{DMatrix, DVector};
+
+/// G_hh^{-1}: dense, or block circulant when the held particles fill a lattice.
+#[derive(Debug, Clone)]
+enum HeldInverse {
+    Dense(DMatrix<f64>),
+    Lattice(CirculantInverse),
+}
+
+/// Index of held particle `h`'s unknown `c` (F or V: 0..3, T or Omega: 3..6, S or W:
+/// 6..11) among those of `count` held particles, ordered [F.., T.., S..].
+pub(super) fn slot(h: usize, c: usize, count: usize) -> usize {
+    match c {
+        0..3 => 3 * h + c,
+        3..6 => 3 * (count + h) + c - 3,
+        _ => 6 * count + PER_PARTICLE * h + c - 6,
+    }
+}
 
 /// The held particles of a backend and the state of holding them.
 #[derive(Debug, Clone)]
@@ -41,10 +59,10 @@ pub(super) struct HeldBlock {
     pub rigid: bool,
     /// G_hh^{-1} of forces and torques, generalized vectors ordered
     /// [F_0..F_{H-1}, T_0..T_{H-1}], and the held positions it was built for.
-    inverse: Option<(DMatrix<f64>, Vec<Vec3>)>,
+    inverse: Option<(HeldInverse, Vec<Vec3>)>,
     /// G_hh^{-1} with the stresslets, ordered [F.., T.., S..] (5 coordinates each) from
     /// [V.., Omega.., W..], and the held positions it was built for.
-    rigid_inverse: Option<(DMatrix<f64>, Vec<Vec3>)>,
+    rigid_inverse: Option<(HeldInverse, Vec<Vec3>)>,
     /// The loads the last Stokes solve added to the held particles (physical axes).
     pub solve_forces: Vec<Vec3>,
     pub solve_torques: Vec<Vec3>,
@@ -117,7 +135,7 @@ impl HeldBlock {
     }
 
     /// The current mode's inverse and the positions it was built for.
-    fn mode_inverse(&self) -> Option<&(DMatrix<f64>, Vec<Vec3>)> {
+    fn mode_inverse(&self) -> Option<&(HeldInverse, Vec<Vec3>)> {
         if self.rigid {
             self.rigid_inverse.as_ref()
         } else {
@@ -138,15 +156,37 @@ impl HeldBlock {
     /// W rows are minus the strain rates), so x^T G x > 0 and it is inverted by LU; false
     /// when singular.
     pub fn set_block(&mut self, block: DMatrix<f64>, held_positions: &[Vec3]) -> bool {
-        let positions = held_positions.to_vec();
-        if self.rigid {
-            self.rigid_inverse = block.lu().try_inverse().map(|inverse| (inverse, positions));
-            self.rigid_inverse.is_some()
+        let inverse = if self.rigid {
+            block.lu().try_inverse()
         } else {
             let symmetric = (&block + block.transpose()) * 0.5;
-            self.inverse = symmetric.cholesky().map(|c| (c.inverse(), positions));
-            self.inverse.is_some()
+            symmetric.cholesky().map(|c| c.inverse())
+        };
+        self.set_inverse(inverse.map(HeldInverse::Dense), held_positions)
+    }
+
+    /// As `set_block`, for held particles on `lattice`: `kernel[D]` is the block from
+    /// held particle 0 to the one in its cell offset D (rows [V, Omega, W] of the
+    /// receiver, columns [F, T, S] of particle 0, in `slot` order of one particle).
+    pub fn set_lattice_block(
+        &mut self,
+        lattice: Lattice,
+        kernel: &[DMatrix<f64>],
+        held_positions: &[Vec3],
+    ) -> bool {
+        let inverse = CirculantInverse::new(lattice, kernel, !self.rigid);
+        self.set_inverse(inverse.map(HeldInverse::Lattice), held_positions)
+    }
+
+    fn set_inverse(&mut self, inverse: Option<HeldInverse>, held_positions: &[Vec3]) -> bool {
+        let built = inverse.map(|inverse| (inverse, held_positions.to_vec()));
+        let ok = built.is_some();
+        if self.rigid {
+            self.rigid_inverse = built;
+        } else {
+            self.inverse = built;
         }
+        ok
     }
 
     /// The loads that cancel `velocities` and `angular_velocities` (the held particles'
@@ -172,7 +212,10 @@ impl HeldBlock {
                 .flat_map(|v| v.iter().copied())
                 .chain(strains.copied()),
         );
-        let loads = -(inverse * motion);
+        let loads = -match inverse {
+            HeldInverse::Dense(inverse) => inverse * motion,
+            HeldInverse::Lattice(inverse) => inverse.apply(&motion, |h, c| slot(h, c, count)),
+        };
         for h in 0..count {
             let f = Vec3::new(loads[3 * h], loads[3 * h + 1], loads[3 * h + 2]);
             let t = 3 * (count + h);

@@ -14,6 +14,7 @@ pub mod fast;
 mod fast_grand;
 mod grid;
 mod held;
+mod held_lattice;
 mod kernel;
 mod report;
 mod settings;
@@ -39,10 +40,11 @@ use crate::mobility::{
 use crate::scene::schema::InitialJacobianSpec;
 use fast_grand::GrandCorrections;
 use grid::{AxisOrder, Grid};
-use held::HeldBlock;
+use held::{HeldBlock, slot};
+use held_lattice::Lattice;
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
 use spread::{FourierStencil, Moments, RealStencil, SlabIncidence, Source};
@@ -787,80 +789,116 @@ impl Fcm {
     /// G_hh from 6H unit solves of the held particles (11H when they are rigid: unit
     /// stresslets too, and their strain rates as rows), one Stokes solve each with the
     /// fast split's corrections, inverted; the sources of `loads` are set again after.
+    /// Held particles of one radius that fill a lattice (`held_lattice`) take the 6 (11)
+    /// unit solves of one of them, and a block-circulant inverse.
     fn build_held_block(&mut self, loads: &Loads<'_>) -> Result<(), MobilityError> {
         let Some(held) = &self.held else {
             return Ok(());
         };
-        let (count, first, rigid) = (held.len(), held.first, held.rigid);
-        let size = held.per_particle() * count;
+        let (count, first, per) = (held.len(), held.first, held.per_particle());
+        let positions = &loads.positions[first..];
+        let one_radius = held.radii.iter().all(|&r| r == held.radii[0]);
+        let lattice = one_radius
+            .then(|| Lattice::detect(positions, self.order.to_physical(self.grid.lengths)))
+            .flatten();
         let stokes_solves = self.stats.stokes_solves;
-        let mut block = DMatrix::zeros(size, size);
-        let mut forces = vec![Vec3::zeros(); loads.len()];
-        let mut torques = vec![Vec3::zeros(); loads.len()];
-        for k in 0..size {
-            let h = if k < 6 * count {
-                (k % (3 * count)) / 3
-            } else {
-                (k - 6 * count) / PER_PARTICLE
-            };
-            let mut unit = Vec3::zeros();
-            let (force, torque) = if k < 3 * count {
-                unit[k % 3] = 1.0;
-                (unit, Vec3::zeros())
-            } else if k < 6 * count {
-                unit[k % 3] = 1.0;
-                (Vec3::zeros(), unit)
-            } else {
-                (Vec3::zeros(), Vec3::zeros())
-            };
-            self.sources.fill(Source::default());
-            self.sources[first + h] =
-                Source::force_torque(force.into(), torque.into()).to_storage(self.order);
-            if k >= 6 * count {
-                let mut coordinates = [0.0; PER_PARTICLE];
-                coordinates[(k - 6 * count) % PER_PARTICLE] = 1.0;
-                add_stresslet(
-                    &mut self.sources[first + h],
-                    self.order,
-                    stresslet::matrix(&coordinates),
-                );
-            }
-            self.solve_sources();
-            forces[first + h] = force;
-            torques[first + h] = torque;
-            for g in 0..count {
-                let m = &self.moments[first + g];
-                let (mut v, mut w) = (Vec3::from(m.velocity), Vec3::from(m.angular_velocity()));
-                if let (Some(_), None) = (&self.fast, &self.grand) {
-                    let (dv, dw) =
-                        self.particles
-                            .corrections
-                            .receiver(first + g, &forces, &torques);
-                    v += dv;
-                    w += dw;
-                }
-                for i in 0..3 {
-                    block[(3 * g + i, k)] = v[i];
-                    block[(3 * (count + g) + i, k)] = w[i];
-                }
-                if rigid {
-                    let strain = stresslet::coordinates(&m.gradient);
-                    for (c, value) in strain.into_iter().enumerate() {
-                        block[(6 * count + PER_PARTICLE * g + c, k)] = value;
+        let built = match lattice {
+            Some(lattice) => {
+                let mut kernel = vec![DMatrix::zeros(per, per); count];
+                for c in 0..per {
+                    let response = self.held_unit_response(loads.len(), 0, c);
+                    for (g, block) in (0..count).map(|g| (g, lattice.cell(g))) {
+                        for r in 0..per {
+                            kernel[block][(r, c)] = response[slot(g, r, count)];
+                        }
                     }
                 }
+                self.stats.stokes_solves = stokes_solves;
+                self.set_sources(loads);
+                let held = self.held.as_mut().expect("held block checked above");
+                held.set_lattice_block(lattice, &kernel, positions)
             }
-            forces[first + h] = Vec3::zeros();
-            torques[first + h] = Vec3::zeros();
-        }
-        self.stats.stokes_solves = stokes_solves;
-        self.set_sources(loads);
-        let held = self.held.as_mut().expect("held block checked above");
-        if held.set_block(block, &loads.positions[first..]) {
+            None => {
+                let mut block = DMatrix::zeros(per * count, per * count);
+                for h in 0..count {
+                    for c in 0..per {
+                        let response = self.held_unit_response(loads.len(), h, c);
+                        block.set_column(slot(h, c, count), &response);
+                    }
+                }
+                self.stats.stokes_solves = stokes_solves;
+                self.set_sources(loads);
+                let held = self.held.as_mut().expect("held block checked above");
+                held.set_block(block, positions)
+            }
+        };
+        if built {
             Ok(())
         } else {
             Err(MobilityError::PillarMobility { backend: "Fcm" })
         }
+    }
+
+    /// The held motion (rows in `held::slot` order) of one Stokes solve, with the fast
+    /// split's corrections, of held particle `h`'s unit load `c` alone among
+    /// `particles` particles.
+    fn held_unit_response(&mut self, particles: usize, h: usize, c: usize) -> DVector<f64> {
+        let held = self.held.as_ref().expect("held particles");
+        let (count, first, rigid) = (held.len(), held.first, held.rigid);
+        let mut unit = Vec3::zeros();
+        let (force, torque) = match c {
+            0..3 => {
+                unit[c] = 1.0;
+                (unit, Vec3::zeros())
+            }
+            3..6 => {
+                unit[c - 3] = 1.0;
+                (Vec3::zeros(), unit)
+            }
+            _ => (Vec3::zeros(), Vec3::zeros()),
+        };
+        self.sources.fill(Source::default());
+        self.sources[first + h] =
+            Source::force_torque(force.into(), torque.into()).to_storage(self.order);
+        if c >= 6 {
+            let mut coordinates = [0.0; PER_PARTICLE];
+            coordinates[c - 6] = 1.0;
+            add_stresslet(
+                &mut self.sources[first + h],
+                self.order,
+                stresslet::matrix(&coordinates),
+            );
+        }
+        self.solve_sources();
+        let mut forces = vec![Vec3::zeros(); particles];
+        let mut torques = vec![Vec3::zeros(); particles];
+        forces[first + h] = force;
+        torques[first + h] = torque;
+        let per = if rigid { 6 + PER_PARTICLE } else { 6 };
+        let mut response = DVector::zeros(per * count);
+        for g in 0..count {
+            let m = &self.moments[first + g];
+            let (mut v, mut w) = (Vec3::from(m.velocity), Vec3::from(m.angular_velocity()));
+            if let (Some(_), None) = (&self.fast, &self.grand) {
+                let (dv, dw) = self
+                    .particles
+                    .corrections
+                    .receiver(first + g, &forces, &torques);
+                v += dv;
+                w += dw;
+            }
+            for i in 0..3 {
+                response[slot(g, i, count)] = v[i];
+                response[slot(g, 3 + i, count)] = w[i];
+            }
+            if rigid {
+                let strain = stresslet::coordinates(&m.gradient);
+                for (i, value) in strain.into_iter().enumerate() {
+                    response[slot(g, 6 + i, count)] = value;
+                }
+            }
+        }
+        response
     }
 
     /// Add the stresslets of the last solve to the sources (the flow field and the warm
