@@ -223,7 +223,11 @@ impl Simulation {
         }
         let pillars = PillarView::from_world(&mut world);
         if !pillars.is_empty() {
-            world.insert_resource(PillarHold::new(pillars.clone()));
+            let mut hold = PillarHold::new(pillars.clone());
+            // Asked now rather than at the first solve, so that the backend is built, and
+            // reports itself, as it will solve.
+            hold.holds_in_solve(world.resource_mut::<Hydrodynamics>().0.as_mut());
+            world.insert_resource(hold);
         }
         world.insert_resource(pillars);
         world.insert_resource(SolverArrays::new(&layouts, &spheres));

@@ -10,6 +10,7 @@
 //! the resolver, the validations and the diagnostics reach the backends' types only
 //! through the re-exports below, so `systems/` depends on `src/` and not the reverse.
 
+use crate::Vec3;
 use crate::mobility::{MemoryEstimate, Mobility};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
@@ -70,6 +71,17 @@ pub fn pairwise_cost_note(scene: &ResolvedScene) -> Option<String> {
          evaluations per solve{advice}",
         (particles as f64).powi(2)
     ))
+}
+
+/// Ask `backend` to hold the scene's pillars inside its solves, as a run's first solve
+/// does (`PillarHold::holds_in_solve`); whether it does.
+pub fn hold_scene_pillars(scene: &ResolvedScene, backend: &mut dyn Mobility) -> bool {
+    if scene.pillars.is_empty() {
+        return false;
+    }
+    let radii: Vec<f64> = scene.pillars.iter().map(|p| p.radius).collect();
+    let centres: Vec<Vec3> = scene.pillars.iter().map(|p| Vec3::from(p.center)).collect();
+    backend.hold_in_solve(&radii, &centres)
 }
 
 /// The backend `scene.hydrodynamics` names, for the scene's particles, its parallel work

@@ -403,7 +403,12 @@ fn describe(scene: &ResolvedScene) -> String {
     // the scene fits.
     match memory::check_memory(scene, false) {
         Err(_) => lines.push("hydrodynamics: not built (the scene does not fit in memory)".into()),
-        Ok(()) => match hydrodynamics::build_backend(scene, wormsim::threads::default_threads()) {
+        Ok(()) => match hydrodynamics::build_backend(scene, wormsim::threads::default_threads())
+            .map(|mut backend| {
+                // The report shows the routes a run takes, held pillars included.
+                hydrodynamics::hold_scene_pillars(scene, backend.as_mut());
+                backend
+            }) {
             Ok(backend) if hydrodynamics::pairwise_cost_note(scene).is_some() => {
                 lines.extend(backend.report());
                 lines.extend(hydrodynamics::pairwise_cost_note(scene));

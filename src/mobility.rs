@@ -226,12 +226,12 @@ pub trait Mobility: Send + Sync {
     /// Restore what `warm_state` returned (a state of other particles is ignored).
     fn set_warm_state(&mut self, _state: &WarmState) {}
 
-    /// Hold particles of `held_radii` still inside every later solve whose loads end
-    /// with more particles than these and the last of them of these radii (held
-    /// pillars): the backend finds their forces and torques within the solve itself, so
-    /// that V = Omega = 0 for them costs no further solve. False when the backend cannot;
-    /// the caller then holds them with extra solves.
-    fn hold_in_solve(&mut self, _held_radii: &[f64]) -> bool {
+    /// Hold particles of `held_radii`, at `held_centres`, still inside every later solve
+    /// whose loads end with more particles than these and the last of them of these
+    /// radii (held pillars): the backend finds their forces and torques within the solve
+    /// itself, so that V = Omega = 0 for them costs no further solve. False when the
+    /// backend cannot; the caller then holds them with extra solves.
+    fn hold_in_solve(&mut self, _held_radii: &[f64], _held_centres: &[Vec3]) -> bool {
         false
     }
 

@@ -1,6 +1,7 @@
 //! The command line as a user meets it: `wormsim validate` runs the FCM validation cases
 //! and passes them all; `wormsim check` on an FCM scene reports the grid the spacing rule
-//! chose and the Gaussian support; every shipped scene checks clean.
+//! chose and the Gaussian support, and how its held pillars are held (as a lattice, or
+//! one by one); every shipped scene checks clean.
 
 use std::path::Path;
 use std::process::Command;
@@ -42,6 +43,52 @@ fn check_reports_the_fcm_grid_of_the_lattice_box() {
     assert!(text.contains("160 x 160 x 45 cells"), "{text}");
     assert!(text.contains("Gaussians cut below 1e-7 of peak"), "{text}");
     assert!(text.contains("bending is implicit"), "{text}");
+}
+
+#[test]
+fn check_reports_how_the_held_pillars_are_held() {
+    let (code, text) = wormsim(&["check", "scenes/paper/lattice.ron"]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains(
+            "held         9 particles in each solve, filling a 3 x 3 x 1 lattice: spread as \
+             one, G_hh from 11 unit solves"
+        ),
+        "{text}"
+    );
+    // The swarm's 18 x 18 pillars: spread in Fourier space as one, although one by one
+    // they would be spread on the grid.
+    let (code, text) = wormsim(&[
+        "check",
+        "scenes/swarm.ron",
+        "--set",
+        "hydrodynamics=Fcm((method: Fast, stresslets: true))",
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(text.contains("filling a 18 x 18 x 1 lattice"), "{text}");
+    assert!(
+        text.contains(
+            "radius 5.841    x324   envelopes 3.36792 and 2.74552, spread in Fourier space"
+        ),
+        "{text}"
+    );
+    // One more pillar of the same radius (0.177 L), off the lattice and its plane: every pillar's unit
+    // solves and a dense inverse.
+    let (code, text) = wormsim(&[
+        "check",
+        "scenes/paper/lattice.ron",
+        "--set",
+        "pillars=[Lattice(spacing_over_length: 0.47, radius_over_length: 0.177, cells: (3, 3)), \
+         At(center: (23.265, 38.775, 6.07), radius: 5.840999999999999)]",
+    ]);
+    assert_eq!(code, 0, "{text}");
+    assert!(
+        text.contains(
+            "held         10 particles in each solve: G_hh from 110 unit solves, inverted as a \
+             dense matrix"
+        ),
+        "{text}"
+    );
 }
 
 #[test]

@@ -92,7 +92,7 @@ fn check(method: FcmMethod, stresslets: bool, agreement: f64, pillars: PillarVie
     );
     let mut own = backend(method, stresslets, &pillars);
     assert!(
-        own.hold_in_solve(pillars.radii()),
+        own.hold_in_solve(pillars.radii(), pillars.centres()),
         "{label}: pillars of R = 5.841 are spread in Fourier space"
     );
     // A fresh backend: `PillarHold` asks it itself.
@@ -173,6 +173,46 @@ fn fast_fcm_holds_a_full_lattice_of_pillars_in_one_solve() {
 #[test]
 fn fast_fcm_with_stresslets_holds_a_full_lattice_of_pillars_in_every_iteration() {
     check(FcmMethod::Fast, true, 1e-7, full_lattice_pillars());
+}
+
+/// A backend told of held pillars on a lattice but then given them elsewhere (one moved
+/// off its site) spreads, reads and holds them one by one: the same motion as the
+/// two-solve correction of the moved pillars, and the pillars still.
+#[test]
+fn held_pillars_moved_off_their_lattice_are_spread_and_held_one_by_one() {
+    let lattice = full_lattice_pillars();
+    let mut centres = lattice.centres().to_vec();
+    centres[4].x += 0.3;
+    let moved = PillarView::new(centres.clone(), lattice.radii().to_vec());
+    let mut told = backend(FcmMethod::Fast, false, &lattice);
+    assert!(told.hold_in_solve(lattice.radii(), lattice.centres()));
+    let (mut positions, mut forces, mut torques) = chain_between_pillars(CHAIN_Y);
+    let moving = positions.len();
+    let mut radii = vec![1.0; moving];
+    positions.extend_from_slice(&centres);
+    radii.extend_from_slice(moved.radii());
+    forces.resize(positions.len(), Vec3::zeros());
+    torques.resize(positions.len(), Vec3::zeros());
+    let loads = Loads {
+        positions: &positions,
+        radii: &radii,
+        forces: &forces,
+        torques: &torques,
+    };
+    let mut motion = Motion::default();
+    told.apply(&loads, &mut motion).expect("held solve");
+    let outside = hold(
+        &mut TwoSolves(backend(FcmMethod::Fast, false, &moved)),
+        &moved,
+    );
+    let speed = largest(&outside.motion.velocities);
+    let dv = largest_difference(&motion.velocities[..moving], &outside.motion.velocities);
+    assert!(
+        dv <= 1e-9 * speed,
+        "velocities differ by {dv:e} of {speed:e}"
+    );
+    let slip = largest(&motion.velocities[moving..]);
+    assert!(slip <= 1e-12 * speed, "the moved pillars slip at {slip:e}");
 }
 
 /// Steps `count` steps, checking that every evaluation took one backend solve and left

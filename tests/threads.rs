@@ -67,8 +67,8 @@ impl Mobility for Watched {
     fn set_warm_state(&mut self, state: &WarmState) {
         self.backend.set_warm_state(state)
     }
-    fn hold_in_solve(&mut self, held_radii: &[f64]) -> bool {
-        self.backend.hold_in_solve(held_radii)
+    fn hold_in_solve(&mut self, held_radii: &[f64], held_centres: &[Vec3]) -> bool {
+        self.backend.hold_in_solve(held_radii, held_centres)
     }
     fn held_loads(&self) -> Option<(&[Vec3], &[Vec3])> {
         self.backend.held_loads()

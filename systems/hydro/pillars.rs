@@ -114,9 +114,9 @@ impl PillarHold {
     /// Whether `backend` holds the pillars inside its solves (asked once, at the first
     /// solve or before it).
     pub fn holds_in_solve(&mut self, backend: &mut dyn Mobility) -> bool {
-        *self
-            .in_solve
-            .get_or_insert_with(|| backend.hold_in_solve(self.pillars.radii()))
+        *self.in_solve.get_or_insert_with(|| {
+            backend.hold_in_solve(self.pillars.radii(), self.pillars.centres())
+        })
     }
 
     /// Solve for the moving particles' motion with the pillars held still; returns the

@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 /// How far from a lattice site a position may be, relative to the box edge, and still be
 /// on it: round-off of positions computed as multiples of the lattice period.
-const ON_SITE: f64 = 1e-12;
+pub(super) const ON_SITE: f64 = 1e-12;
 
 /// A lattice of cells filled by the held particles, one particle per cell.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,6 +27,8 @@ pub(super) struct Lattice {
     pub counts: [usize; 3],
     /// The flat cell of each particle (row-major over `counts`), offsets from particle 0's.
     cells: Vec<usize>,
+    /// The cell coordinates of each particle along each axis.
+    coordinates: Vec<[usize; 3]>,
 }
 
 impl Lattice {
@@ -90,7 +92,11 @@ impl Lattice {
                 return None;
             }
         }
-        Some(Self { counts, cells })
+        Some(Self {
+            counts,
+            cells,
+            coordinates,
+        })
     }
 
     /// Number of cells (and of particles).
@@ -102,19 +108,24 @@ impl Lattice {
     pub fn cell(&self, h: usize) -> usize {
         self.cells[h]
     }
+
+    /// The cell coordinates of particle `h` along each axis, offsets from particle 0's.
+    pub fn coordinates(&self, h: usize) -> [usize; 3] {
+        self.coordinates[h]
+    }
 }
 
 /// The 3-D discrete Fourier transform over the lattice cells, in place on one channel
 /// (row-major over the counts), unnormalized.
 #[derive(Clone)]
-struct LatticeFft {
+pub(super) struct LatticeFft {
     counts: [usize; 3],
     forward: [Arc<dyn Fft<f64>>; 3],
     inverse: [Arc<dyn Fft<f64>>; 3],
 }
 
 impl LatticeFft {
-    fn new(counts: [usize; 3]) -> Self {
+    pub fn new(counts: [usize; 3]) -> Self {
         let mut planner = FftPlanner::new();
         Self {
             counts,
@@ -123,7 +134,8 @@ impl LatticeFft {
         }
     }
 
-    fn run(&self, data: &mut [Complex64], inverse: bool) {
+    /// Transform `data` in place: forward (exp(-2 pi i k.c / n)) or inverse (exp(+...)).
+    pub fn run(&self, data: &mut [Complex64], inverse: bool) {
         let [n0, n1, n2] = self.counts;
         let strides = [n1 * n2, n2, 1];
         let plans = if inverse {

@@ -16,6 +16,7 @@ mod grid;
 mod held;
 mod held_lattice;
 mod kernel;
+mod lattice_spread;
 mod report;
 mod settings;
 pub mod special;
@@ -26,7 +27,7 @@ mod transform;
 pub use fast::FastPlan;
 pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
-pub use report::{FastReport, FcmReport, RadiusReport};
+pub use report::{FastReport, FcmReport, HeldReport, RadiusReport};
 pub use settings::{
     ACCURACY_RANGE, FcmError, FcmMethod, FcmSettings, STRESSLET_TOLERANCE_PER_KINEMATIC,
 };
@@ -44,6 +45,7 @@ use held::{HeldBlock, slot};
 use held_lattice::Lattice;
 use kernel::AxisMode;
 use kernel::{cutoff_in_sigmas, window_len};
+use lattice_spread::FourierLattice;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use rustfft::num_complex::Complex64;
@@ -97,10 +99,40 @@ struct Particles {
     report: Vec<RadiusReport>,
     /// The fast split's pair cutoffs and kept correction blocks (empty when exact).
     corrections: fast::Corrections,
+    /// The held particles spread in Fourier space as a lattice, if they fill one.
+    lattice: Option<FourierLattice>,
+}
+
+/// Held particles that fill a lattice (`hold_in_solve`), in storage axes: the last
+/// `coordinates.len()` particles of every held solve, of one radius.
+#[derive(Debug, Clone)]
+struct HeldLatticeSpec {
+    radius: f64,
+    counts: [usize; 3],
+    /// Each held particle's cell coordinates.
+    coordinates: Vec<[usize; 3]>,
+}
+
+impl HeldLatticeSpec {
+    /// Whether particle `p` of `radii` is one of the held lattice's.
+    fn holds(&self, radii: &[f64], p: usize) -> bool {
+        let count = self.coordinates.len();
+        radii.len() >= count
+            && p >= radii.len() - count
+            && radii[radii.len() - count..]
+                .iter()
+                .all(|&r| r == self.radius)
+    }
 }
 
 impl Particles {
-    fn new(grid: &Grid, settings: &FcmSettings, fast: Option<&FastPlan>, radii: &[f64]) -> Self {
+    fn new(
+        grid: &Grid,
+        settings: &FcmSettings,
+        fast: Option<&FastPlan>,
+        radii: &[f64],
+        held: Option<&HeldLatticeSpec>,
+    ) -> Self {
         let cut = cutoff_in_sigmas(truncation(settings, fast));
         let mut parts = Self {
             radii: radii.to_vec(),
@@ -114,10 +146,16 @@ impl Particles {
             corrections: fast.map_or_else(fast::Corrections::default, |plan| {
                 fast::Corrections::new(plan, radii)
             }),
+            lattice: None,
         };
+        let on_lattice = |p: usize| held.is_some_and(|spec| spec.holds(radii, p));
+        let mut lattice_members = Vec::new();
         for (p, &a) in radii.iter().enumerate() {
             let sigmas = envelope_widths(fast, a);
-            let plan = StencilPlan::new(grid, settings, cut, sigmas);
+            let plan = StencilPlan::new(grid, settings, cut, sigmas, on_lattice(p));
+            if on_lattice(p) && plan.fourier_modes.is_some() {
+                lattice_members.push(parts.fourier_stencils.len());
+            }
             match plan.fourier_modes {
                 Some(modes) => {
                     parts
@@ -149,6 +187,22 @@ impl Particles {
             }
         }
         parts.incidence = SlabIncidence::new(&parts.grid_stencils, grid.cells[0]);
+        if let Some(spec) = held
+            && lattice_members.len() == spec.coordinates.len()
+        {
+            let [_, n1, n2] = spec.counts;
+            let mut members = vec![0; lattice_members.len()];
+            for (&f, c) in lattice_members.iter().zip(&spec.coordinates) {
+                members[(c[0] * n1 + c[1]) * n2 + c[2]] = f;
+            }
+            let shape = &parts.fourier_stencils[members[0]];
+            parts.lattice = Some(FourierLattice::new(
+                spec.counts,
+                members,
+                parts.fourier_stencils.len(),
+                shape,
+            ));
+        }
         parts
     }
 
@@ -179,7 +233,10 @@ struct StencilPlan {
 }
 
 impl StencilPlan {
-    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, sigmas: [f64; 2]) -> Self {
+    /// The stencils of envelopes `sigmas`; `lattice` when the particle is one of a
+    /// lattice spread together (`lattice_spread`), whose modes are those of one particle
+    /// whatever the count, so the Fourier route is taken whenever it fits.
+    fn new(grid: &Grid, settings: &FcmSettings, cut: f64, sigmas: [f64; 2], lattice: bool) -> Self {
         // Real space: the wider monopole envelope sets the window; Xi shares it.
         let half_width = [0, 1, 2].map(|d| (cut * sigmas[0] / grid.spacing[d]).ceil() as usize);
         let grid_cost: usize = (0..3)
@@ -192,7 +249,7 @@ impl StencilPlan {
         let fits = (0..3).all(|d| 2 * modes[d] < grid.cells[d]);
         // A Fourier mode costs about two grid points' worth of arithmetic.
         let fourier_cost = 2 * (2 * modes[0] + 1) * (2 * modes[1] + 1) * (modes[2] + 1);
-        let fourier = settings.fourier_spreading && fits && fourier_cost < grid_cost;
+        let fourier = settings.fourier_spreading && fits && (lattice || fourier_cost < grid_cost);
         Self {
             half_width,
             fourier_modes: fourier.then_some(modes),
@@ -242,6 +299,8 @@ pub struct Fcm {
     pending: SolveStats,
     /// The particles held still inside each solve (`Mobility::hold_in_solve`), if any.
     held: Option<HeldBlock>,
+    /// The held particles' lattice, when they fill one (spread as one: `lattice_spread`).
+    held_lattice: Option<HeldLatticeSpec>,
 }
 
 /// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
@@ -368,7 +427,7 @@ impl Fcm {
         let blocks = (4 * threads).max(8);
         let laplacian = fast.as_ref().map_or(0.0, |plan| plan.laplacian);
         let solver = SpectralStokes::new(&grid, viscosity, laplacian, blocks);
-        let particles = Particles::new(&grid, settings, fast.as_ref(), radii);
+        let particles = Particles::new(&grid, settings, fast.as_ref(), radii, None);
         let mut fcm = Self {
             settings: settings.clone(),
             viscosity,
@@ -395,6 +454,7 @@ impl Fcm {
             stats: FcmSolveStats::default(),
             pending: SolveStats::default(),
             held: None,
+            held_lattice: None,
             grid,
             order,
         };
@@ -452,14 +512,38 @@ impl Fcm {
                 .iter()
                 .map(RealStencil::points)
                 .sum(),
+            // A lattice's members are spread with the modes of one of them.
             spread_modes: self
                 .particles
                 .fourier_stencils
                 .iter()
-                .map(FourierStencil::modes)
+                .enumerate()
+                .filter(|&(f, _)| {
+                    self.particles
+                        .lattice
+                        .as_ref()
+                        .is_none_or(|lattice| lattice.cell(f).is_none_or(|cell| cell == 0))
+                })
+                .map(|(_, stencil)| stencil.modes())
                 .sum(),
             blocks: [self.solver.slab_blocks().0, self.solver.plane_blocks().0],
             memory_bytes: self.solver.memory_bytes() + self.particles.memory_bytes() + buffers,
+            held: self.held.as_ref().map(|held| {
+                let per = 6 + self.inner_unknowns_per_particle();
+                let lattice = self
+                    .held_lattice
+                    .as_ref()
+                    .map(|spec| self.order.to_physical(spec.counts));
+                HeldReport {
+                    count: held.len(),
+                    lattice,
+                    unit_solves: if lattice.is_some() {
+                        per
+                    } else {
+                        per * held.len()
+                    },
+                }
+            }),
         }
     }
 
@@ -583,7 +667,13 @@ impl Fcm {
                 smallest: plan.smallest_radius,
             });
         }
-        self.particles = Particles::new(&self.grid, &self.settings, self.fast.as_ref(), radii);
+        self.particles = Particles::new(
+            &self.grid,
+            &self.settings,
+            self.fast.as_ref(),
+            radii,
+            self.held_lattice.as_ref(),
+        );
         self.size_buffers();
         Ok(())
     }
@@ -625,6 +715,10 @@ impl Fcm {
             .par_iter_mut()
             .zip(parts.fourier_members.par_iter())
             .for_each(|(s, &p)| s.fill(wrapped[p]));
+        if let Some(lattice) = &mut parts.lattice {
+            let members = &parts.fourier_members;
+            lattice.place(|f| wrapped[members[f]], lengths);
+        }
         parts.incidence.rebuild(&parts.grid_stencils, grid.cells[0]);
     }
 
@@ -646,11 +740,10 @@ impl Fcm {
         let spread = slab_spreader(parts, &self.sources, &self.grid);
         let spread_spectral = plane_spreader(parts, &self.sources, &self.grid);
         let read_spectral = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
-            let weight = plane_weight(kz, nz);
             let local = kz % planes_per_block;
-            for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
-                acc[local * nf + f] = spread::read_plane(planes, nx, ny, kz, stencil, weight);
-            }
+            read_fourier(planes, kz, parts, &self.grid, |f, m| {
+                acc[local * nf + f] = m
+            });
         };
         let read = |i: usize, slab: &[f64], acc: &mut SlabPartials| {
             let first = inc.slab_start[(i / slabs_per_block) * slabs_per_block];
@@ -703,12 +796,8 @@ impl Fcm {
                     spread_fourier(planes, kz, parts, grid, pairs);
                 };
                 let read_held = |kz: usize, planes: &[Complex64], acc: &mut Vec<Moments>| {
-                    let weight = plane_weight(kz, nz);
                     let local = kz % planes_per_block;
-                    for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
-                        acc[local * nf + f] +=
-                            spread::read_plane(planes, nx, ny, kz, stencil, weight);
-                    }
+                    read_fourier(planes, kz, parts, grid, |f, m| acc[local * nf + f] += m);
                 };
                 self.solver.finish_deferred(
                     &spread_held,
@@ -1157,18 +1246,42 @@ impl Mobility for Fcm {
         Some(Fcm::flow_field(self, loads, plane_z))
     }
 
-    fn hold_in_solve(&mut self, held_radii: &[f64]) -> bool {
+    fn hold_in_solve(&mut self, held_radii: &[f64], held_centres: &[Vec3]) -> bool {
         if held_radii.is_empty() {
             return false;
         }
+        let lattice = (held_centres.len() == held_radii.len()
+            && held_radii.iter().all(|&r| r == held_radii[0]))
+        .then(|| Lattice::detect(held_centres, self.order.to_physical(self.grid.lengths)))
+        .flatten();
         let cut = cutoff_in_sigmas(truncation(&self.settings, self.fast.as_ref()));
         let mut planes = 0;
         for &a in held_radii {
             let sigmas = envelope_widths(self.fast.as_ref(), a);
-            match StencilPlan::new(&self.grid, &self.settings, cut, sigmas).fourier_modes {
+            let plan = StencilPlan::new(&self.grid, &self.settings, cut, sigmas, lattice.is_some());
+            match plan.fourier_modes {
                 Some(modes) => planes = planes.max(modes[2] + 1),
                 None => return false,
             }
+        }
+        let spec = lattice.map(|lattice| HeldLatticeSpec {
+            radius: held_radii[0],
+            counts: self.order.to_storage(lattice.counts),
+            coordinates: (0..held_radii.len())
+                .map(|h| self.order.to_storage(lattice.coordinates(h)))
+                .collect(),
+        });
+        if spec.is_some() || self.held_lattice.is_some() {
+            self.held_lattice = spec;
+            let radii = self.particles.radii.clone();
+            self.particles = Particles::new(
+                &self.grid,
+                &self.settings,
+                self.fast.as_ref(),
+                &radii,
+                self.held_lattice.as_ref(),
+            );
+            self.size_buffers();
         }
         self.held = Some(HeldBlock::new(held_radii, planes));
         true
@@ -1402,7 +1515,8 @@ fn plane_spreader<'a>(
     }
 }
 
-/// Spread onto kz-plane `kz` the given (Fourier stencil index, source) pairs.
+/// Spread onto kz-plane `kz` the given (Fourier stencil index, source) pairs; members of
+/// a lattice on it are spread together (`lattice_spread`).
 fn spread_fourier<'s>(
     planes: &mut [Complex64],
     kz: usize,
@@ -1412,7 +1526,15 @@ fn spread_fourier<'s>(
 ) {
     let [nx, ny, _] = grid.cells;
     let inverse_volume = 1.0 / grid.cell_volume();
+    let lattice = parts.lattice.as_ref().filter(|l| l.on_lattice);
+    let mut lattice_sources = lattice.map(|l| vec![Source::default(); l.members().len()]);
     for (f, source) in pairs {
+        if let (Some(cell), Some(by_cell)) =
+            (lattice.and_then(|l| l.cell(f)), lattice_sources.as_mut())
+        {
+            by_cell[cell] = *source;
+            continue;
+        }
         spread::spread_plane(
             planes,
             nx,
@@ -1422,6 +1544,39 @@ fn spread_fourier<'s>(
             source,
             inverse_volume,
         );
+    }
+    if let (Some(lattice), Some(by_cell)) = (lattice, lattice_sources) {
+        lattice.spread_plane(
+            planes,
+            [nx, ny],
+            kz,
+            &parts.fourier_stencils,
+            &by_cell,
+            inverse_volume,
+        );
+    }
+}
+
+/// The moments of every Fourier-space particle (`emit(f, moments)`) from kz-plane `kz`
+/// of the velocity spectrum, weighted by `plane_weight`; members of a lattice on it
+/// are read together (`lattice_spread`).
+fn read_fourier(
+    planes: &[Complex64],
+    kz: usize,
+    parts: &Particles,
+    grid: &Grid,
+    mut emit: impl FnMut(usize, Moments),
+) {
+    let [nx, ny, nz] = grid.cells;
+    let weight = plane_weight(kz, nz);
+    let lattice = parts.lattice.as_ref().filter(|l| l.on_lattice);
+    for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
+        if lattice.and_then(|l| l.cell(f)).is_none() {
+            emit(f, spread::read_plane(planes, nx, ny, kz, stencil, weight));
+        }
+    }
+    if let Some(lattice) = lattice {
+        lattice.read_plane(planes, [nx, ny], kz, &parts.fourier_stencils, weight, emit);
     }
 }
 

@@ -54,6 +54,18 @@ pub struct FcmReport {
     /// Work blocks of the slab and plane passes (fixed; results do not depend on threads).
     pub blocks: [usize; 2],
     pub memory_bytes: usize,
+    /// The particles held inside each solve, if any (`Mobility::hold_in_solve`).
+    pub held: Option<HeldReport>,
+}
+
+/// How the held particles are held inside each solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldReport {
+    pub count: usize,
+    /// The lattice they fill (cells along x, y, z), if they do.
+    pub lattice: Option<[usize; 3]>,
+    /// Unit solves that build G_hh (once per run; 6 per particle, 11 when rigid).
+    pub unit_solves: usize,
 }
 
 impl fmt::Display for FcmReport {
@@ -125,6 +137,23 @@ impl fmt::Display for FcmReport {
             )?,
             Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:.3e}")?,
             None => writeln!(f, "  stresslets   off")?,
+        }
+        if let Some(held) = &self.held {
+            match held.lattice {
+                Some([cx, cy, cz]) => writeln!(
+                    f,
+                    "  held         {} particles in each solve, filling a {cx} x {cy} x {cz} \
+                     lattice: spread as one, G_hh from {} unit solves, inverted by a DFT over \
+                     the cells",
+                    held.count, held.unit_solves
+                )?,
+                None => writeln!(
+                    f,
+                    "  held         {} particles in each solve: G_hh from {} unit solves, \
+                     inverted as a dense matrix",
+                    held.count, held.unit_solves
+                )?,
+            }
         }
         writeln!(
             f,
