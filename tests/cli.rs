@@ -72,8 +72,8 @@ fn check_reports_how_the_held_pillars_are_held() {
         ),
         "{text}"
     );
-    // One more pillar of the same radius (0.177 L), off the lattice and its plane: every pillar's unit
-    // solves and a dense inverse.
+    // One more pillar of the same radius (0.177 L), off the lattice and its plane: every
+    // pillar's unit solves and a dense inverse.
     let (code, text) = wormsim(&[
         "check",
         "scenes/paper/lattice.ron",
