@@ -4,10 +4,12 @@
 //! the process (`VmHWM` of /proc/self/status) for the closing summary. Where /proc is
 //! missing the check is skipped and no peak is reported.
 
+use crate::Vec3;
 use crate::hydrodynamics::backend_memory;
 use crate::output::tables;
 use crate::scene::ResolvedScene;
-use crate::scene::schema::FlowRegionSpec;
+use crate::scene::schema::{FlowRegionSpec, HydrodynamicsSpec};
+use crate::systems::hydro::fcm::held_lattice_cells;
 use thiserror::Error;
 
 /// The estimate exceeds the memory available.
@@ -43,9 +45,9 @@ const WRITER_OVER_RAW: u64 = 2;
 /// The memory a run of `scene` needs beyond the program itself, in bytes: the bead and
 /// link arrays, each worm's dense initial Jacobian with its Cholesky factor and the
 /// Broyden updates of one step, and the rows each output table holds in memory until a
-/// part (or row group) is written, the held pillars' mobility block and a flow frame on
-/// the backend's grid; the backend adds its own workspace (FCM: its grid and FFT
-/// buffers) from its static estimate through `hydrodynamics::backend_memory`.
+/// part (or row group) is written, the held pillars' block (`held_block_bytes`) and a
+/// flow frame on the backend's grid; the backend adds its own workspace (FCM: its grid
+/// and FFT buffers) from its static estimate through `hydrodynamics::backend_memory`.
 pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     let beads = (scene.bead_count() + scene.spheres.len()) as u64;
     let links: u64 = scene.worms.iter().map(|w| w.beads as u64 - 1).sum();
@@ -74,8 +76,7 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
         (Some(cells), Some(FlowRegionSpec::PlaneZ(_))) => cells[0].saturating_mul(cells[1]),
         _ => 0,
     };
-    // Held pillars: M_pp and its inverse, 6P x 6P each.
-    let pillar_block = 2 * (6 * scene.pillars.len() as u64).pow(2) * 8;
+    let pillar_block = held_block_bytes(scene);
     // A flow frame: the sampled field and its buffered rows.
     let flow = flow_nodes.saturating_mul(8 * (6 + tables::flow_schema().fields().len() as u64));
     let broyden = 2 * 3 * links * 8 * scene.scene.solver.max_iterations as u64;
@@ -111,6 +112,22 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     ]
     .into_iter()
     .fold(0, u64::saturating_add)
+}
+
+/// The held pillars' block: M_pp and its inverse, 6P x 6P each; for FCM pillars that fill
+/// a lattice, held inside the solve, an 11 x 11 complex block and a real one per cell.
+fn held_block_bytes(scene: &ResolvedScene) -> u64 {
+    let pillars = scene.pillars.len() as u64;
+    let centres: Vec<Vec3> = scene.pillars.iter().map(|p| Vec3::from(p.center)).collect();
+    let radii: Vec<f64> = scene.pillars.iter().map(|p| p.radius).collect();
+    let lattice = match (&scene.scene.hydrodynamics, scene.periodic_box) {
+        (HydrodynamicsSpec::Fcm(_), Some(edges)) => held_lattice_cells(&centres, &radii, edges),
+        _ => None,
+    };
+    match lattice {
+        Some(_) => pillars * 11 * 11 * (16 + 8),
+        None => 2 * (6 * pillars).pow(2) * 8,
+    }
 }
 
 /// The value in bytes of a `Key:   123 kB` line of a /proc file.

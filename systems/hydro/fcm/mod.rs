@@ -303,6 +303,25 @@ pub struct Fcm {
     held_lattice: Option<HeldLatticeSpec>,
 }
 
+/// The lattice cells (along x, y, z) that held particles at `centres` of `radii` fill
+/// in a box of edges `box_lengths`, when they do (`held_lattice`): FCM then holds them
+/// with one particle's unit solves and a block-circulant inverse.
+pub fn held_lattice_cells(
+    centres: &[Vec3],
+    radii: &[f64],
+    box_lengths: [f64; 3],
+) -> Option<[usize; 3]> {
+    held_lattice(centres, radii, box_lengths).map(|lattice| lattice.counts)
+}
+
+/// The lattice of `held_lattice_cells`.
+fn held_lattice(centres: &[Vec3], radii: &[f64], box_lengths: [f64; 3]) -> Option<Lattice> {
+    let one_radius = radii.len() == centres.len() && radii.iter().all(|&r| r == radii[0]);
+    one_radius
+        .then(|| Lattice::detect(centres, box_lengths))
+        .flatten()
+}
+
 /// FCM buffers per grid point (fields, spectra, scratch), measured from `Fcm::report`
 /// (57.8 MiB for 160 x 160 x 45 points).
 const BYTES_PER_CELL: u64 = 56;
@@ -886,10 +905,11 @@ impl Fcm {
         };
         let (count, first, per) = (held.len(), held.first, held.per_particle());
         let positions = &loads.positions[first..];
-        let one_radius = held.radii.iter().all(|&r| r == held.radii[0]);
-        let lattice = one_radius
-            .then(|| Lattice::detect(positions, self.order.to_physical(self.grid.lengths)))
-            .flatten();
+        let lattice = held_lattice(
+            positions,
+            &held.radii,
+            self.order.to_physical(self.grid.lengths),
+        );
         let stokes_solves = self.stats.stokes_solves;
         let built = match lattice {
             Some(lattice) => {
@@ -1250,10 +1270,11 @@ impl Mobility for Fcm {
         if held_radii.is_empty() {
             return false;
         }
-        let lattice = (held_centres.len() == held_radii.len()
-            && held_radii.iter().all(|&r| r == held_radii[0]))
-        .then(|| Lattice::detect(held_centres, self.order.to_physical(self.grid.lengths)))
-        .flatten();
+        let lattice = held_lattice(
+            held_centres,
+            held_radii,
+            self.order.to_physical(self.grid.lengths),
+        );
         let cut = cutoff_in_sigmas(truncation(&self.settings, self.fast.as_ref()));
         let mut planes = 0;
         for &a in held_radii {
