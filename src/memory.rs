@@ -53,20 +53,26 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     let links: u64 = scene.worms.iter().map(|w| w.beads as u64 - 1).sum();
     let arrays = beads * BYTES_PER_BEAD + links * BYTES_PER_LINK;
     let implicit = scene.scene.solver.scheme.is_implicit();
-    let jacobians: u64 = scene
+    // FCM's five stresslet coordinates per bead join the unknowns of an implicit step.
+    let stresslets_in_step = matches!(
+        &scene.scene.hydrodynamics,
+        HydrodynamicsSpec::Fcm(settings) if settings.stresslets && settings.stresslets_in_step
+    );
+    // Explicit: the multipliers; implicit: positions, rotations and multipliers (and
+    // stresslets).
+    let unknowns: Vec<u64> = scene
         .worms
         .iter()
         .map(|w| {
-            // Explicit: the multipliers; implicit: positions, rotations and multipliers.
             let beads = w.beads as u64;
-            let unknowns = if implicit {
-                9 * beads - 3
-            } else {
-                3 * (beads - 1)
-            };
-            2 * unknowns * unknowns * 8
+            match (implicit, stresslets_in_step) {
+                (true, true) => 14 * beads - 3,
+                (true, false) => 9 * beads - 3,
+                (false, _) => 3 * (beads - 1),
+            }
         })
-        .sum();
+        .collect();
+    let jacobians: u64 = unknowns.iter().map(|u| 2 * u * u * 8).sum();
     let backend = backend_memory(scene);
     let hydrodynamics = backend.bytes;
     let flow_nodes = match (backend.grid, scene.flow.as_ref().map(|f| &f.region)) {
@@ -79,7 +85,8 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
     let pillar_block = held_block_bytes(scene);
     // A flow frame: the sampled field and its buffered rows.
     let flow = flow_nodes.saturating_mul(8 * (6 + tables::flow_schema().fields().len() as u64));
-    let broyden = 2 * 3 * links * 8 * scene.scene.solver.max_iterations as u64;
+    // Two vectors of every unknown per Broyden update, up to the iteration limit.
+    let broyden = 2 * unknowns.iter().sum::<u64>() * 8 * scene.scene.solver.max_iterations as u64;
     // A part holds frames_per_part frames, or the whole run if that is shorter.
     let frames = (scene.frames_per_part as u64).min(scene.steps / scene.frame_every + 1);
     let buffered =
