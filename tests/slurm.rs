@@ -215,12 +215,17 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
         .output()
         .unwrap();
     assert!(requeued.status.success(), "{}", describe(&requeued));
-    // Slurm holds a requeued job back for a while (BeginTime); release it now.
+    // Slurm holds a requeued job back for a while (BeginTime); release it now, but in a
+    // later second than the requeue: slurmd refuses a credential made in the second its
+    // job was revoked ("job credential revoked"), and the task then ends without
+    // restarting.
+    let requeued_at = Instant::now();
     let start = Instant::now();
     while cluster.states(&job) != ["PENDING"] {
         assert!(start.elapsed() < ARRAY_LIMIT, "{:?}", cluster.states(&job));
         std::thread::sleep(Duration::from_millis(100));
     }
+    std::thread::sleep(Duration::from_secs(2).saturating_sub(requeued_at.elapsed()));
     let released = cluster
         .command("scontrol")
         .args(["update", &format!("JobId={task}"), "StartTime=now"])
@@ -236,10 +241,17 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
         if restart.is_some_and(|at| logs[at..].contains("task 0: wormsim exited")) {
             break logs;
         }
-        assert!(
-            start.elapsed() < ARRAY_LIMIT,
-            "the requeued task did not finish a restart: {logs}"
-        );
+        if start.elapsed() > ARRAY_LIMIT {
+            let job_state = cluster
+                .command("scontrol")
+                .args(["show", "job", &task])
+                .output()
+                .unwrap();
+            panic!(
+                "the requeued task did not finish a restart: {logs}\n{}",
+                describe(&job_state)
+            );
+        }
         std::thread::sleep(Duration::from_millis(100));
     };
     cluster.wait_done(&job);
