@@ -2,9 +2,9 @@
 //! inside each Stokes solve"): one backend solve per held solve, the pillars still to
 //! round-off, and the same motion and holding loads as the two-solve correction of
 //! `PillarHold` that other backends use, for the exact and the fast solve, with and
-//! without stresslets; and through the engine, a worm between two such pillars whose
-//! every residual evaluation is one backend solve and whose restored run continues bit
-//! for bit.
+//! without stresslets; and through the engine, a worm between two such pillars, and one
+//! in the paper's lattice (held as a lattice), whose every residual evaluation is one
+//! backend solve and whose restored run continues bit for bit.
 
 mod common;
 
@@ -242,6 +242,37 @@ fn a_worm_between_held_pillars_takes_one_solve_per_evaluation_and_resumes_bit_fo
     let expected = simulation.snapshot();
 
     let mut resumed = worm_between_pillars("");
+    resumed
+        .restore(&ron::from_str(&written).expect("snapshot reads back"))
+        .expect("snapshot fits");
+    advance_held(&mut resumed, 3);
+    assert_eq!(resumed.snapshot(), expected);
+}
+
+/// The paper's worm in the paper's 3 x 3 lattice with the seed's full model: its pillars
+/// fill the lattice, so they are spread as one and held by the block-circulant inverse.
+fn worm_in_the_lattice() -> Simulation {
+    let text = r#"Scene(
+    worms: [(beads: 15, bending: WormNumber(11.3),
+             gait: Wave((amplitude_times_length: 8.25, wavelengths_per_body: 0.75)),
+             placement: (lattice_position: (1.5, 0.5)))],
+    pillars: [Lattice(spacing_over_length: 0.47, radius_over_length: 0.177)],
+    planar_motion: true,
+    hydrodynamics: Fcm((method: Fast, stresslets: true)),
+    time: (step: StepsPerPeriod(300), duration: Periods(1.0)),
+)"#;
+    Simulation::new(&common::scene(text)).expect("simulation builds")
+}
+
+#[test]
+fn a_worm_in_a_held_lattice_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
+    let mut simulation = worm_in_the_lattice();
+    advance_held(&mut simulation, 4);
+    let written = ron::to_string(&simulation.snapshot()).expect("snapshot serialises");
+    advance_held(&mut simulation, 3);
+    let expected = simulation.snapshot();
+
+    let mut resumed = worm_in_the_lattice();
     resumed
         .restore(&ron::from_str(&written).expect("snapshot reads back"))
         .expect("snapshot fits");
