@@ -233,20 +233,26 @@ fn advance_held(simulation: &mut Simulation, count: usize) {
     }
 }
 
-#[test]
-fn a_worm_between_held_pillars_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
-    let mut simulation = worm_between_pillars("");
+/// Four held steps of a simulation from `build`, a snapshot, three more; the snapshot
+/// restored into a fresh simulation takes the same three steps bit for bit.
+fn resumes_bit_for_bit(build: impl Fn() -> Simulation) {
+    let mut simulation = build();
     advance_held(&mut simulation, 4);
     let written = ron::to_string(&simulation.snapshot()).expect("snapshot serialises");
     advance_held(&mut simulation, 3);
     let expected = simulation.snapshot();
 
-    let mut resumed = worm_between_pillars("");
+    let mut resumed = build();
     resumed
         .restore(&ron::from_str(&written).expect("snapshot reads back"))
         .expect("snapshot fits");
     advance_held(&mut resumed, 3);
     assert_eq!(resumed.snapshot(), expected);
+}
+
+#[test]
+fn a_worm_between_held_pillars_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
+    resumes_bit_for_bit(|| worm_between_pillars(""));
 }
 
 /// The paper's worm in the paper's 3 x 3 lattice with the seed's full model: its pillars
@@ -266,16 +272,5 @@ fn worm_in_the_lattice() -> Simulation {
 
 #[test]
 fn a_worm_in_a_held_lattice_takes_one_solve_per_evaluation_and_resumes_bit_for_bit() {
-    let mut simulation = worm_in_the_lattice();
-    advance_held(&mut simulation, 4);
-    let written = ron::to_string(&simulation.snapshot()).expect("snapshot serialises");
-    advance_held(&mut simulation, 3);
-    let expected = simulation.snapshot();
-
-    let mut resumed = worm_in_the_lattice();
-    resumed
-        .restore(&ron::from_str(&written).expect("snapshot reads back"))
-        .expect("snapshot fits");
-    advance_held(&mut resumed, 3);
-    assert_eq!(resumed.snapshot(), expected);
+    resumes_bit_for_bit(worm_in_the_lattice);
 }
