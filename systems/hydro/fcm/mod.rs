@@ -911,7 +911,12 @@ impl Fcm {
             self.order.to_physical(self.grid.lengths),
         );
         let stokes_solves = self.stats.stokes_solves;
-        let built = match lattice {
+        // The unit responses: one particle's, as a kernel by cell offset, or everyone's.
+        enum Responses {
+            Lattice(Lattice, Vec<DMatrix<f64>>),
+            Dense(DMatrix<f64>),
+        }
+        let responses = match lattice {
             Some(lattice) => {
                 let mut kernel = vec![DMatrix::zeros(per, per); count];
                 for c in 0..per {
@@ -922,10 +927,7 @@ impl Fcm {
                         }
                     }
                 }
-                self.stats.stokes_solves = stokes_solves;
-                self.set_sources(loads);
-                let held = self.held.as_mut().expect("held block checked above");
-                held.set_lattice_block(lattice, &kernel, positions)
+                Responses::Lattice(lattice, kernel)
             }
             None => {
                 let mut block = DMatrix::zeros(per * count, per * count);
@@ -935,11 +937,17 @@ impl Fcm {
                         block.set_column(slot(h, c, count), &response);
                     }
                 }
-                self.stats.stokes_solves = stokes_solves;
-                self.set_sources(loads);
-                let held = self.held.as_mut().expect("held block checked above");
-                held.set_block(block, positions)
+                Responses::Dense(block)
             }
+        };
+        self.stats.stokes_solves = stokes_solves;
+        self.set_sources(loads);
+        let held = self.held.as_mut().expect("held block checked above");
+        let built = match responses {
+            Responses::Lattice(lattice, kernel) => {
+                held.set_lattice_block(lattice, &kernel, positions)
+            }
+            Responses::Dense(block) => held.set_block(block, positions),
         };
         if built {
             Ok(())
