@@ -11,6 +11,7 @@
 //! through the re-exports below, so `systems/` depends on `src/` and not the reverse.
 
 use crate::Vec3;
+use crate::arrays::PillarView;
 use crate::mobility::{MemoryEstimate, Mobility};
 use crate::scene::ResolvedScene;
 use crate::scene::schema::HydrodynamicsSpec;
@@ -73,15 +74,18 @@ pub fn pairwise_cost_note(scene: &ResolvedScene) -> Option<String> {
     ))
 }
 
-/// Ask `backend` to hold the scene's pillars inside its solves, as a run's first solve
-/// does (`PillarHold::holds_in_solve`); whether it does.
+/// The scene's pillars, centres and radii, as the engine holds them.
+pub fn scene_pillars(scene: &ResolvedScene) -> PillarView {
+    PillarView::new(
+        scene.pillars.iter().map(|p| Vec3::from(p.center)).collect(),
+        scene.pillars.iter().map(|p| p.radius).collect(),
+    )
+}
+
+/// Ask `backend` to hold the scene's pillars inside its solves, as the engine does when
+/// it builds a simulation (`PillarHold::holds_in_solve`); whether it does.
 pub fn hold_scene_pillars(scene: &ResolvedScene, backend: &mut dyn Mobility) -> bool {
-    if scene.pillars.is_empty() {
-        return false;
-    }
-    let radii: Vec<f64> = scene.pillars.iter().map(|p| p.radius).collect();
-    let centres: Vec<Vec3> = scene.pillars.iter().map(|p| Vec3::from(p.center)).collect();
-    backend.hold_in_solve(&radii, &centres)
+    !scene.pillars.is_empty() && PillarHold::new(scene_pillars(scene)).holds_in_solve(backend)
 }
 
 /// The backend `scene.hydrodynamics` names, for the scene's particles, its parallel work

@@ -4,8 +4,7 @@
 //! the process (`VmHWM` of /proc/self/status) for the closing summary. Where /proc is
 //! missing the check is skipped and no peak is reported.
 
-use crate::Vec3;
-use crate::hydrodynamics::backend_memory;
+use crate::hydrodynamics::{backend_memory, scene_pillars};
 use crate::output::tables;
 use crate::scene::ResolvedScene;
 use crate::scene::schema::{FlowRegionSpec, HydrodynamicsSpec};
@@ -124,13 +123,14 @@ pub fn estimated_memory_bytes(scene: &ResolvedScene) -> u64 {
 /// The held pillars' block: M_pp and its inverse, 6P x 6P each; for FCM pillars that fill
 /// a lattice, held inside the solve, an 11 x 11 complex block and a real one per cell.
 fn held_block_bytes(scene: &ResolvedScene) -> u64 {
-    let pillars = scene.pillars.len() as u64;
-    let centres: Vec<Vec3> = scene.pillars.iter().map(|p| Vec3::from(p.center)).collect();
-    let radii: Vec<f64> = scene.pillars.iter().map(|p| p.radius).collect();
+    let pillars = scene_pillars(scene);
     let lattice = match (&scene.scene.hydrodynamics, scene.periodic_box) {
-        (HydrodynamicsSpec::Fcm(_), Some(edges)) => held_lattice_cells(&centres, &radii, edges),
+        (HydrodynamicsSpec::Fcm(_), Some(edges)) => {
+            held_lattice_cells(pillars.centres(), pillars.radii(), edges)
+        }
         _ => None,
     };
+    let pillars = pillars.len() as u64;
     match lattice {
         Some(_) => pillars * 11 * 11 * (16 + 8),
         None => 2 * (6 * pillars).pow(2) * 8,

@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 /// How far from a lattice site a position may be, relative to the box edge, and still be
 /// on it: round-off of positions computed as multiples of the lattice period.
-pub(super) const ON_SITE: f64 = 1e-12;
+const ON_SITE: f64 = 1e-12;
 
 /// A lattice of cells filled by the held particles, one particle per cell.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,9 +25,7 @@ pub(super) struct Lattice {
     /// Cells along each box axis (1 along an axis where every particle has the same
     /// coordinate).
     pub counts: [usize; 3],
-    /// The flat cell of each particle (row-major over `counts`), offsets from particle 0's.
-    cells: Vec<usize>,
-    /// The cell coordinates of each particle along each axis.
+    /// The cell coordinates of each particle along each axis, offsets from particle 0's.
     coordinates: Vec<[usize; 3]>,
 }
 
@@ -82,36 +80,39 @@ impl Lattice {
         if counts.iter().product::<usize>() != positions.len() {
             return None;
         }
-        let cells: Vec<usize> = coordinates
-            .iter()
-            .map(|c| (c[0] * counts[1] + c[1]) * counts[2] + c[2])
-            .collect();
+        let lattice = Self {
+            counts,
+            coordinates,
+        };
         let mut seen = vec![false; positions.len()];
-        for &cell in &cells {
-            if std::mem::replace(&mut seen[cell], true) {
+        for h in 0..lattice.len() {
+            if std::mem::replace(&mut seen[lattice.cell(h)], true) {
                 return None;
             }
         }
-        Some(Self {
-            counts,
-            cells,
-            coordinates,
-        })
+        Some(lattice)
+    }
+
+    /// The same lattice with its axes permuted: axis d of the result is axis
+    /// `permute([0, 1, 2])[d]` of this one.
+    pub fn permuted(&self, permute: impl Fn([usize; 3]) -> [usize; 3]) -> Self {
+        Self {
+            counts: permute(self.counts),
+            coordinates: self.coordinates.iter().map(|&c| permute(c)).collect(),
+        }
     }
 
     /// Number of cells (and of particles).
     pub fn len(&self) -> usize {
-        self.cells.len()
+        self.coordinates.len()
     }
 
-    /// The flat cell of particle `h`, as an offset from particle 0's.
+    /// The flat cell (row-major over `counts`) of particle `h`, as an offset from
+    /// particle 0's.
     pub fn cell(&self, h: usize) -> usize {
-        self.cells[h]
-    }
-
-    /// The cell coordinates of particle `h` along each axis, offsets from particle 0's.
-    pub fn coordinates(&self, h: usize) -> [usize; 3] {
-        self.coordinates[h]
+        let [c0, c1, c2] = self.coordinates[h];
+        let [_, n1, n2] = self.counts;
+        (c0 * n1 + c1) * n2 + c2
     }
 }
 

@@ -7,8 +7,9 @@
 //! particle's modes. Reading is the adjoint: each class sums its modes against
 //! particle 0's factors, and the inverse lattice DFT gives every particle's moments.
 
-use super::held_lattice::{LatticeFft, ON_SITE};
+use super::held_lattice::{Lattice, LatticeFft};
 use super::spread::{FourierStencil, Moments, Source};
+use crate::Vec3;
 use rustfft::num_complex::Complex64;
 
 /// Channels of a source or a read: 3 force (velocity) and 9 dipole (gradient) entries.
@@ -16,8 +17,10 @@ const CHANNELS: usize = 12;
 
 /// Particles of one Fourier stencil shape filling a lattice, in storage axes.
 pub(super) struct FourierLattice {
-    /// Lattice cells along each storage axis.
-    counts: [usize; 3],
+    /// The lattice, its particles in the order of `held`.
+    lattice: Lattice,
+    /// The Fourier stencil index of each of the lattice's particles.
+    held: Vec<usize>,
     /// The Fourier stencil index of the particle in each flat cell (cell 0 first).
     members: Vec<usize>,
     /// The cell of each Fourier stencil index, if it is a member.
@@ -27,22 +30,25 @@ pub(super) struct FourierLattice {
     fft: LatticeFft,
     /// Whether the members' current positions are on the lattice; when not, they are
     /// spread and read one by one.
-    pub on_lattice: bool,
+    on_lattice: bool,
 }
 
 impl FourierLattice {
-    /// Members `members[cell]` (Fourier stencil indices among `fourier_count`) on a
-    /// lattice of `counts` cells, whose stencils share the shape of `stencil`.
+    /// The particles of Fourier stencils `held[h]` (among `fourier_count`) on `lattice`
+    /// (storage axes), whose stencils share the shape of `stencil`.
     pub fn new(
-        counts: [usize; 3],
-        members: Vec<usize>,
+        lattice: Lattice,
+        held: Vec<usize>,
         fourier_count: usize,
         stencil: &FourierStencil,
     ) -> Self {
+        let mut members = vec![0; held.len()];
         let mut cell_of = vec![None; fourier_count];
-        for (cell, &f) in members.iter().enumerate() {
-            cell_of[f] = Some(cell);
+        for (h, &f) in held.iter().enumerate() {
+            members[lattice.cell(h)] = f;
+            cell_of[f] = Some(lattice.cell(h));
         }
+        let counts = lattice.counts;
         let classes = [0, 1, 2].map(|d| {
             let modes = &stencil.axes[d].modes;
             // Modes -M..=M, or 0..=M on the half-spectrum axis (z).
@@ -56,7 +62,8 @@ impl FourierLattice {
                 .collect()
         });
         Self {
-            counts,
+            lattice,
+            held,
             members,
             cell_of,
             classes,
@@ -66,26 +73,21 @@ impl FourierLattice {
     }
 
     /// Check that the members, at storage positions `position(f)` in a box of
-    /// `lengths`, are on the lattice (to `ON_SITE` of the box edge); they are spread
-    /// as the lattice only then.
+    /// `lengths`, still fill the lattice as they did; they are spread as the lattice
+    /// only then.
     pub fn place(&mut self, position: impl Fn(usize) -> [f64; 3], lengths: [f64; 3]) {
-        let [_, n1, n2] = self.counts;
-        let origin = position(self.members[0]);
-        self.on_lattice = self.members.iter().enumerate().all(|(cell, &f)| {
-            let coordinates = [cell / (n1 * n2), (cell / n2) % n1, cell % n2];
-            let x = position(f);
-            (0..3).all(|d| {
-                let period = lengths[d] / self.counts[d] as f64;
-                let offset = x[d] - origin[d] - coordinates[d] as f64 * period;
-                let wrapped = offset - (offset / lengths[d]).round() * lengths[d];
-                wrapped.abs() <= ON_SITE * lengths[d]
-            })
-        });
+        let positions: Vec<Vec3> = self.held.iter().map(|&f| position(f).into()).collect();
+        self.on_lattice = Lattice::detect(&positions, lengths).as_ref() == Some(&self.lattice);
     }
 
-    /// The cell of Fourier stencil `f`, when it is a member spread as the lattice.
+    /// This lattice, when its members are on it (spread and read as one).
+    pub fn placed(&self) -> Option<&Self> {
+        self.on_lattice.then_some(self)
+    }
+
+    /// The cell of Fourier stencil `f`, if it is a member.
     pub fn cell(&self, f: usize) -> Option<usize> {
-        self.cell_of[f].filter(|_| self.on_lattice)
+        self.cell_of[f]
     }
 
     /// Members in cell order.
@@ -94,7 +96,7 @@ impl FourierLattice {
     }
 
     fn class(&self, ix: usize, iy: usize, iz: usize) -> usize {
-        let [_, n1, n2] = self.counts;
+        let [_, n1, n2] = self.lattice.counts;
         (self.classes[0][ix] * n1 + self.classes[1][iy]) * n2 + self.classes[2][iz]
     }
 

@@ -103,25 +103,22 @@ struct Particles {
     lattice: Option<FourierLattice>,
 }
 
-/// Held particles that fill a lattice (`hold_in_solve`), in storage axes: the last
-/// `coordinates.len()` particles of every held solve, of one radius.
+/// Held particles that fill a lattice (`hold_in_solve`): the last `lattice.len()`
+/// particles of every held solve, of one radius, on `lattice` (storage axes).
 #[derive(Debug, Clone)]
 struct HeldLatticeSpec {
     radius: f64,
-    counts: [usize; 3],
-    /// Each held particle's cell coordinates.
-    coordinates: Vec<[usize; 3]>,
+    lattice: Lattice,
 }
 
 impl HeldLatticeSpec {
-    /// Whether particle `p` of `radii` is one of the held lattice's.
-    fn holds(&self, radii: &[f64], p: usize) -> bool {
-        let count = self.coordinates.len();
-        radii.len() >= count
-            && p >= radii.len() - count
-            && radii[radii.len() - count..]
-                .iter()
-                .all(|&r| r == self.radius)
+    /// The first of `radii` that is one of the lattice's, when `radii` end with them.
+    fn first_member(&self, radii: &[f64]) -> Option<usize> {
+        let first = radii.len().checked_sub(self.lattice.len())?;
+        radii[first..]
+            .iter()
+            .all(|&r| r == self.radius)
+            .then_some(first)
     }
 }
 
@@ -148,7 +145,8 @@ impl Particles {
             }),
             lattice: None,
         };
-        let on_lattice = |p: usize| held.is_some_and(|spec| spec.holds(radii, p));
+        let first_member = held.and_then(|spec| spec.first_member(radii));
+        let on_lattice = |p: usize| first_member.is_some_and(|first| p >= first);
         let mut lattice_members = Vec::new();
         for (p, &a) in radii.iter().enumerate() {
             let sigmas = envelope_widths(fast, a);
@@ -188,17 +186,12 @@ impl Particles {
         }
         parts.incidence = SlabIncidence::new(&parts.grid_stencils, grid.cells[0]);
         if let Some(spec) = held
-            && lattice_members.len() == spec.coordinates.len()
+            && lattice_members.len() == spec.lattice.len()
         {
-            let [_, n1, n2] = spec.counts;
-            let mut members = vec![0; lattice_members.len()];
-            for (&f, c) in lattice_members.iter().zip(&spec.coordinates) {
-                members[(c[0] * n1 + c[1]) * n2 + c[2]] = f;
-            }
-            let shape = &parts.fourier_stencils[members[0]];
+            let shape = &parts.fourier_stencils[lattice_members[0]];
             parts.lattice = Some(FourierLattice::new(
-                spec.counts,
-                members,
+                spec.lattice.clone(),
+                lattice_members,
                 parts.fourier_stencils.len(),
                 shape,
             ));
@@ -552,7 +545,7 @@ impl Fcm {
                 let lattice = self
                     .held_lattice
                     .as_ref()
-                    .map(|spec| self.order.to_physical(spec.counts));
+                    .map(|spec| self.order.to_physical(spec.lattice.counts));
                 HeldReport {
                     count: held.len(),
                     lattice,
@@ -1293,12 +1286,10 @@ impl Mobility for Fcm {
                 None => return false,
             }
         }
+        let order = self.order;
         let spec = lattice.map(|lattice| HeldLatticeSpec {
             radius: held_radii[0],
-            counts: self.order.to_storage(lattice.counts),
-            coordinates: (0..held_radii.len())
-                .map(|h| self.order.to_storage(lattice.coordinates(h)))
-                .collect(),
+            lattice: lattice.permuted(|axes| order.to_storage(axes)),
         });
         if spec.is_some() || self.held_lattice.is_some() {
             self.held_lattice = spec;
@@ -1555,7 +1546,7 @@ fn spread_fourier<'s>(
 ) {
     let [nx, ny, _] = grid.cells;
     let inverse_volume = 1.0 / grid.cell_volume();
-    let lattice = parts.lattice.as_ref().filter(|l| l.on_lattice);
+    let lattice = parts.lattice.as_ref().and_then(FourierLattice::placed);
     let mut lattice_sources = lattice.map(|l| vec![Source::default(); l.members().len()]);
     for (f, source) in pairs {
         if let (Some(cell), Some(by_cell)) =
@@ -1598,7 +1589,7 @@ fn read_fourier(
 ) {
     let [nx, ny, nz] = grid.cells;
     let weight = plane_weight(kz, nz);
-    let lattice = parts.lattice.as_ref().filter(|l| l.on_lattice);
+    let lattice = parts.lattice.as_ref().and_then(FourierLattice::placed);
     for (f, stencil) in parts.fourier_stencils.iter().enumerate() {
         if lattice.and_then(|l| l.cell(f)).is_none() {
             emit(f, spread::read_plane(planes, nx, ny, kz, stencil, weight));
