@@ -135,7 +135,7 @@ fn lattice_solve(c: &mut Criterion) {
         );
     }
     // The fast solve's closed-form pair corrections alone (one part of `solve_fast`).
-    let plan = FastPlan::new(&fast(), case.box_lengths, 1.0).expect("plan");
+    let plan = FastPlan::new(&fast(), case.box_lengths, &case.radii).expect("plan");
     let mut corrections = fast::Corrections::new(&plan, &case.radii);
     let (mut motion, mut flip) = (Motion::zeros(case.radii.len()), false);
     let single = pool(1);

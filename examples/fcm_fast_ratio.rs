@@ -17,7 +17,7 @@
 use std::time::Instant;
 use wormsim::Vec3;
 use wormsim::mobility::{Loads, Mobility, Motion};
-use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
+use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
 use wormsim::validate::lattice_case;
 
 /// Fast solves per round (each round's fast time is their mean).
@@ -99,7 +99,7 @@ fn main() {
         let mut exact =
             Fcm::new(&exact_settings, 1.0, lengths, &radii, threads).expect("exact backend");
         let mut fcm = Fcm::new(&fast_settings, 1.0, lengths, &radii, threads).expect("fast");
-        let plan = FastPlan::new(&fast_settings, lengths, 1.0).expect("plan");
+        let plan = fcm.fast_plan().expect("the fast split's plan").clone();
         let mut corrections = fast::Corrections::new(&plan, &radii);
         let cells = fcm.cells();
         let mut fft = RealFft3d::new(fcm.storage_cells(), (4 * threads).max(8));

@@ -625,22 +625,33 @@ fn fast_stresslet_rows(
     };
     let (grand, reduced, symmetry) = match (matrices(FcmMethod::Fast), matrices(FcmMethod::Exact)) {
         (Some((grand, reduced)), Some((grand_ref, reduced_ref))) => (
-            grand_family_errors(&grand, &grand_ref)
-                .into_iter()
-                .fold(0.0, f64::max),
+            grand_family_errors(&grand, &grand_ref),
             family_errors(&reduced, &reduced_ref)
                 .into_iter()
                 .fold(0.0, f64::max),
             asymmetry(&onsager_form(&grand)),
         ),
-        _ => (f64::NAN, f64::NAN, f64::NAN),
+        _ => ([f64::NAN; 9], f64::NAN, f64::NAN),
     };
     let n = radii.len();
+    // Families row x column of [V, Omega, E] x [F, tau, S]: Omega <- S (5) and E <- tau (7,
+    // its transpose) are the split's weakest, held to the safety factor 3 of the error
+    // model (docs/fcm.md section 7, "Stresslets in the fast split").
+    let worst = |families: &[usize]| families.iter().map(|&f| grand[f]).fold(0.0, f64::max);
     rows.push(row(
-        format!("fast vs exact grand mobility with stresslet blocks, {n} particles (worst family)"),
+        format!(
+            "fast vs exact grand mobility with stresslet blocks, {n} particles (worst family \
+             but Omega <- S)"
+        ),
         0.0,
-        grand,
+        worst(&[0, 1, 2, 3, 4, 6, 8]),
         1e-5,
+    ));
+    rows.push(row(
+        format!("fast vs exact grand mobility, Omega <- S and E <- tau, {n} particles"),
+        0.0,
+        worst(&[5, 7]),
+        3e-5,
     ));
     rows.push(row(
         format!(

@@ -66,10 +66,11 @@ fn check_reports_how_the_held_pillars_are_held() {
     ]);
     assert_eq!(code, 0, "{text}");
     assert!(text.contains("filling a 18 x 18 x 1 lattice"), "{text}");
+    let pillar_line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("radius 5.841"));
     assert!(
-        text.contains(
-            "radius 5.841    x324   envelopes 3.36792 and 2.74552, spread in Fourier space"
-        ),
+        pillar_line.is_some_and(|l| l.contains("x324") && l.contains("spread in Fourier space")),
         "{text}"
     );
     // One more pillar of the same radius (0.177 L), off the lattice and its plane: every

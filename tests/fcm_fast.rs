@@ -209,20 +209,35 @@ fn settings_the_split_cannot_honour_are_rejected() {
         err(with_sigma(0.5)),
         Some(FcmError::FastSigmaBelowParticle { .. })
     ));
-    // The bead pair's cutoff (over 6 Sigma) would exceed half the 12-long edge.
-    match err(with_sigma(1.0)) {
+    // The bead pair's cutoff (about 8 Sigma) would exceed the box's longest edge, 20.
+    match err(with_sigma(3.0)) {
         Some(FcmError::FastCutoff {
-            cutoff, half_box, ..
+            cutoff,
+            longest_edge,
+            ..
         }) => {
-            assert!(cutoff > half_box && half_box == 6.0, "{cutoff} {half_box}")
+            assert!(
+                cutoff > longest_edge && longest_edge == 20.0,
+                "{cutoff} {longest_edge}"
+            )
         }
         other => panic!("expected FastCutoff, got {other:?}"),
     }
-    let coarse = FcmSettings {
-        cells: Some([16, 16, 10]),
-        ..fast(1e-6)
-    };
-    assert!(matches!(err(coarse), Some(FcmError::FastUnresolved { .. })));
+    // Cells so coarse that the Sigma they resolve has that cutoff, and cells too coarse
+    // for a given Sigma.
+    for coarse in [
+        FcmSettings {
+            cells: Some([4, 4, 4]),
+            ..fast(1e-6)
+        },
+        FcmSettings {
+            cells: Some([16, 16, 10]),
+            fast_sigma: Some(1.0),
+            ..fast(1e-6)
+        },
+    ] {
+        assert!(matches!(err(coarse), Some(FcmError::FastUnresolved { .. })));
+    }
     // A particle smaller than the one the grid was planned for is refused at the solve.
     let mut fcm = Fcm::new(&fast(1e-6), 1.0, lengths, &[1.0, 5.84], THREADS).expect("fast");
     let mut motion = wormsim::mobility::Motion::default();

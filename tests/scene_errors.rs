@@ -140,8 +140,8 @@ malformed_scenes! {
     lattice_box_mismatch: line 3, ["periodic_box = [50.0, 50.0, 12.0]:", "defines the box (46.53, 46.53, 12.14928)"];
     lattice_position_without_lattice: line 6, ["worms[0].placement.lattice_position = (1.5, 0.5):", "needs a Lattice"];
     fcm_accuracy_out_of_range: line 11, ["hydrodynamics.accuracy = 0.5:", "[1e-10, 1e-2]"];
-    fcm_cutoff_beyond_half_box: line 11, ["hydrodynamics.fast_sigma = 2:", "pair cutoff 16.5", "half the shortest box edge, 6.07"];
-    fcm_grid_too_coarse: line 11, ["hydrodynamics.cells = [10, 10, 4]:", "spacing of at most 0.620"];
+    fcm_cutoff_beyond_the_box: line 11, ["hydrodynamics.fast_sigma = 8:", "pair cutoff 66.4", "the box's longest edge, 46.53"];
+    fcm_grid_too_coarse: line 11, ["hydrodynamics.cells = [10, 10, 4]:", "Sigma = 5.60", "spacing of at most 4.41"];
     flow_without_fcm: line 7, ["output.flow = Some(..):", "needs hydrodynamics: Fcm"];
     sphere_inside_pillar: line 6, ["spheres[0].center = (1.0000, 30.0000, 0.0000):", "overlaps pillars[0]"];
     sphere_radius_zero: line 6, ["spheres[0].radius = 0:", "greater than zero"];

@@ -414,6 +414,7 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
         add_swarms(&mut check, &around, &mut worms);
     }
     let spheres = resolve_spheres(&mut check, &scene.spheres, &worms);
+    let mut scale_ok = true;
     if box_ok && let Some(edges) = periodic_box {
         let smallest_radius = worms
             .iter()
@@ -421,12 +422,15 @@ pub fn resolve(source: &SceneSource) -> Result<ResolvedScene, SceneError> {
             .chain(spheres.iter().map(|s| s.radius))
             .chain(pillars.iter().map(|p| p.radius))
             .fold(f64::INFINITY, f64::min);
-        check_box_scale(&mut check, edges, smallest_radius);
+        scale_ok = check_box_scale(&mut check, edges, smallest_radius);
     }
     if box_ok {
         check_geometry(&mut check, &worms, &pillars, periodic_box);
         check_spheres(&mut check, &spheres, &worms, &pillars, periodic_box);
-        check_fcm_grid(&mut check, scene, periodic_box, &worms, &spheres, &pillars);
+        // A grid planned for a box its radii cannot span is not planned at all.
+        if scale_ok {
+            check_fcm_grid(&mut check, scene, periodic_box, &worms, &spheres, &pillars);
+        }
     }
     check_flow(&mut check, scene);
 
@@ -509,18 +513,19 @@ fn check_fcm_grid(
     else {
         return;
     };
-    let a_min = worms
+    let radii: Vec<f64> = worms
         .iter()
-        .map(|w| w.bead_radius)
+        .flat_map(|w| std::iter::repeat_n(w.bead_radius, w.beads))
         .chain(spheres.iter().map(|s| s.radius))
         .chain(pillars.iter().map(|p| p.radius))
-        .fold(f64::INFINITY, f64::min);
+        .collect();
+    let a_min = radii.iter().copied().fold(f64::INFINITY, f64::min);
     // Judge the grid only with every particle resolved (a rejected worm has no radius).
     let all_resolved = worms.len() == declared_worms(scene) && spheres.len() == scene.spheres.len();
     if all_resolved
         && settings.validate().is_ok()
         && a_min.is_finite()
-        && let Err(e) = check_grid_plan(settings, edges, a_min)
+        && let Err(e) = check_grid_plan(settings, edges, &radii)
     {
         check.fail(
             &format!("hydrodynamics.{}", e.field()),
@@ -545,10 +550,13 @@ fn check_box(check: &mut Checker<'_>, periodic_box: Option<[f64; 3]>) -> bool {
 /// across a wider box has more cells per axis than its integers can count.
 pub const MAX_BOX_OVER_RADIUS: f64 = 1e6;
 
-/// Refuse box edges more than [`MAX_BOX_OVER_RADIUS`] times the smallest radius.
-fn check_box_scale(check: &mut Checker<'_>, edges: [f64; 3], smallest_radius: f64) {
+/// Refuse box edges more than [`MAX_BOX_OVER_RADIUS`] times the smallest radius; whether
+/// every edge is within it.
+fn check_box_scale(check: &mut Checker<'_>, edges: [f64; 3], smallest_radius: f64) -> bool {
+    let mut ok = true;
     for (axis, edge) in edges.iter().enumerate() {
         if edge / smallest_radius > MAX_BOX_OVER_RADIUS {
+            ok = false;
             check.fail(
                 &format!("periodic_box[{axis}]"),
                 Number(*edge),
@@ -560,6 +568,7 @@ fn check_box_scale(check: &mut Checker<'_>, edges: [f64; 3], smallest_radius: f6
             );
         }
     }
+    ok
 }
 
 /// The periodic box: the scene's, or the one its lattice defines (which a box given

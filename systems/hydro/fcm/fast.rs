@@ -12,6 +12,8 @@
 //! did not move since the last solve. With stresslets the dipole envelopes are widened
 //! from sigma_X,p instead, and `fast_grand` corrects every block.
 
+use super::fast_sigma::{Population, SolveCost, cheapest_sigma};
+use super::grid::{Grid, small_odd_part_at_least};
 use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
 use crate::Vec3;
@@ -41,6 +43,21 @@ pub struct FastPlan {
     /// the particle's own sigma_X (`dipole_sigma`), so that the stresslet's grid kernel
     /// also agrees with the exact one through order k^2.
     pub stresslets: bool,
+    /// How Sigma was chosen.
+    pub choice: SigmaChoice,
+    /// The modelled cost of one solve for the particles the plan was made for.
+    pub modelled: SolveCost,
+}
+
+/// Where the fast split's Sigma came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SigmaChoice {
+    /// The scene's `fast_sigma`.
+    Given,
+    /// The narrowest Sigma the scene's explicit `cells` resolve.
+    FromCells,
+    /// The cheapest modelled solve (`fast_sigma::cheapest_sigma`).
+    Cheapest,
 }
 
 /// Where the search for a pair's cutoff starts, in units of the pair's combined wide
@@ -52,15 +69,21 @@ const CUTOFF_SEARCH_WIDTHS: f64 = 12.0;
 const CUTOFF_SEARCH_STEP: f64 = 0.05;
 
 impl FastPlan {
-    /// The plan for particles whose smallest radius is `a_min` in a box of `box_lengths`.
+    /// The plan for particles of `radii` (every particle's radius: the smallest sets the
+    /// widths, the counts the choice of Sigma) in a box of `box_lengths` (physical axes).
+    /// Sigma is `fast_sigma` when given; else, with explicit `cells`, the narrowest the
+    /// cells resolve; else the cheapest modelled solve (`fast_sigma::cheapest_sigma`).
+    /// Either way the smallest pair's cutoff may not exceed the box's longest edge.
     pub fn new(
         settings: &FcmSettings,
         box_lengths: [f64; 3],
-        a_min: f64,
+        radii: &[f64],
     ) -> Result<Self, FcmError> {
         let accuracy = settings.accuracy;
+        let population = Population::of(radii);
+        let a_min = population.smallest_radius();
         let sigma_min = sigma_monopole(a_min);
-        let half_box = 0.5 * box_lengths.iter().cloned().fold(f64::INFINITY, f64::min);
+        let longest_edge = box_lengths.iter().cloned().fold(0.0, f64::max);
         let with_sigma = |sigma: f64| Self {
             accuracy,
             smallest_radius: a_min,
@@ -68,10 +91,28 @@ impl FastPlan {
             laplacian: 0.5 * (sigma * sigma - sigma_min * sigma_min),
             sigma_over_spacing: grid_resolution(accuracy),
             stresslets: settings.stresslets,
+            choice: SigmaChoice::Cheapest,
+            modelled: SolveCost::default(),
         };
         let smallest_cutoff = |sigma: f64| with_sigma(sigma).cutoff(a_min, a_min);
-        let sigma = match settings.fast_sigma {
-            Some(sigma) => {
+        // The widest Sigma whose smallest pair's cutoff stays within the longest edge
+        // (the cutoff grows with Sigma): bisection between sigma_D and that edge.
+        let widest = if smallest_cutoff(sigma_min) >= longest_edge {
+            sigma_min
+        } else {
+            let (mut fits, mut too_wide) = (sigma_min, longest_edge);
+            for _ in 0..40 {
+                let mid = 0.5 * (fits + too_wide);
+                if smallest_cutoff(mid) <= longest_edge {
+                    fits = mid;
+                } else {
+                    too_wide = mid;
+                }
+            }
+            fits
+        };
+        let (sigma, choice) = match (settings.fast_sigma, settings.cells) {
+            (Some(sigma), _) => {
                 if sigma < sigma_min {
                     return Err(FcmError::FastSigmaBelowParticle {
                         sigma,
@@ -80,39 +121,58 @@ impl FastPlan {
                     });
                 }
                 let cutoff = smallest_cutoff(sigma);
-                if cutoff > half_box {
+                if cutoff > longest_edge {
                     return Err(FcmError::FastCutoff {
                         cutoff,
                         sigma,
                         accuracy,
-                        half_box,
+                        longest_edge,
                     });
                 }
-                sigma
+                (sigma, SigmaChoice::Given)
             }
-            // The widest Sigma whose smallest pair's cutoff fits in half the box (the
-            // cutoff grows with Sigma): bisection between sigma_D and half the box.
-            // With stresslets the cutoffs follow the Gaussian rule (the stresslet blocks
-            // are not searched): the widest Sigma whose smallest pair's cutoff under it
-            // fits in half the box.
-            None if settings.stresslets => {
-                (half_box / (cutoff_in_sigmas(accuracy) * 2f64.sqrt())).max(sigma_min)
-            }
-            None if smallest_cutoff(sigma_min) >= half_box => sigma_min,
-            None => {
-                let (mut fits, mut too_wide) = (sigma_min, half_box);
-                for _ in 0..40 {
-                    let mid = 0.5 * (fits + too_wide);
-                    if smallest_cutoff(mid) <= half_box {
-                        fits = mid;
+            (None, Some(cells)) => {
+                let spacing = (0..3)
+                    .map(|d| box_lengths[d] / cells[d] as f64)
+                    .fold(0.0, f64::max);
+                // max_spacing grows with Sigma: the narrowest Sigma it reaches `spacing`.
+                let (mut coarse, mut fine) = (widest, sigma_min);
+                if with_sigma(fine).max_spacing() >= spacing {
+                    coarse = fine;
+                }
+                for _ in 0..60 {
+                    let mid = 0.5 * (coarse + fine);
+                    if with_sigma(mid).max_spacing() >= spacing {
+                        coarse = mid;
                     } else {
-                        too_wide = mid;
+                        fine = mid;
                     }
                 }
-                fits
+                (coarse, SigmaChoice::FromCells)
+            }
+            (None, None) => {
+                let narrowest = with_sigma(sigma_min);
+                let keeps_routes = |plan: &FastPlan| {
+                    super::fourier_routes_kept(
+                        settings,
+                        box_lengths,
+                        &population,
+                        [&narrowest, plan],
+                    )
+                };
+                let sigma = cheapest_sigma(
+                    with_sigma,
+                    [sigma_min, widest],
+                    box_lengths,
+                    &population,
+                    keeps_routes,
+                );
+                (sigma, SigmaChoice::Cheapest)
             }
         };
-        let plan = with_sigma(sigma);
+        let mut plan = with_sigma(sigma);
+        plan.choice = choice;
+        plan.modelled = SolveCost::of(&plan, box_lengths, &population);
         if let Some(cells) = settings.cells {
             let max_spacing = plan.max_spacing();
             if (0..3).any(|d| box_lengths[d] / cells[d] as f64 > max_spacing) {
@@ -125,6 +185,12 @@ impl FastPlan {
             }
         }
         Ok(plan)
+    }
+
+    /// The plan's grid in physical axis order: the coarsest whose spacing is at most
+    /// `max_spacing` on every axis, each count 2^i, 3 2^i, 5 2^i or 9 2^i.
+    pub fn grid(&self, box_lengths: [f64; 3]) -> Grid {
+        Grid::with_max_spacing_sized(box_lengths, self.max_spacing(), small_odd_part_at_least)
     }
 
     /// Largest grid spacing: the narrowest wide envelope (Sigma, or with stresslets the
@@ -682,7 +748,7 @@ mod tests {
             fast_sigma: Some(1.2),
             ..FcmSettings::default()
         };
-        let plan = FastPlan::new(&settings, [40.0; 3], 1.0).expect("plan");
+        let plan = FastPlan::new(&settings, [40.0; 3], &[1.0]).expect("plan");
         let same = FastPlan {
             laplacian: 0.0,
             sigma: sigma_monopole(1.0),
@@ -739,7 +805,6 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         let lengths = [60.0, 45.0, 12.0];
-        let plan = FastPlan::new(&FcmSettings::default(), lengths, 1.0).expect("plan");
         let count = 300;
         let positions: Vec<Vec3> = (0..count)
             .map(|_| Vec3::from_fn(|d, _| (uniform() * 3.0 - 1.0) * lengths[d]))
@@ -747,6 +812,7 @@ mod tests {
         let radii: Vec<f64> = (0..count)
             .map(|p| if p % 50 == 0 { 5.84 } else { 1.0 })
             .collect();
+        let plan = FastPlan::new(&FcmSettings::default(), lengths, &radii).expect("plan");
         let forces: Vec<Vec3> = (0..count)
             .map(|_| Vec3::from_fn(|_, _| uniform() - 0.5))
             .collect();

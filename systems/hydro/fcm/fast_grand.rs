@@ -197,9 +197,10 @@ mod tests {
     fn plan(stresslets: bool) -> FastPlan {
         let settings = FcmSettings {
             stresslets,
+            fast_sigma: Some(1.5),
             ..FcmSettings::default()
         };
-        FastPlan::new(&settings, [40.0, 40.0, 24.0], 1.0).expect("plan")
+        FastPlan::new(&settings, [40.0, 40.0, 24.0], &[1.0]).expect("plan")
     }
 
     /// Without stresslets (one wide width per particle) the force and torque blocks are

@@ -12,6 +12,7 @@
 
 pub mod fast;
 mod fast_grand;
+pub mod fast_sigma;
 mod grid;
 mod held;
 mod held_lattice;
@@ -24,7 +25,7 @@ mod spread;
 pub(crate) mod stresslet;
 mod transform;
 
-pub use fast::FastPlan;
+pub use fast::{FastPlan, SigmaChoice};
 pub use grid::{fft_friendly_at_least, is_fft_friendly};
 pub use kernel::{sigma_dipole, sigma_monopole};
 pub use report::{FastReport, FcmReport, HeldReport, RadiusReport};
@@ -329,7 +330,7 @@ pub fn estimated_memory(
     radii: &[f64],
 ) -> MemoryEstimate {
     let a_min = radii.iter().copied().fold(f64::INFINITY, f64::min);
-    let fast = fast_plan(settings, box_lengths, a_min).ok().flatten();
+    let fast = fast_plan(settings, box_lengths, radii).ok().flatten();
     let cells = physical_grid(settings, fast.as_ref(), box_lengths, a_min)
         .cells
         .map(|c| c as u64);
@@ -341,27 +342,27 @@ pub fn estimated_memory(
     }
 }
 
-/// Whether `Fcm::new` would accept these settings for this box and smallest radius (the
-/// fast split's Sigma, cutoff and grid resolution), without building anything: for
+/// Whether `Fcm::new` would accept these settings for this box and these particle radii
+/// (the fast split's Sigma, cutoff and grid resolution), without building anything: for
 /// `wormsim check`.
 pub fn check_grid_plan(
     settings: &FcmSettings,
     box_lengths: [f64; 3],
-    a_min: f64,
+    radii: &[f64],
 ) -> Result<(), FcmError> {
     settings.validate()?;
-    fast_plan(settings, box_lengths, a_min).map(|_| ())
+    fast_plan(settings, box_lengths, radii).map(|_| ())
 }
 
 /// The fast split's plan when the method is Fast.
 fn fast_plan(
     settings: &FcmSettings,
     box_lengths: [f64; 3],
-    a_min: f64,
+    radii: &[f64],
 ) -> Result<Option<FastPlan>, FcmError> {
     match settings.method {
         FcmMethod::Exact => Ok(None),
-        FcmMethod::Fast => FastPlan::new(settings, box_lengths, a_min).map(Some),
+        FcmMethod::Fast => FastPlan::new(settings, box_lengths, radii).map(Some),
     }
 }
 
@@ -376,16 +377,44 @@ fn physical_grid(
 ) -> Grid {
     match (settings.cells, fast) {
         (Some(cells), _) => Grid::with_cells(box_lengths, cells),
-        (None, Some(plan)) => Grid::with_max_spacing_sized(
-            box_lengths,
-            plan.max_spacing(),
-            grid::small_odd_part_at_least,
-        ),
+        (None, Some(plan)) => plan.grid(box_lengths),
         (None, None) => Grid::with_max_spacing(
             box_lengths,
             settings.grid_spacing_factor * sigma_dipole(a_min),
         ),
     }
+}
+
+/// The axis order of a grid given in physical axes, and the grid in storage order.
+fn storage_grid(physical: &Grid) -> (AxisOrder, Grid) {
+    let order = AxisOrder::for_cells(physical.cells);
+    let grid = Grid::with_cells(
+        order.to_storage(physical.lengths),
+        order.to_storage(physical.cells),
+    );
+    (order, grid)
+}
+
+/// Whether every radius of `population` that the grid of plan `narrow` spreads in Fourier
+/// space (by `StencilPlan`'s own choice, as for particles not on a lattice) is still
+/// spread there on the grid of plan `wide`: only particles spread in Fourier space can be
+/// held inside the solve, so a wider Sigma must not move them to the grid.
+fn fourier_routes_kept(
+    settings: &FcmSettings,
+    box_lengths: [f64; 3],
+    population: &fast_sigma::Population,
+    [narrow, wide]: [&FastPlan; 2],
+) -> bool {
+    let fourier = |plan: &FastPlan, radius: f64| {
+        let (_, grid) = storage_grid(&plan.grid(box_lengths));
+        let cut = cutoff_in_sigmas(plan.accuracy);
+        StencilPlan::new(&grid, settings, cut, plan.envelope_widths(radius), false)
+            .fourier_modes
+            .is_some()
+    };
+    population
+        .radii()
+        .all(|a| !fourier(narrow, a) || fourier(wide, a))
 }
 
 /// Envelope widths [monopole, dipole] of a particle of radius a: its own sigma_D and
@@ -429,13 +458,9 @@ impl Fcm {
         }
         check_radii(radii).map_err(|(index, radius)| FcmError::Radius { index, radius })?;
         let a_min = radii.iter().cloned().fold(f64::INFINITY, f64::min);
-        let fast = fast_plan(settings, box_lengths, a_min)?;
+        let fast = fast_plan(settings, box_lengths, radii)?;
         let physical = physical_grid(settings, fast.as_ref(), box_lengths, a_min);
-        let order = AxisOrder::for_cells(physical.cells);
-        let grid = Grid::with_cells(
-            order.to_storage(box_lengths),
-            order.to_storage(physical.cells),
-        );
+        let (order, grid) = storage_grid(&physical);
         let blocks = (4 * threads).max(8);
         let laplacian = fast.as_ref().map_or(0.0, |plan| plan.laplacian);
         let solver = SpectralStokes::new(&grid, viscosity, laplacian, blocks);
@@ -502,6 +527,8 @@ impl Fcm {
                 laplacian: plan.laplacian,
                 sigma_over_spacing: plan.sigma_over_spacing,
                 smallest_cutoff: plan.cutoff(plan.smallest_radius, plan.smallest_radius),
+                choice: plan.choice,
+                modelled: plan.modelled,
             }),
             radii: self
                 .particles
@@ -578,6 +605,11 @@ impl Fcm {
     /// Grid spacing per axis.
     pub fn spacing(&self) -> [f64; 3] {
         self.order.to_physical(self.grid.spacing)
+    }
+
+    /// The fast split's plan (method Fast), None for the exact method.
+    pub fn fast_plan(&self) -> Option<&FastPlan> {
+        self.fast.as_ref()
     }
 
     /// The settings the backend was built with.

@@ -1,6 +1,8 @@
 //! What an FCM backend resolved its settings to, for `wormsim check` and for output
 //! metadata: grid, spacings, the stencil of every distinct radius and the memory held.
 
+use super::fast::SigmaChoice;
+use super::fast_sigma::{PAIR_COST_IN_GRID_POINTS, SolveCost};
 use std::fmt;
 
 /// How one distinct particle radius is spread and read back.
@@ -31,6 +33,9 @@ pub struct FastReport {
     pub sigma_over_spacing: f64,
     /// Pair cutoff of two smallest particles.
     pub smallest_cutoff: f64,
+    /// How Sigma was chosen, and the modelled cost of one solve.
+    pub choice: SigmaChoice,
+    pub modelled: SolveCost,
 }
 
 /// The resolved numerical setup of an FCM backend.
@@ -87,6 +92,16 @@ impl fmt::Display for FcmReport {
                     f,
                     "  fast split   Sigma {:.5} (Sigma/dx >= {:.4}), Laplacian c {:.5}, pair cutoff {:.4} (smallest pair)",
                     fast.sigma, fast.sigma_over_spacing, fast.laplacian, fast.smallest_cutoff
+                )?;
+                let choice = match fast.choice {
+                    SigmaChoice::Given => "given (fast_sigma)",
+                    SigmaChoice::FromCells => "the narrowest the given cells resolve",
+                    SigmaChoice::Cheapest => "the cheapest modelled solve",
+                };
+                writeln!(
+                    f,
+                    "  Sigma        {choice}: {:.0} grid points + {} x {:.0} image pairs",
+                    fast.modelled.grid_points, PAIR_COST_IN_GRID_POINTS, fast.modelled.image_pairs
                 )?;
             }
         }

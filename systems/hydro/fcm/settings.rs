@@ -34,8 +34,10 @@ pub struct FcmSettings {
     /// exact method ignores it). Default: 1e-5.
     pub accuracy: f64,
     /// Width Sigma of the fast method's wide Gaussian for the smallest particle; None
-    /// picks the widest whose pair cutoff fits in half the shortest box edge. Must be at
-    /// least sigma_D of the smallest particle. Default: None.
+    /// picks the Sigma of the cheapest modelled solve (docs/fcm.md section 7), or with
+    /// explicit `cells` the narrowest they resolve. Must be at least sigma_D of the
+    /// smallest particle, and its smallest pair's cutoff at most the box's longest edge.
+    /// Default: None.
     pub fast_sigma: Option<f64>,
     /// Largest grid spacing as a multiple of sigma_X of the smallest particle:
     /// dx <= factor * a_min / (6 sqrt(pi))^(1/3) on every axis (MODEL.md section 3).
@@ -155,19 +157,19 @@ pub enum FcmError {
     },
     #[error(
         "FCM fast pair cutoff {cutoff} (from fast_sigma {sigma} and accuracy {accuracy}) \
-         exceeds half the shortest box edge, {half_box}: give a smaller fast_sigma or a \
-         larger accuracy"
+         exceeds the box's longest edge, {longest_edge}: give a smaller fast_sigma or leave \
+         it out"
     )]
     FastCutoff {
         cutoff: f64,
         sigma: f64,
         accuracy: f64,
-        half_box: f64,
+        longest_edge: f64,
     },
     #[error(
-        "FCM method Fast has cells {cells:?}, but the smallest wide Gaussian (Sigma = \
-         {sigma}) needs a spacing of at most {max_spacing} for accuracy {accuracy}: \
-         leave cells out or give more"
+        "FCM method Fast has cells {cells:?}, but Sigma = {sigma} (the given fast_sigma, \
+         or without one the widest whose pair cutoff stays within the box) needs a spacing \
+         of at most {max_spacing} for accuracy {accuracy}: leave cells out or give more"
     )]
     FastUnresolved {
         cells: [usize; 3],
