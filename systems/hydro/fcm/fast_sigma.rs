@@ -5,11 +5,11 @@
 //! changes is the cost: a wider Sigma allows a coarser grid but gives every pair a wider
 //! cutoff, and so more image pairs to correct in closed form. The choice is the Sigma
 //! with the cheapest modelled solve, `grid points + PAIR_COST_IN_GRID_POINTS x image
-//! pairs`, with the pairs counted for particles spread uniformly through the box, over
+//! pairs` (times `GRAND_PAIR_COST_RATIO` with stresslets), with the pairs counted for particles spread uniformly through the box, over
 //! the widths from sigma_D of the smallest particle up to the one whose smallest pair's
-//! cutoff reaches the box's longest edge, and no wider than keeps every particle that
-//! the finest grid spreads in Fourier space there (held pillars are held inside the
-//! solve only from there). Each candidate is the narrowest Sigma of one grid, since a
+//! cutoff reaches the box's longest edge, and no wider than keeps below Nyquist the
+//! Fourier modes of every particle whose modes fit on the finest grid (held pillars are
+//! held inside the solve only from Fourier space). Each candidate is the narrowest Sigma of one grid, since a
 //! wider Sigma on the same grid only adds pairs.
 
 use super::fast::FastPlan;
@@ -21,6 +21,11 @@ use std::f64::consts::PI;
 /// `examples/fcm_fast_sigma.rs` on the lattice case, 1 thread: 1.7 - 2.9 us per image
 /// pair against 45 ns per grid point (BENCHMARKS.md, "Choosing Sigma").
 pub const PAIR_COST_IN_GRID_POINTS: f64 = 55.0;
+
+/// With stresslets each image pair's correction is an 11 x 11 grand block
+/// (`fast_grand::grand_correction`) instead of four 3 x 3 blocks: measured 5.8 - 6.1 times
+/// the time of one without (3.9 against 0.68 us, and 5.5 against 0.90 us).
+pub const GRAND_PAIR_COST_RATIO: f64 = 6.0;
 
 /// Ratio between consecutive widths of the sweep that finds the candidate grids: fine
 /// enough that no grid between two of them is missed in practice (one cell more or less
@@ -73,6 +78,9 @@ pub struct SolveCost {
     /// pair's cutoff for particles spread uniformly: n_i n_j (4/3) pi r_ij^3 / V, and
     /// n_i^2 / 2 times that for pairs of one radius.
     pub image_pairs: f64,
+    /// The cost of one image pair in grid points: `PAIR_COST_IN_GRID_POINTS`, times
+    /// `GRAND_PAIR_COST_RATIO` with stresslets.
+    pub pair_cost: f64,
 }
 
 impl SolveCost {
@@ -86,12 +94,18 @@ impl SolveCost {
                 .map(|&n| n as f64)
                 .product(),
             image_pairs: expected_image_pairs(plan, box_lengths, population),
+            pair_cost: PAIR_COST_IN_GRID_POINTS
+                * if plan.stresslets {
+                    GRAND_PAIR_COST_RATIO
+                } else {
+                    1.0
+                },
         }
     }
 
     /// The cost in grid points.
     pub fn total(&self) -> f64 {
-        self.grid_points + PAIR_COST_IN_GRID_POINTS * self.image_pairs
+        self.grid_points + self.pair_cost * self.image_pairs
     }
 }
 
@@ -142,7 +156,7 @@ pub fn cheapest_sigma(
         if cost.total() < best.1 {
             best = (sigma, cost.total());
         }
-        if PAIR_COST_IN_GRID_POINTS * cost.image_pairs >= best.1 {
+        if cost.pair_cost * cost.image_pairs >= best.1 {
             break;
         }
         // The next coarser grid, and the narrowest Sigma that gives it.

@@ -395,10 +395,9 @@ fn storage_grid(physical: &Grid) -> (AxisOrder, Grid) {
     (order, grid)
 }
 
-/// Whether every radius of `population` that the grid of plan `narrow` spreads in Fourier
-/// space (by `StencilPlan`'s own choice, as for particles not on a lattice) is still
-/// spread there on the grid of plan `wide`: only particles spread in Fourier space can be
-/// held inside the solve, so a wider Sigma must not move them to the grid.
+/// Whether every radius of `population` whose Fourier modes the grid of plan `narrow`
+/// holds below Nyquist (so that it can be spread in Fourier space, where held particles
+/// are held inside the solve) still has them below Nyquist on the grid of plan `wide`.
 fn fourier_routes_kept(
     settings: &FcmSettings,
     box_lengths: [f64; 3],
@@ -408,7 +407,7 @@ fn fourier_routes_kept(
     let fourier = |plan: &FastPlan, radius: f64| {
         let (_, grid) = storage_grid(&plan.grid(box_lengths));
         let cut = cutoff_in_sigmas(plan.accuracy);
-        StencilPlan::new(&grid, settings, cut, plan.envelope_widths(radius), false)
+        StencilPlan::new(&grid, settings, cut, plan.envelope_widths(radius), true)
             .fourier_modes
             .is_some()
     };

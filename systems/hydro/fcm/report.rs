@@ -2,7 +2,7 @@
 //! metadata: grid, spacings, the stencil of every distinct radius and the memory held.
 
 use super::fast::SigmaChoice;
-use super::fast_sigma::{PAIR_COST_IN_GRID_POINTS, SolveCost};
+use super::fast_sigma::SolveCost;
 use std::fmt;
 
 /// How one distinct particle radius is spread and read back.
@@ -101,7 +101,7 @@ impl fmt::Display for FcmReport {
                 writeln!(
                     f,
                     "  Sigma        {choice}: {:.0} grid points + {} x {:.0} image pairs",
-                    fast.modelled.grid_points, PAIR_COST_IN_GRID_POINTS, fast.modelled.image_pairs
+                    fast.modelled.grid_points, fast.modelled.pair_cost, fast.modelled.image_pairs
                 )?;
             }
         }
