@@ -15,10 +15,9 @@
 //! model's implicit step, timed whole (its parts are not split out).
 
 use std::time::Instant;
-use wormsim::Vec3;
-use wormsim::mobility::{Loads, Mobility, Motion};
+use wormsim::mobility::{Mobility, Motion};
 use wormsim::systems::hydro::fcm::{Fcm, FcmMethod, FcmSettings, RealFft3d, fast};
-use wormsim::validate::lattice_case;
+use wormsim::validate::AlternatingLatticeLoads;
 
 /// Fast solves per round (each round's fast time is their mean).
 const FAST_PER_ROUND: usize = 8;
@@ -57,28 +56,8 @@ fn main() {
     let rounds: usize = args.next().map_or(31, |a| a.parse().expect("rounds"));
     let stresslets = args.next().is_some_and(|a| a == "stresslets");
     // The lattice of benches/fcm.rs.
-    let (lengths, positions, radii) = lattice_case(false);
-    let moved: Vec<Vec3> = positions
-        .iter()
-        .zip(&radii)
-        .map(|(&p, &a)| {
-            if a == 1.0 {
-                p + Vec3::new(0.01, -0.02, 0.015)
-            } else {
-                p
-            }
-        })
-        .collect();
-    let forces: Vec<Vec3> = (0..radii.len())
-        .map(|p| Vec3::new(0.3 - 0.05 * p as f64, 0.2, -0.1))
-        .collect();
-    let torques: Vec<Vec3> = forces.iter().map(|f| f.yzx()).collect();
-    let loads = [&positions, &moved].map(|positions| Loads {
-        positions,
-        radii: &radii,
-        forces: &forces,
-        torques: &torques,
-    });
+    let case = AlternatingLatticeLoads::new();
+    let (lengths, radii) = (case.lengths, &case.radii);
     let exact_settings = FcmSettings {
         stresslets,
         ..FcmSettings::default()
@@ -97,10 +76,10 @@ fn main() {
         .expect("thread pool");
     pool.install(|| {
         let mut exact =
-            Fcm::new(&exact_settings, 1.0, lengths, &radii, threads).expect("exact backend");
-        let mut fcm = Fcm::new(&fast_settings, 1.0, lengths, &radii, threads).expect("fast");
+            Fcm::new(&exact_settings, 1.0, lengths, radii, threads).expect("exact backend");
+        let mut fcm = Fcm::new(&fast_settings, 1.0, lengths, radii, threads).expect("fast");
         let plan = fcm.fast_plan().expect("the fast split's plan").clone();
-        let mut corrections = fast::Corrections::new(&plan, &radii);
+        let mut corrections = fast::Corrections::new(&plan, radii);
         let cells = fcm.cells();
         let mut fft = RealFft3d::new(fcm.storage_cells(), (4 * threads).max(8));
         let field: Vec<f64> = (0..cells.iter().product::<usize>())
@@ -120,15 +99,15 @@ fn main() {
                 timed(1, |k| {
                     exact.give_inner_unknowns(stresslets.then_some(&given[..]));
                     exact
-                        .apply(&loads[(round + k) % 2], &mut motion)
+                        .apply(&case.of(round + k), &mut motion)
                         .expect("exact")
                 }),
                 timed(FAST_PER_ROUND, |k| {
                     fcm.give_inner_unknowns(stresslets.then_some(&given[..]));
-                    fcm.apply(&loads[k % 2], &mut motion).expect("fast")
+                    fcm.apply(&case.of(k), &mut motion).expect("fast")
                 }),
                 timed(FAST_PER_ROUND, |k| {
-                    corrections.add(&plan, 1.0, lengths, &loads[k % 2], &mut motion)
+                    corrections.add(&plan, 1.0, lengths, &case.of(k), &mut motion)
                 }),
                 // Three field components: three forward and three inverse transforms.
                 timed(FAST_PER_ROUND, |_| {

@@ -14,10 +14,10 @@
 use nalgebra::{Matrix3, Vector3};
 use std::time::Instant;
 use wormsim::Vec3;
-use wormsim::mobility::{Loads, Mobility, Motion};
+use wormsim::mobility::{Mobility, Motion};
 use wormsim::systems::hydro::fcm::fast_sigma::PAIR_COST_IN_GRID_POINTS;
 use wormsim::systems::hydro::fcm::{FastPlan, Fcm, FcmMethod, FcmSettings, fast};
-use wormsim::validate::lattice_case;
+use wormsim::validate::AlternatingLatticeLoads;
 
 /// The widths compared: from near the narrowest the thin box allows with no image
 /// beyond the nearest (0.787) to several times wider.
@@ -53,28 +53,8 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let threads: usize = args.next().map_or(1, |a| a.parse().expect("threads"));
     let solves: usize = args.next().map_or(200, |a| a.parse().expect("solves"));
-    let (lengths, positions, radii) = lattice_case(false);
-    let moved: Vec<Vec3> = positions
-        .iter()
-        .zip(&radii)
-        .map(|(&p, &a)| {
-            if a == 1.0 {
-                p + Vec3::new(0.01, -0.02, 0.015)
-            } else {
-                p
-            }
-        })
-        .collect();
-    let forces: Vec<Vec3> = (0..radii.len())
-        .map(|p| Vec3::new(0.3 - 0.05 * p as f64, 0.2, -0.1))
-        .collect();
-    let torques: Vec<Vec3> = forces.iter().map(|f| f.yzx()).collect();
-    let loads = [&positions, &moved].map(|positions| Loads {
-        positions,
-        radii: &radii,
-        forces: &forces,
-        torques: &torques,
-    });
+    let case = AlternatingLatticeLoads::new();
+    let (lengths, radii) = (case.lengths, &case.radii);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -89,18 +69,19 @@ fn main() {
                 fast_sigma: Some(sigma),
                 ..FcmSettings::default()
             };
-            let mut fcm = Fcm::new(&settings, 1.0, lengths, &radii, threads).expect("fast");
+            let mut fcm = Fcm::new(&settings, 1.0, lengths, radii, threads).expect("fast");
             let plan = fcm.fast_plan().expect("the fast split's plan").clone();
             // The pillar pairs are kept between solves: count the pairs with a bead.
-            let all = image_pairs(&plan, lengths, &positions, &radii);
+            let positions = &case.positions[0];
+            let all = image_pairs(&plan, lengths, positions, radii);
             let pillars: Vec<Vec3> = positions[15..].to_vec();
             let still = image_pairs(&plan, lengths, &pillars, &radii[15..]);
             let moving = all - still;
-            let mut corrections = fast::Corrections::new(&plan, &radii);
+            let mut corrections = fast::Corrections::new(&plan, radii);
             let mut motion = Motion::default();
             for k in 0..10 {
-                fcm.apply(&loads[k % 2], &mut motion).expect("solve");
-                corrections.add(&plan, 1.0, lengths, &loads[k % 2], &mut motion);
+                fcm.apply(&case.of(k), &mut motion).expect("solve");
+                corrections.add(&plan, 1.0, lengths, &case.of(k), &mut motion);
             }
             let timed = |work: &mut dyn FnMut(usize)| {
                 let start = Instant::now();
@@ -110,10 +91,10 @@ fn main() {
                 start.elapsed().as_secs_f64() * 1e3 / solves as f64
             };
             let solve = timed(&mut |k| {
-                fcm.apply(&loads[k % 2], &mut motion).expect("solve");
+                fcm.apply(&case.of(k), &mut motion).expect("solve");
             });
             let pairs_ms = timed(&mut |k| {
-                corrections.add(&plan, 1.0, lengths, &loads[k % 2], &mut motion);
+                corrections.add(&plan, 1.0, lengths, &case.of(k), &mut motion);
             });
             let cells = fcm.cells();
             let points = cells.iter().product::<usize>();

@@ -529,6 +529,62 @@ pub fn lattice_case(staggered: bool) -> ([f64; 3], Vec<Vec3>, Vec<f64>) {
     ([3.0 * q, 3.0 * q, lz], positions, radii)
 }
 
+/// The lattice case's loads for timing consecutive solves as in a run: forces and torques
+/// on every particle, and the beads at two positions (moved by (0.01, -0.02, 0.015)) with
+/// the pillars still, so that kept pillar blocks are kept and the rest recomputed.
+pub struct AlternatingLatticeLoads {
+    pub lengths: [f64; 3],
+    pub positions: [Vec<Vec3>; 2],
+    pub radii: Vec<f64>,
+    pub forces: Vec<Vec3>,
+    pub torques: Vec<Vec3>,
+}
+
+impl AlternatingLatticeLoads {
+    /// The loads on `lattice_case(false)`.
+    pub fn new() -> Self {
+        let (lengths, positions, radii) = lattice_case(false);
+        let moved = positions
+            .iter()
+            .zip(&radii)
+            .map(|(&p, &a)| {
+                if a == 1.0 {
+                    p + Vec3::new(0.01, -0.02, 0.015)
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let forces: Vec<Vec3> = (0..radii.len())
+            .map(|p| Vec3::new(0.3 - 0.05 * p as f64, 0.2, -0.1))
+            .collect();
+        let torques = forces.iter().map(|f| f.yzx()).collect();
+        Self {
+            lengths,
+            positions: [positions, moved],
+            radii,
+            forces,
+            torques,
+        }
+    }
+
+    /// The loads of solve `k`: the first bead positions for even k, the moved ones for odd.
+    pub fn of(&self, k: usize) -> Loads<'_> {
+        Loads {
+            positions: &self.positions[k % 2],
+            radii: &self.radii,
+            forces: &self.forces,
+            torques: &self.torques,
+        }
+    }
+}
+
+impl Default for AlternatingLatticeLoads {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Beads, two sizes of sphere and pillars (radii 1, 1.6, 2.5, 5.84) at random in a box.
 pub fn mixed_radii_configuration(
     n: usize,
