@@ -58,6 +58,9 @@ pub enum SigmaChoice {
     FromCells,
     /// The cheapest modelled solve (`fast_sigma::cheapest_sigma`).
     Cheapest,
+    /// With stresslets: the widest whose smallest pair's Gaussian-rule cutoff fits in
+    /// half the shortest box edge.
+    HalfBox,
 }
 
 /// Where the search for a pair's cutoff starts, in units of the pair's combined wide
@@ -149,6 +152,15 @@ impl FastPlan {
                     }
                 }
                 (coarse, SigmaChoice::FromCells)
+            }
+            (None, None) if settings.stresslets => {
+                // With stresslets the error of the Omega <- S family is not bounded by
+                // the error model (docs/fcm.md section 7, "Stresslets in the fast
+                // split"): Sigma stays the one it was measured at, the widest whose
+                // smallest pair's Gaussian-rule cutoff fits in half the shortest edge.
+                let shortest = box_lengths.iter().cloned().fold(f64::INFINITY, f64::min);
+                let sigma = 0.5 * shortest / (cutoff_in_sigmas(accuracy) * 2f64.sqrt());
+                (sigma.max(sigma_min), SigmaChoice::HalfBox)
             }
             (None, None) => {
                 let narrowest = with_sigma(sigma_min);
