@@ -690,23 +690,36 @@ fn fast_stresslet_rows(
         _ => ([f64::NAN; 9], f64::NAN, f64::NAN),
     };
     let n = radii.len();
-    // Families row x column of [V, Omega, E] x [F, tau, S]: Omega <- S (5) and E <- tau (7,
-    // its transpose) are the split's weakest, held to the safety factor 3 of the error
-    // model (docs/fcm.md section 7, "Stresslets in the fast split").
-    let worst = |families: &[usize]| families.iter().map(|&f| grand[f]).fold(0.0, f64::max);
+    // Families row x column of [V, Omega, E] x [F, tau, S]: Omega <- S and E <- tau (its
+    // transpose) are the split's weakest, held to the safety factor 3 of the error model
+    // (docs/fcm.md section 7, "Stresslets in the fast split").
+    const WEAKEST: [usize; 2] = [3 + 2, 2 * 3 + 1];
+    let worst = |weakest: bool| {
+        (0..9)
+            .filter(|f| WEAKEST.contains(f) == weakest)
+            .map(|f| grand[f])
+            // A NaN (no backend, or a failed solve) stays NaN, so the row fails.
+            .fold(0.0, |worst: f64, e| {
+                if worst.is_nan() || e.is_nan() {
+                    f64::NAN
+                } else {
+                    worst.max(e)
+                }
+            })
+    };
     rows.push(row(
         format!(
             "fast vs exact grand mobility with stresslet blocks, {n} particles (worst family \
              but Omega <- S)"
         ),
         0.0,
-        worst(&[0, 1, 2, 3, 4, 6, 8]),
+        worst(false),
         1e-5,
     ));
     rows.push(row(
         format!("fast vs exact grand mobility, Omega <- S and E <- tau, {n} particles"),
         0.0,
-        worst(&[5, 7]),
+        worst(true),
         3e-5,
     ));
     rows.push(row(

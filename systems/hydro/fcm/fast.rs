@@ -12,7 +12,7 @@
 //! did not move since the last solve. With stresslets the dipole envelopes are widened
 //! from sigma_X,p instead, and `fast_grand` corrects every block.
 
-use super::fast_sigma::{Population, SolveCost, cheapest_sigma};
+use super::fast_sigma::{Population, SolveCost, bisect, cheapest_sigma};
 use super::grid::{Grid, small_odd_part_at_least};
 use super::kernel::{cutoff_in_sigmas, sigma_dipole, sigma_monopole};
 use super::settings::{FcmError, FcmSettings};
@@ -75,7 +75,8 @@ impl FastPlan {
     /// The plan for particles of `radii` (every particle's radius: the smallest sets the
     /// widths, the counts the choice of Sigma) in a box of `box_lengths` (physical axes).
     /// Sigma is `fast_sigma` when given; else, with explicit `cells`, the narrowest the
-    /// cells resolve; else the cheapest modelled solve (`fast_sigma::cheapest_sigma`).
+    /// cells resolve; else with stresslets the half-box Gaussian rule (`SigmaChoice`),
+    /// and without them the cheapest modelled solve (`fast_sigma::cheapest_sigma`).
     /// Either way the smallest pair's cutoff may not exceed the box's longest edge.
     pub fn new(
         settings: &FcmSettings,
@@ -103,16 +104,9 @@ impl FastPlan {
         let widest = if smallest_cutoff(sigma_min) >= longest_edge {
             sigma_min
         } else {
-            let (mut fits, mut too_wide) = (sigma_min, longest_edge);
-            for _ in 0..40 {
-                let mid = 0.5 * (fits + too_wide);
-                if smallest_cutoff(mid) <= longest_edge {
-                    fits = mid;
-                } else {
-                    too_wide = mid;
-                }
-            }
-            fits
+            bisect(sigma_min, longest_edge, 40, |mid| {
+                smallest_cutoff(mid) <= longest_edge
+            })[0]
         };
         let (sigma, choice) = match (settings.fast_sigma, settings.cells) {
             (Some(sigma), _) => {
@@ -139,19 +133,13 @@ impl FastPlan {
                     .map(|d| box_lengths[d] / cells[d] as f64)
                     .fold(0.0, f64::max);
                 // max_spacing grows with Sigma: the narrowest Sigma it reaches `spacing`.
-                let (mut coarse, mut fine) = (widest, sigma_min);
-                if with_sigma(fine).max_spacing() >= spacing {
-                    coarse = fine;
-                }
-                for _ in 0..60 {
-                    let mid = 0.5 * (coarse + fine);
-                    if with_sigma(mid).max_spacing() >= spacing {
-                        coarse = mid;
-                    } else {
-                        fine = mid;
-                    }
-                }
-                (coarse, SigmaChoice::FromCells)
+                let resolved = |sigma: f64| with_sigma(sigma).max_spacing() >= spacing;
+                let sigma = if resolved(sigma_min) {
+                    sigma_min
+                } else {
+                    bisect(widest, sigma_min, 60, resolved)[0]
+                };
+                (sigma, SigmaChoice::FromCells)
             }
             (None, None) if settings.stresslets => {
                 // With stresslets the error of the Omega <- S family is not bounded by
@@ -163,15 +151,18 @@ impl FastPlan {
                 (sigma.max(sigma_min), SigmaChoice::HalfBox)
             }
             (None, None) => {
-                let narrowest = with_sigma(sigma_min);
-                let keeps_routes = |plan: &FastPlan| {
-                    super::fourier_routes_kept(
-                        settings,
-                        box_lengths,
-                        &population,
-                        [&narrowest, plan],
-                    )
+                // Only particles spread in Fourier space can be held inside the solve:
+                // a wider Sigma must keep below Nyquist the modes of every radius whose
+                // modes fit on the finest grid.
+                let fits = |plan: &FastPlan, a: f64| {
+                    super::fourier_modes_fit(settings, box_lengths, plan, a)
                 };
+                let narrowest = with_sigma(sigma_min);
+                let fitting: Vec<f64> = population
+                    .radii()
+                    .filter(|&a| fits(&narrowest, a))
+                    .collect();
+                let keeps_routes = |plan: &FastPlan| fitting.iter().all(|&a| fits(plan, a));
                 let sigma = cheapest_sigma(
                     with_sigma,
                     [sigma_min, widest],
@@ -660,15 +651,14 @@ pub(super) struct PairCutoffs {
 impl PairCutoffs {
     /// The cutoffs of particles of these radii.
     pub fn new(plan: &FastPlan, radii: &[f64]) -> Self {
-        let mut distinct: Vec<f64> = Vec::new();
+        let distinct: Vec<f64> = Population::of(radii).radii().collect();
         let kind = radii
             .iter()
-            .map(|&a| match distinct.iter().position(|&d| d == a) {
-                Some(k) => k,
-                None => {
-                    distinct.push(a);
-                    distinct.len() - 1
-                }
+            .map(|&a| {
+                distinct
+                    .iter()
+                    .position(|&d| d == a)
+                    .expect("every radius is among the distinct ones")
             })
             .collect();
         let kinds = distinct.len();

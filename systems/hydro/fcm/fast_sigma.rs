@@ -1,16 +1,17 @@
 //! How the fast split chooses its wide width Sigma when the scene does not give it
-//! (docs/fcm.md section 7, "Sigma"). Every Sigma meets the accuracy target: the grid
-//! resolves it (Sigma / dx is fixed by the error model) and the pair cutoffs follow from
-//! it, each pair summed over all of its periodic images within the cutoff. What Sigma
-//! changes is the cost: a wider Sigma allows a coarser grid but gives every pair a wider
-//! cutoff, and so more image pairs to correct in closed form. The choice is the Sigma
-//! with the cheapest modelled solve, `grid points + PAIR_COST_IN_GRID_POINTS x image
-//! pairs` (times `GRAND_PAIR_COST_RATIO` with stresslets), with the pairs counted for particles spread uniformly through the box, over
-//! the widths from sigma_D of the smallest particle up to the one whose smallest pair's
-//! cutoff reaches the box's longest edge, and no wider than keeps below Nyquist the
-//! Fourier modes of every particle whose modes fit on the finest grid (held pillars are
-//! held inside the solve only from Fourier space). Each candidate is the narrowest Sigma of one grid, since a
-//! wider Sigma on the same grid only adds pairs.
+//! (docs/fcm.md section 7, "Sigma"). Every Sigma meets the accuracy target of the force
+//! and torque blocks: the grid resolves it (Sigma / dx is fixed by the error model) and
+//! every pair is corrected over all of its periodic images within its cutoff. What Sigma
+//! changes is the cost: a wider Sigma allows a coarser grid but widens every cutoff, and
+//! so adds image pairs to correct in closed form. The choice is the Sigma of the
+//! cheapest modelled solve, `grid points + PAIR_COST_IN_GRID_POINTS x image pairs`, the
+//! pairs counted for particles spread uniformly through the box, from sigma_D of the
+//! smallest particle up to the width whose smallest pair's cutoff reaches the box's
+//! longest edge, while the caller's `admissible` holds (`FastPlan::new`: every radius
+//! whose Fourier modes fit on the finest grid still fits). Each candidate is the
+//! narrowest Sigma of one grid, since a wider Sigma on the same grid only adds pairs.
+//! Plans with stresslets do not use the choice (`SigmaChoice::HalfBox`); their modelled
+//! cost, reported by `check`, counts a pair `GRAND_PAIR_COST_RATIO` times dearer.
 
 use super::fast::FastPlan;
 use std::f64::consts::PI;
@@ -168,19 +169,31 @@ pub fn cheapest_sigma(
                 return best.0;
             }
         }
-        let (mut same, mut next) = (wider / SWEEP_RATIO, wider);
-        for _ in 0..NARROWING_STEPS {
-            let mid = 0.5 * (same + next);
-            if cells(mid) == grid {
-                same = mid;
-            } else {
-                next = mid;
-            }
-        }
-        sigma = next;
+        sigma = bisect(wider / SWEEP_RATIO, wider, NARROWING_STEPS, |mid| {
+            cells(mid) == grid
+        })[1];
         grid = cells(sigma);
     }
     best.0
+}
+
+/// `steps` halvings of the interval between `holds`, where `test` holds, and `fails`,
+/// where it does not (in either order): the two ends [holds, fails] at the end.
+pub fn bisect(
+    mut holds: f64,
+    mut fails: f64,
+    steps: usize,
+    test: impl Fn(f64) -> bool,
+) -> [f64; 2] {
+    for _ in 0..steps {
+        let mid = 0.5 * (holds + fails);
+        if test(mid) {
+            holds = mid;
+        } else {
+            fails = mid;
+        }
+    }
+    [holds, fails]
 }
 
 #[cfg(test)]

@@ -395,25 +395,20 @@ fn storage_grid(physical: &Grid) -> (AxisOrder, Grid) {
     (order, grid)
 }
 
-/// Whether every radius of `population` whose Fourier modes the grid of plan `narrow`
-/// holds below Nyquist (so that it can be spread in Fourier space, where held particles
-/// are held inside the solve) still has them below Nyquist on the grid of plan `wide`.
-fn fourier_routes_kept(
+/// Whether the Fourier modes of a particle of `radius` stay below Nyquist on the grid of
+/// `plan` (so that it can be spread in Fourier space, where held particles are held
+/// inside the solve).
+fn fourier_modes_fit(
     settings: &FcmSettings,
     box_lengths: [f64; 3],
-    population: &fast_sigma::Population,
-    [narrow, wide]: [&FastPlan; 2],
+    plan: &FastPlan,
+    radius: f64,
 ) -> bool {
-    let fourier = |plan: &FastPlan, radius: f64| {
-        let (_, grid) = storage_grid(&plan.grid(box_lengths));
-        let cut = cutoff_in_sigmas(plan.accuracy);
-        StencilPlan::new(&grid, settings, cut, plan.envelope_widths(radius), true)
-            .fourier_modes
-            .is_some()
-    };
-    population
-        .radii()
-        .all(|a| !fourier(narrow, a) || fourier(wide, a))
+    let (_, grid) = storage_grid(&plan.grid(box_lengths));
+    let cut = cutoff_in_sigmas(plan.accuracy);
+    StencilPlan::new(&grid, settings, cut, plan.envelope_widths(radius), true)
+        .fourier_modes
+        .is_some()
 }
 
 /// Envelope widths [monopole, dipole] of a particle of radius a: its own sigma_D and
