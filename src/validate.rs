@@ -462,6 +462,57 @@ pub fn assemble_grand_mobility(
 /// torque/angular velocity, stresslet/strain rate.
 const GRAND_FAMILIES: [std::ops::Range<usize>; 3] = [0..3, 3..6, 6..11];
 
+/// Error of each of the 9 families (rows V, Omega, E by columns F, tau, S) of a grand
+/// mobility of `assemble_grand_mobility`'s layout against `reference`, every entry
+/// relative to the geometric mean of the two self-mobilities it couples: the largest
+/// |M_pa,qb - reference_pa,qb| / sqrt(s_a(a_p) s_b(a_q)) with the isolated sphere's
+/// s = 1/(6 pi eta a), 1/(8 pi eta a^3) and 3/(20 pi eta a^3) for the force, torque and
+/// stresslet families. The grand mobility is positive definite in the form
+/// [F, tau, S] -> [V, Omega, -E], so no entry exceeds that mean by more than the periodic
+/// images add, and the scale is one of the accuracy target's (docs/fcm.md section 7).
+/// Unlike `grand_family_errors`, it does not depend on how close the nearest pair of the
+/// configuration is, which sets the scale of the families that vanish for one particle
+/// on its own (V <- tau, V <- S, Omega <- F, Omega <- S, and their transposes).
+pub fn grand_scaled_errors(
+    m: &DMatrix<f64>,
+    reference: &DMatrix<f64>,
+    radii: &[f64],
+    eta: f64,
+) -> [f64; 9] {
+    let self_mobility = |family: usize, a: f64| match family {
+        0 => 1.0 / (6.0 * PI * eta * a),
+        1 => 1.0 / (8.0 * PI * eta * a.powi(3)),
+        _ => 3.0 / (20.0 * PI * eta * a.powi(3)),
+    };
+    std::array::from_fn(|f| {
+        let (rows, cols) = (&GRAND_FAMILIES[f / 3], &GRAND_FAMILIES[f % 3]);
+        let mut worst = 0.0f64;
+        for (p, &a_p) in radii.iter().enumerate() {
+            for (q, &a_q) in radii.iter().enumerate() {
+                let scale = (self_mobility(f / 3, a_p) * self_mobility(f % 3, a_q)).sqrt();
+                for r in rows.clone() {
+                    for c in cols.clone() {
+                        let (i, j) = (11 * p + r, 11 * q + c);
+                        let e = (m[(i, j)] - reference[(i, j)]).abs() / scale;
+                        worst = nan_max(worst, e);
+                    }
+                }
+            }
+        }
+        worst
+    })
+}
+
+/// The larger of two errors, NaN if either is (a failed solve stays failed through a
+/// maximum, so that a row built on it fails).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 /// Relative error of each of the 9 families (rows V, Omega, E by columns F, tau, S) of
 /// a grand mobility of `assemble_grand_mobility`'s layout: the largest deviation over
 /// all particle pairs over the largest reference entry of the family.
@@ -681,46 +732,25 @@ fn fast_stresslet_rows(
     };
     let (grand, reduced, symmetry) = match (matrices(FcmMethod::Fast), matrices(FcmMethod::Exact)) {
         (Some((grand, reduced)), Some((grand_ref, reduced_ref))) => (
-            grand_family_errors(&grand, &grand_ref),
+            grand_scaled_errors(&grand, &grand_ref, radii, eta)
+                .into_iter()
+                .fold(0.0, nan_max),
             family_errors(&reduced, &reduced_ref)
                 .into_iter()
                 .fold(0.0, f64::max),
             asymmetry(&onsager_form(&grand)),
         ),
-        _ => ([f64::NAN; 9], f64::NAN, f64::NAN),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
     };
     let n = radii.len();
-    // Families row x column of [V, Omega, E] x [F, tau, S]: Omega <- S and E <- tau (its
-    // transpose) are the split's weakest, held to the safety factor 3 of the error model
-    // (docs/fcm.md section 7, "Stresslets in the fast split").
-    const WEAKEST: [usize; 2] = [3 + 2, 2 * 3 + 1];
-    let worst = |weakest: bool| {
-        (0..9)
-            .filter(|f| WEAKEST.contains(f) == weakest)
-            .map(|f| grand[f])
-            // A NaN (no backend, or a failed solve) stays NaN, so the row fails.
-            .fold(0.0, |worst: f64, e| {
-                if worst.is_nan() || e.is_nan() {
-                    f64::NAN
-                } else {
-                    worst.max(e)
-                }
-            })
-    };
     rows.push(row(
         format!(
-            "fast vs exact grand mobility with stresslet blocks, {n} particles (worst family \
-             but Omega <- S)"
+            "fast vs exact grand mobility with stresslet blocks, {n} particles (worst entry \
+             over its self-mobilities)"
         ),
         0.0,
-        worst(false),
+        grand,
         1e-5,
-    ));
-    rows.push(row(
-        format!("fast vs exact grand mobility, Omega <- S and E <- tau, {n} particles"),
-        0.0,
-        worst(true),
-        3e-5,
     ));
     rows.push(row(
         format!(

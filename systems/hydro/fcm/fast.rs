@@ -58,9 +58,6 @@ pub enum SigmaChoice {
     FromCells,
     /// The cheapest modelled solve (`fast_sigma::cheapest_sigma`).
     Cheapest,
-    /// With stresslets: the widest whose smallest pair's Gaussian-rule cutoff fits in
-    /// half the shortest box edge.
-    HalfBox,
 }
 
 /// Where the search for a pair's cutoff starts, in units of the pair's combined wide
@@ -75,8 +72,7 @@ impl FastPlan {
     /// The plan for particles of `radii` (every particle's radius: the smallest sets the
     /// widths, the counts the choice of Sigma) in a box of `box_lengths` (physical axes).
     /// Sigma is `fast_sigma` when given; else, with explicit `cells`, the narrowest the
-    /// cells resolve; else with stresslets the half-box Gaussian rule (`SigmaChoice`),
-    /// and without them the cheapest modelled solve (`fast_sigma::cheapest_sigma`).
+    /// cells resolve; else the cheapest modelled solve (`fast_sigma::cheapest_sigma`).
     /// Either way the smallest pair's cutoff may not exceed the box's longest edge.
     pub fn new(
         settings: &FcmSettings,
@@ -140,15 +136,6 @@ impl FastPlan {
                     bisect(widest, sigma_min, 60, resolved)[0]
                 };
                 (sigma, SigmaChoice::FromCells)
-            }
-            (None, None) if settings.stresslets => {
-                // With stresslets the error of the Omega <- S family is not bounded by
-                // the error model (docs/fcm.md section 7, "Stresslets in the fast
-                // split"): Sigma stays the one it was measured at, the widest whose
-                // smallest pair's Gaussian-rule cutoff fits in half the shortest edge.
-                let shortest = box_lengths.iter().cloned().fold(f64::INFINITY, f64::min);
-                let sigma = 0.5 * shortest / (cutoff_in_sigmas(accuracy) * 2f64.sqrt());
-                (sigma.max(sigma_min), SigmaChoice::HalfBox)
             }
             (None, None) => {
                 // Only particles spread in Fourier space can be held inside the solve:

@@ -1,17 +1,17 @@
 //! How the fast split chooses its wide width Sigma when the scene does not give it
 //! (docs/fcm.md section 7, "Sigma"). Every Sigma meets the accuracy target of the force
-//! and torque blocks: the grid resolves it (Sigma / dx is fixed by the error model) and
-//! every pair is corrected over all of its periodic images within its cutoff. What Sigma
-//! changes is the cost: a wider Sigma allows a coarser grid but widens every cutoff, and
-//! so adds image pairs to correct in closed form. The choice is the Sigma of the
+//! and torque blocks (with stresslets, of every grand block): the grid resolves it
+//! (Sigma / dx is fixed by the error model) and every pair is corrected over all of its
+//! periodic images within its cutoff. What Sigma changes is the cost: a wider Sigma
+//! allows a coarser grid but widens every cutoff, and so adds image pairs to correct in
+//! closed form. The choice is the Sigma of the
 //! cheapest modelled solve, `grid points + PAIR_COST_IN_GRID_POINTS x image pairs`, the
 //! pairs counted for particles spread uniformly through the box, from sigma_D of the
 //! smallest particle up to the width whose smallest pair's cutoff reaches the box's
 //! longest edge, while the caller's `admissible` holds (`FastPlan::new`: every radius
 //! whose Fourier modes fit on the finest grid still fits). Each candidate is the
 //! narrowest Sigma of one grid, since a wider Sigma on the same grid only adds pairs.
-//! Plans with stresslets do not use the choice (`SigmaChoice::HalfBox`); their modelled
-//! cost, reported by `check`, counts a pair `GRAND_PAIR_COST_RATIO` times dearer.
+//! With stresslets a pair counts `GRAND_PAIR_COST_RATIO` times dearer.
 
 use super::fast::FastPlan;
 use std::f64::consts::PI;

@@ -97,7 +97,6 @@ impl fmt::Display for FcmReport {
                     SigmaChoice::Given => "given (fast_sigma)",
                     SigmaChoice::FromCells => "the narrowest the given cells resolve",
                     SigmaChoice::Cheapest => "the cheapest modelled solve",
-                    SigmaChoice::HalfBox => "with stresslets, the cutoff in half the box",
                 };
                 writeln!(
                     f,

@@ -34,9 +34,8 @@ pub struct FcmSettings {
     /// exact method ignores it). Default: 1e-5.
     pub accuracy: f64,
     /// Width Sigma of the fast method's wide Gaussian for the smallest particle; None
-    /// picks the Sigma of the cheapest modelled solve (docs/fcm.md section 7; with
-    /// stresslets the widest whose Gaussian-rule cutoff fits in half the shortest box
-    /// edge), or with explicit `cells` the narrowest they resolve. Must be at least sigma_D of the
+    /// picks the Sigma of the cheapest modelled solve (docs/fcm.md section 7), or with
+    /// explicit `cells` the narrowest they resolve. Must be at least sigma_D of the
     /// smallest particle, and its smallest pair's cutoff at most the box's longest edge.
     /// Default: None.
     pub fast_sigma: Option<f64>,
