@@ -15,7 +15,7 @@
 use crate::Vec3;
 use crate::components::{Fixed, Gait, Position, Radius};
 use crate::failure::StepFailure;
-use crate::geometry::separation;
+use crate::geometry::{CellList, separation};
 use crate::mobility::Motion;
 use bevy_ecs::prelude::*;
 use std::ops::Range;
@@ -309,11 +309,19 @@ impl PillarView {
         radii: &[f64],
         periodic_box: Option<[f64; 3]>,
     ) -> Option<StepFailure> {
+        // Only pillars within the widest contact distance can overlap: a cell list finds
+        // them in time linear in the particles, in the order of an all-pairs loop.
+        let widest = radii.iter().cloned().fold(0.0, f64::max)
+            + self.radii().iter().cloned().fold(0.0, f64::max);
+        let near = CellList::of(self.centres(), widest, periodic_box);
+        let mut found = Vec::new();
         let mut deepest = None;
         let mut depth = 0.0;
         for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
-            for (pillar, (centre, radius)) in self.centres().iter().zip(self.radii()).enumerate() {
-                let distance = separation(*y, *centre, periodic_box).norm();
+            near.sorted_candidates(*y, &mut found);
+            for &pillar in &found {
+                let (centre, radius) = (self.centres()[pillar], self.radii()[pillar]);
+                let distance = separation(*y, centre, periodic_box).norm();
                 let contact = a + radius;
                 if contact - distance > depth {
                     depth = contact - distance;
@@ -328,5 +336,72 @@ impl PillarView {
             }
         }
         deepest
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::validate::SplitMix64;
+
+    /// The all-pairs search the cell list replaces.
+    fn deepest_by_all_pairs(
+        pillars: &PillarView,
+        positions: &[Vec3],
+        radii: &[f64],
+        periodic_box: Option<[f64; 3]>,
+    ) -> Option<(usize, usize, f64)> {
+        let mut deepest = None;
+        let mut depth = 0.0;
+        for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
+            for (pillar, (centre, radius)) in
+                pillars.centres().iter().zip(pillars.radii()).enumerate()
+            {
+                let distance = separation(*y, *centre, periodic_box).norm();
+                if a + radius - distance > depth {
+                    depth = a + radius - distance;
+                    deepest = Some((particle, pillar, distance));
+                }
+            }
+        }
+        deepest
+    }
+
+    /// Dense random beads among random pillars of two radii, in a periodic box (contacts
+    /// across its edges included) and in free space: the cell-listed search names the
+    /// contact the all-pairs loop names, bit for bit, or none when there is none.
+    #[test]
+    fn deepest_contact_is_the_all_pairs_one() {
+        let lengths = [30.0, 24.0, 12.0];
+        let mut rng = SplitMix64(41);
+        let mut contacts = 0;
+        for trial in 0..200 {
+            let centres: Vec<Vec3> = (0..12).map(|_| rng.point_in(lengths)).collect();
+            let radii: Vec<f64> = (0..12).map(|p| [5.84, 2.0][p % 2]).collect();
+            let pillars = PillarView::new(centres, radii);
+            let count = 1 + trial % 5;
+            let positions: Vec<Vec3> = (0..count)
+                .map(|_| rng.point_in(lengths) - Vec3::new(0.0, 0.0, 6.0))
+                .collect();
+            let bead_radii = vec![1.0; count];
+            for periodic_box in [Some(lengths), None] {
+                let expected =
+                    deepest_by_all_pairs(&pillars, &positions, &bead_radii, periodic_box);
+                let found = pillars
+                    .deepest_contact("test", &positions, &bead_radii, periodic_box)
+                    .map(|failure| match failure {
+                        StepFailure::PillarContact {
+                            particle,
+                            pillar,
+                            distance,
+                            ..
+                        } => (particle, pillar, distance),
+                        other => panic!("{other:?}"),
+                    });
+                assert_eq!(found, expected, "trial {trial}, box {periodic_box:?}");
+                contacts += usize::from(expected.is_some());
+            }
+        }
+        assert!(contacts > 100, "only {contacts} cases with a contact");
     }
 }

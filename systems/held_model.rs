@@ -76,7 +76,13 @@ fn nearby_images(positions: &[Vec3], held: &HeldPillars, reach: f64) -> Vec<(Vec
         .fold(0.0, f64::max);
     let mut images = Vec::new();
     for (c, radius) in pillars.centres().iter().zip(pillars.radii()) {
-        let nearest = *centre + separation(*c, *centre, periodic_box);
+        let offset = separation(*c, *centre, periodic_box);
+        // The nearest image is nearest along every axis: a pillar farther than
+        // span + reach + R along one axis has no image within reach of any bead.
+        if offset.iter().any(|d| d.abs() > span + reach + radius) {
+            continue;
+        }
+        let nearest = *centre + offset;
         let counts = periodic_box.map_or([0; 3], |lengths| {
             lengths.map(|l| ((span + reach + radius) / l).ceil() as i64)
         });
