@@ -277,9 +277,11 @@ impl Simulation {
     }
 
     /// Advance one time step. A step whose solve does not converge, or whose iterate
-    /// brought a bead into a pillar (a step too long for the barrier to act), is taken
-    /// again from the same state as 2, 4, ... substeps (up to `max_halvings` times),
-    /// restarting the multistep history; the next step returns to the full dt.
+    /// still brings a bead into a pillar after the constraint solve has halved the
+    /// Broyden step that led there (`solve::CONTACT_STEP_HALVINGS`; a step too long for
+    /// the barrier to act), is taken again from the same state as 2, 4, ... substeps
+    /// (up to `max_halvings` times), restarting the multistep history; the next step
+    /// returns to the full dt.
     pub fn step(&mut self) -> Result<(), StepError> {
         let clock = self.clock();
         let max_halvings = self.world.resource::<SolverConfig>().max_halvings;

@@ -28,7 +28,7 @@
 //! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
-use crate::arrays::{PillarView, SolverArrays, WormLayout};
+use crate::arrays::{History, PillarView, SolverArrays, WormLayout};
 use crate::failure::StepFailure;
 use crate::resources::{
     Failure, Fluid, Hydrodynamics, InitialJacobianSpec, PeriodicBox, SimClock, SolverConfig,
@@ -54,6 +54,7 @@ use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluati
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// The fixed parts of this step's equations.
 #[derive(Resource, Debug, Default, Clone)]
@@ -456,6 +457,34 @@ impl WormModel<'_> {
     }
 }
 
+/// The predicted positions of the particles `range` (one body: a worm's beads or a
+/// sphere), Y^n + (Y^n - Y^{n-1}), or Y^n without history. A body approaching a pillar
+/// can be carried into it by the prediction, where its mobility is not defined (the
+/// hydrodynamics stage refuses the iterate): that body starts from Y^n instead, which
+/// the last commit found clear of every pillar.
+fn predicted_positions(
+    arrays: &SolverArrays,
+    history: Option<&History>,
+    pillars: &PillarView,
+    periodic_box: Option<[f64; 3]>,
+    range: Range<usize>,
+) -> Vec<Vec3> {
+    let current = &arrays.positions[range.clone()];
+    let Some(h) = history else {
+        return current.to_vec();
+    };
+    let predicted: Vec<Vec3> = current
+        .iter()
+        .zip(&h.positions[range.clone()])
+        .map(|(now, before)| 2.0 * now - before)
+        .collect();
+    let radii = &arrays.radii[range];
+    match pillars.deepest_contact("Constraint", &predicted, radii, periodic_box) {
+        Some(_) => current.to_vec(),
+        None => predicted,
+    }
+}
+
 /// `Constraint` (implicit): fix this step's targets, start the unknowns from
 /// extrapolation, build (or reuse) Broyden's initial inverse Jacobian, and move the
 /// load stages to the iterate at t^{n+1}.
@@ -542,12 +571,16 @@ pub fn start_implicit_solve(
         // A multiplier change of one unit moves a bead by about one link length.
         let scale = worm.link_length / (weight * dt * drag.translational(a));
         let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads, inner)];
+        let guess_positions = predicted_positions(
+            &arrays,
+            history,
+            &pillars,
+            periodic_box.0,
+            worm.beads.clone(),
+        );
         for (n, p) in worm.beads.clone().enumerate() {
-            let (guess_position, guess_rotation) = match history {
-                Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
-                None => (arrays.positions[p], Vec3::zeros()),
-            };
-            write(x, layout.position(n), guess_position / worm.link_length);
+            let guess_rotation = history.map_or(Vec3::zeros(), |h| h.rotations[p]);
+            write(x, layout.position(n), guess_positions[n] / worm.link_length);
             write(x, layout.rotation(n), guess_rotation);
         }
         for (j, link) in worm.links.clone().enumerate() {
@@ -564,10 +597,9 @@ pub fn start_implicit_solve(
     }
     targets.sphere_offset = offset;
     for (k, p) in arrays.spheres.clone().enumerate() {
-        let (guess_position, guess_rotation) = match history {
-            Some(h) => (2.0 * arrays.positions[p] - h.positions[p], h.rotations[p]),
-            None => (arrays.positions[p], Vec3::zeros()),
-        };
+        let guess_position =
+            predicted_positions(&arrays, history, &pillars, periodic_box.0, p..p + 1)[0];
+        let guess_rotation = history.map_or(Vec3::zeros(), |h| h.rotations[p]);
         let at = offset + (6 + inner) * k;
         let x = unknowns.as_mut_slice();
         write(x, at, guess_position / arrays.radii[p]);

@@ -82,14 +82,50 @@ pub fn initial_multipliers(
     }
 }
 
-/// Drive the `ConstraintIteration` schedule until the iterate is accepted.
+/// How many times in a row a Broyden step is halved because its iterate put a particle
+/// inside a pillar, before the contact fails the attempt (which is then retried in
+/// substeps, `Simulation::step`).
+pub const CONTACT_STEP_HALVINGS: usize = 4;
+
+impl ConstraintProgress {
+    /// Take back half of the last Broyden step, so that the next iterate lies halfway
+    /// between the last evaluated one and the rejected one; its secant pair is then the
+    /// halved step. False when there is no step to halve (the initial guess).
+    fn halve_last_step(&mut self) -> bool {
+        let Some((_, step)) = self.last.as_mut() else {
+            return false;
+        };
+        *step *= 0.5;
+        self.unknowns -= &*step;
+        true
+    }
+}
+
+/// Drive the `ConstraintIteration` schedule until the iterate is accepted. An iterate
+/// that puts a particle inside a pillar is not evaluated (the hydrodynamics stage stops
+/// before its solve): the Broyden step that led to it is halved, up to
+/// `CONTACT_STEP_HALVINGS` times in a row, before the contact fails the attempt.
 pub fn solve_constraints(world: &mut World) {
     let max_iterations = world.resource::<SolverConfig>().max_iterations;
+    let mut contact_halvings = 0;
     loop {
         world.run_schedule(ConstraintIteration);
         if world.resource::<Failure>().0.is_some() {
+            let contact = matches!(
+                world.resource::<Failure>().0,
+                Some(StepFailure::PillarContact { .. })
+            );
+            if contact
+                && contact_halvings < CONTACT_STEP_HALVINGS
+                && world.resource_mut::<ConstraintProgress>().halve_last_step()
+            {
+                world.resource_mut::<Failure>().0 = None;
+                contact_halvings += 1;
+                continue;
+            }
             return;
         }
+        contact_halvings = 0;
         let progress = world.resource::<ConstraintProgress>();
         if progress.converged {
             return;
@@ -166,4 +202,29 @@ pub fn broyden_iterate(progress: &mut ConstraintProgress, residual: DVector<f64>
     let s = broyden.step(&residual);
     *unknowns += &s;
     *last = Some((residual, s));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Halving puts the next iterate halfway back along the last step and keeps the
+    /// halved step as the secant pair's; the initial guess has no step to halve.
+    #[test]
+    fn halving_the_last_step_goes_halfway_back() {
+        let before = DVector::from_vec(vec![1.0, -2.0, 0.5]);
+        let step = DVector::from_vec(vec![0.4, 0.8, -1.2]);
+        let residual = DVector::from_vec(vec![3.0, 1.0, 2.0]);
+        let mut progress = ConstraintProgress {
+            unknowns: &before + &step,
+            last: Some((residual.clone(), step.clone())),
+            ..ConstraintProgress::default()
+        };
+        assert!(progress.halve_last_step());
+        assert_eq!(progress.unknowns, &before + &step * 0.5);
+        let (kept_residual, kept_step) = progress.last.clone().expect("pair");
+        assert_eq!((kept_residual, kept_step), (residual, step * 0.5));
+        let mut first = ConstraintProgress::default();
+        assert!(!first.halve_last_step());
+    }
 }

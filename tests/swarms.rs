@@ -3,7 +3,10 @@
 //! than the box, a layout without its lattice are errors naming the field, the value and
 //! file:line:col, and the random placer gives up instead of hanging), and the resolved
 //! members through the library: no two members overlap each other or a pillar, a seed
-//! reproduces its swarm, and list variations cycle over the members.
+//! reproduces its swarm, and list variations cycle over the members; a lattice swarm
+//! steps at the full dt where the prediction of a step would enter a pillar.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -305,6 +308,24 @@ fn check_states_the_pairwise_cost_and_suggests_fcm() {
             stdout.contains("use Fcm((method: Fast, accuracy: 1e-6))"),
             advised,
             "{stdout}"
+        );
+    }
+}
+
+/// The 10-worm lattice swarm's third step used to be retried in 2 substeps: the
+/// extrapolated start carried a bead approaching a pillar 0.05 a into it, where the
+/// hydrodynamics stage refuses the iterate. That worm now starts from its last position,
+/// and every step of the scene is taken at the full dt.
+#[test]
+fn a_swarm_whose_prediction_enters_a_pillar_steps_at_the_full_dt() {
+    let resolved = common::scene_file("scaling/lattice_10.ron", |_| {});
+    let mut simulation = wormsim::Simulation::new(&resolved).expect("scene");
+    for step in 1..=resolved.steps {
+        simulation.step().expect("step");
+        let substeps = simulation.diagnostics().substeps;
+        assert_eq!(
+            substeps, 1,
+            "step {step} was retried in {substeps} substeps"
         );
     }
 }

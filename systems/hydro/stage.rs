@@ -57,8 +57,9 @@ pub fn mobility_solve(
         forces,
         torques,
     };
-    // A particle inside a pillar has no meaningful mobility: the step was too long for
-    // the barrier to act (it is retried in substeps).
+    // A particle inside a pillar has no meaningful mobility: the iterate went too far
+    // for the barrier to act (the constraint solve halves the step that led to it, and
+    // if that does not help, the time step is retried in substeps).
     if hold.is_some()
         && let Some(contact) =
             pillars.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
