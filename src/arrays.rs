@@ -309,19 +309,55 @@ impl PillarView {
         radii: &[f64],
         periodic_box: Option<[f64; 3]>,
     ) -> Option<StepFailure> {
+        let largest = radii.iter().cloned().fold(0.0, f64::max);
+        self.contacts(largest, periodic_box)
+            .deepest(stage, positions, radii)
+    }
+
+    /// The pillars binned for the contact checks of particles of radius at most
+    /// `largest_radius`, to query body by body.
+    pub fn contacts(
+        &self,
+        largest_radius: f64,
+        periodic_box: Option<[f64; 3]>,
+    ) -> PillarContacts<'_> {
         // Only pillars within the widest contact distance can overlap: a cell list finds
-        // them in time linear in the particles, in the order of an all-pairs loop.
-        let widest = radii.iter().cloned().fold(0.0, f64::max)
-            + self.radii().iter().cloned().fold(0.0, f64::max);
-        let near = CellList::of(self.centres(), widest, periodic_box);
+        // them in time linear in the particles.
+        let widest = largest_radius + self.radii().iter().cloned().fold(0.0, f64::max);
+        PillarContacts {
+            pillars: self,
+            near: CellList::of(self.centres(), widest, periodic_box),
+            periodic_box,
+        }
+    }
+}
+
+/// The pillars in a cell list as wide as the widest particle-pillar contact distance
+/// (`PillarView::contacts`).
+pub struct PillarContacts<'a> {
+    pillars: &'a PillarView,
+    near: CellList,
+    periodic_box: Option<[f64; 3]>,
+}
+
+impl PillarContacts<'_> {
+    /// `PillarView::deepest_contact` for particles no larger than the list was made for:
+    /// the candidates of each particle in index order, as an all-pairs loop meets them.
+    pub fn deepest(
+        &self,
+        stage: &'static str,
+        positions: &[Vec3],
+        radii: &[f64],
+    ) -> Option<StepFailure> {
         let mut found = Vec::new();
         let mut deepest = None;
         let mut depth = 0.0;
         for (particle, (y, a)) in positions.iter().zip(radii).enumerate() {
-            near.sorted_candidates(*y, &mut found);
+            self.near.sorted_candidates(*y, &mut found);
             for &pillar in &found {
-                let (centre, radius) = (self.centres()[pillar], self.radii()[pillar]);
-                let distance = separation(*y, centre, periodic_box).norm();
+                let (centre, radius) =
+                    (self.pillars.centres()[pillar], self.pillars.radii()[pillar]);
+                let distance = separation(*y, centre, self.periodic_box).norm();
                 let contact = a + radius;
                 if contact - distance > depth {
                     depth = contact - distance;

@@ -28,7 +28,7 @@
 //! unknowns, evaluates the residuals and builds the Jacobian model.
 
 use crate::Vec3;
-use crate::arrays::{History, PillarView, SolverArrays, WormLayout};
+use crate::arrays::{History, PillarContacts, PillarView, SolverArrays, WormLayout};
 use crate::failure::StepFailure;
 use crate::resources::{
     Failure, Fluid, Hydrodynamics, InitialJacobianSpec, PeriodicBox, SimClock, SolverConfig,
@@ -465,8 +465,7 @@ impl WormModel<'_> {
 fn predicted_positions(
     arrays: &SolverArrays,
     history: Option<&History>,
-    pillars: &PillarView,
-    periodic_box: Option<[f64; 3]>,
+    contacts: &PillarContacts<'_>,
     range: Range<usize>,
 ) -> Vec<Vec3> {
     let current = &arrays.positions[range.clone()];
@@ -478,8 +477,7 @@ fn predicted_positions(
         .zip(&h.positions[range.clone()])
         .map(|(now, before)| 2.0 * now - before)
         .collect();
-    let radii = &arrays.radii[range];
-    match pillars.deepest_contact("Constraint", &predicted, radii, periodic_box) {
+    match contacts.deepest("Constraint", &predicted, &arrays.radii[range]) {
         Some(_) => current.to_vec(),
         None => predicted,
     }
@@ -562,6 +560,9 @@ pub fn start_implicit_solve(
             warm.unknowns[inner * p + c] / targets.inner_scales[p]
         })
     };
+    // The pillars binned once for every body's prediction.
+    let largest_radius = arrays.radii.iter().cloned().fold(0.0, f64::max);
+    let contacts = pillars.contacts(largest_radius, periodic_box.0);
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
     for worm in &arrays.worms {
@@ -571,13 +572,7 @@ pub fn start_implicit_solve(
         // A multiplier change of one unit moves a bead by about one link length.
         let scale = worm.link_length / (weight * dt * drag.translational(a));
         let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads, inner)];
-        let guess_positions = predicted_positions(
-            &arrays,
-            history,
-            &pillars,
-            periodic_box.0,
-            worm.beads.clone(),
-        );
+        let guess_positions = predicted_positions(&arrays, history, &contacts, worm.beads.clone());
         for (n, p) in worm.beads.clone().enumerate() {
             let guess_rotation = history.map_or(Vec3::zeros(), |h| h.rotations[p]);
             write(x, layout.position(n), guess_positions[n] / worm.link_length);
@@ -597,8 +592,7 @@ pub fn start_implicit_solve(
     }
     targets.sphere_offset = offset;
     for (k, p) in arrays.spheres.clone().enumerate() {
-        let guess_position =
-            predicted_positions(&arrays, history, &pillars, periodic_box.0, p..p + 1)[0];
+        let guess_position = predicted_positions(&arrays, history, &contacts, p..p + 1)[0];
         let guess_rotation = history.map_or(Vec3::zeros(), |h| h.rotations[p]);
         let at = offset + (6 + inner) * k;
         let x = unknowns.as_mut_slice();
