@@ -23,7 +23,7 @@ use thiserror::Error;
 pub const FILE_NAME: &str = "checkpoint.ron";
 
 /// The layout version of the checkpoint file; bumped when fields change incompatibly.
-pub const FORMAT: u32 = 2;
+pub const FORMAT: u32 = 3;
 
 /// What the checksum line starts with (a RON comment, so the file stays RON).
 const CHECKSUM_PREFIX: &str = "// checksum fnv1a64 ";

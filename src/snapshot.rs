@@ -12,6 +12,7 @@ use crate::hydrodynamics::PillarHold;
 use crate::mobility::{Motion, WarmState};
 use crate::resources::Hydrodynamics;
 use crate::resources::SimClock;
+use crate::systems::broyden::covered;
 use crate::systems::implicit::JacobianCache;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -43,9 +44,15 @@ pub struct JacobianState {
     pub age: usize,
     /// Residual evaluations of the last accepted step.
     pub last_evaluations: usize,
-    /// Each block: first index, size, entries in column-major order.
-    pub blocks: Vec<(usize, usize, Vec<f64>)>,
+    /// The contact clusters it models (worm indices).
+    pub clusters: Vec<Vec<usize>>,
+    /// Each block of the inverse.
+    pub blocks: Vec<StoredBlock>,
 }
+
+/// One block of a stored inverse Jacobian: the index ranges it covers (first index,
+/// length), in order, and its entries in column-major order.
+pub type StoredBlock = (Vec<(usize, usize)>, Vec<f64>);
 
 /// A simulation's state at the end of an accepted step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -148,9 +155,13 @@ impl Simulation {
                     built_for: cache.built_for,
                     age: cache.age,
                     last_evaluations: cache.last_evaluations,
+                    clusters: cache.clusters.clone(),
                     blocks: inverses
                         .iter()
-                        .map(|(range, m)| (range.start, range.len(), m.as_slice().to_vec()))
+                        .map(|(ranges, m)| {
+                            let ranges = ranges.iter().map(|r| (r.start, r.len())).collect();
+                            (ranges, m.as_slice().to_vec())
+                        })
                         .collect(),
                 })
             },
@@ -221,7 +232,12 @@ impl Simulation {
             None => JacobianCache::default(),
             Some(state) => {
                 let mut blocks = Vec::with_capacity(state.blocks.len());
-                for (start, size, entries) in &state.blocks {
+                for (ranges, entries) in &state.blocks {
+                    let ranges: Vec<_> = ranges
+                        .iter()
+                        .map(|&(start, len)| start..start + len)
+                        .collect();
+                    let size = covered(&ranges);
                     if entries.len() != size * size {
                         return Err(SnapshotMismatch {
                             what: "Jacobian block entries",
@@ -229,14 +245,12 @@ impl Simulation {
                             found: entries.len(),
                         });
                     }
-                    blocks.push((
-                        *start..start + size,
-                        DMatrix::from_column_slice(*size, *size, entries),
-                    ));
+                    blocks.push((ranges, DMatrix::from_column_slice(size, size, entries)));
                 }
                 JacobianCache {
                     inverses: Some(Arc::new(blocks)),
                     built_for: state.built_for,
+                    clusters: state.clusters.clone(),
                     age: state.age,
                     last_evaluations: state.last_evaluations,
                 }

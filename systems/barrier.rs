@@ -20,6 +20,7 @@ use crate::components::{BarrierStrength, BeadOf, ParticleIndex, Radius, Sphere};
 use crate::geometry::CellList;
 use crate::geometry::separation;
 use bevy_ecs::prelude::*;
+use std::collections::HashMap;
 use std::ops::Range;
 
 /// The barrier force on particle n from particle m, for separation `r_nm = Y_n - Y_m`,
@@ -164,24 +165,69 @@ impl BarrierBodies {
         self.pillar_reactions = reactions;
     }
 
-    /// Add to `forces` the F^B that the particles `particles` (a worm's beads, at
-    /// `positions` with `radii`, in order) exert on each other and receive from the
-    /// pillars: the barrier as one worm's Jacobian model sees it.
-    pub fn add_forces_within(
+    /// Add to `forces` the F^B that the particles `particles` (the beads of a worm, or
+    /// of worms in contact: index ranges taken in order, at `positions` with `radii` in
+    /// that order) exert on each other and receive from the pillars: the barrier as a
+    /// Jacobian model of those worms sees it.
+    pub fn add_forces_among(
         &self,
-        particles: Range<usize>,
+        particles: &[Range<usize>],
         positions: &[Vec3],
         radii: &[f64],
         forces: &mut [Vec3],
     ) {
-        self.accumulate(
-            &self.kinds[particles],
+        let kinds: Vec<Kind> = particles
+            .iter()
+            .flat_map(|range| self.kinds[range.clone()].iter().copied())
+            .collect();
+        self.accumulate(&kinds, positions, radii, forces, &Partners::All, None);
+    }
+
+    /// The pairs of worms (w < v) with beads within `reach` times the barrier's R_ref of
+    /// each other at `positions` (the moving bodies in particle order, with `radii`):
+    /// each pair once, with its closest beads' separation over their R_ref, closest
+    /// first (ties in worm order).
+    pub fn worms_in_reach(&self, positions: &[Vec3], radii: &[f64], reach: f64) -> Vec<WormPair> {
+        let cells = CellList::of(
             positions,
-            radii,
-            forces,
-            &Partners::All,
-            None,
+            reach * pair_reach(self.range, largest(radii), radii),
+            self.periodic_box,
         );
+        let mut closest: HashMap<(usize, usize), f64> = HashMap::new();
+        let mut near = Vec::new();
+        for (n, &kind) in self.kinds.iter().enumerate().take(positions.len()) {
+            let Kind::Bead(w, _, _) = kind else { continue };
+            cells.sorted_candidates(positions[n], &mut near);
+            for &m in near.iter().filter(|&&m| m > n) {
+                let Kind::Bead(v, _, _) = self.kinds[m] else {
+                    continue;
+                };
+                if v == w {
+                    continue;
+                }
+                let r_ref = self.range * (radii[n] + radii[m]);
+                let ratio =
+                    separation(positions[n], positions[m], self.periodic_box).norm() / r_ref;
+                if ratio < reach {
+                    let key = (w.min(v), w.max(v));
+                    let entry = closest.entry(key).or_insert(ratio);
+                    *entry = entry.min(ratio);
+                }
+            }
+        }
+        let mut pairs: Vec<WormPair> = closest
+            .into_iter()
+            .map(|((w, v), separation_over_reach)| WormPair {
+                worms: (w, v),
+                separation_over_reach,
+            })
+            .collect();
+        pairs.sort_by(|a, b| {
+            a.separation_over_reach
+                .total_cmp(&b.separation_over_reach)
+                .then(a.worms.cmp(&b.worms))
+        });
+        pairs
     }
 
     /// The barrier among the moving bodies `moving` (at `positions`; each one's partners
@@ -245,6 +291,15 @@ impl BarrierBodies {
             *force_on_n += total;
         }
     }
+}
+
+/// Two worms whose beads come near each other (`BarrierBodies::worms_in_reach`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WormPair {
+    /// The worms' indices, the smaller first.
+    pub worms: (usize, usize),
+    /// Their closest beads' separation over the barrier's R_ref for those beads.
+    pub separation_over_reach: f64,
 }
 
 /// Where a moving body's partners among the moving bodies are looked for.

@@ -1,8 +1,9 @@
 //! Broyden's method for the multipliers (MODEL.md section 4; the seed's eq. 15 solved
 //! quasi-Newton): "good" Broyden on the inverse Jacobian, H_{k+1} = H_k +
 //! (s - H_k y)(s^T H_k)/(s^T H_k y), with H_0 = J_0^{-1} from a block-diagonal initial
-//! Jacobian (one dense inverse per worm) and the rank-one updates stored as vector
-//! pairs, so applying H costs O(k n) beyond the blocks and is never formed densely.
+//! Jacobian (one dense inverse per block: a worm, or worms in contact, whose unknowns
+//! may lie in several index ranges) and the rank-one updates stored as vector pairs, so
+//! applying H costs O(k n) beyond the blocks and is never formed densely.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -17,13 +18,25 @@ enum InitialInverse {
     Scaled(f64),
 }
 
-/// Block-diagonal H_0: each block's index range and its inverse Jacobian.
-pub type InverseBlocks = Arc<Vec<(Range<usize>, DMatrix<f64>)>>;
+/// One block of a block-diagonal J_0 or H_0: the unknowns it couples (index ranges,
+/// taken in order) and its matrix over them.
+pub type Block = (Vec<Range<usize>>, DMatrix<f64>);
+
+/// Block-diagonal H_0: each block's index ranges and its inverse Jacobian.
+pub type InverseBlocks = Arc<Vec<Block>>;
+
+/// A block over one contiguous index range.
+pub fn contiguous_block(range: Range<usize>, matrix: DMatrix<f64>) -> Block {
+    (std::iter::once(range).collect(), matrix)
+}
+
+/// The number of unknowns that `ranges` cover.
+pub fn covered(ranges: &[Range<usize>]) -> usize {
+    ranges.iter().map(|r| r.len()).sum()
+}
 
 /// Invert each block of a block-diagonal J_0 (the blocks side by side).
-pub fn invert_blocks(
-    blocks: Vec<(Range<usize>, DMatrix<f64>)>,
-) -> Result<InverseBlocks, SingularJacobian> {
+pub fn invert_blocks(blocks: Vec<Block>) -> Result<InverseBlocks, SingularJacobian> {
     blocks
         .into_par_iter()
         .enumerate()
@@ -54,10 +67,8 @@ pub struct SingularJacobian {
 }
 
 impl Broyden {
-    /// Start from a block-diagonal J_0 given as (index range, block).
-    pub fn from_blocks(
-        blocks: Vec<(Range<usize>, DMatrix<f64>)>,
-    ) -> Result<Self, SingularJacobian> {
+    /// Start from a block-diagonal J_0 given as (index ranges, block).
+    pub fn from_blocks(blocks: Vec<Block>) -> Result<Self, SingularJacobian> {
         Ok(Self::from_inverses(invert_blocks(blocks)?))
     }
 
@@ -82,13 +93,27 @@ impl Broyden {
             InitialInverse::Scaled(inverse) => v * *inverse,
             InitialInverse::Blocks(inverses) => {
                 let mut out = v.clone();
-                for (range, inverse) in inverses.iter() {
-                    let block = v.rows(range.start, range.len());
-                    let mut target = out.rows_mut(range.start, range.len());
+                for (ranges, inverse) in inverses.iter() {
+                    let block = DVector::from_iterator(
+                        covered(ranges),
+                        ranges
+                            .iter()
+                            .flat_map(|r| v.as_slice()[r.clone()].iter().copied()),
+                    );
+                    let mut target = DVector::zeros(block.len());
                     if transpose {
                         target.gemv_tr(1.0, inverse, &block, 0.0);
                     } else {
                         target.gemv(1.0, inverse, &block, 0.0);
+                    }
+                    let mut values = target.iter();
+                    for range in ranges {
+                        for (o, t) in out.as_mut_slice()[range.clone()]
+                            .iter_mut()
+                            .zip(&mut values)
+                        {
+                            *o = *t;
+                        }
                     }
                 }
                 out
@@ -156,5 +181,31 @@ mod tests {
             g = g_new;
         }
         assert!(g.norm() < 1e-12, "residual {}", g.norm());
+    }
+
+    /// A block over two index ranges (unknowns 0-1 and 3) acts as the inverse of the
+    /// assembled block-diagonal J_0, with the unknown between them in a block of its own.
+    #[test]
+    fn a_block_over_several_ranges_is_the_assembled_inverse() {
+        let coupled = DMatrix::from_row_slice(3, 3, &[4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0]);
+        let alone = DMatrix::from_element(1, 1, 5.0);
+        let broyden = Broyden::from_blocks(vec![
+            (vec![0..2, 3..4], coupled.clone()),
+            contiguous_block(2..3, alone),
+        ])
+        .expect("invertible");
+        let mut assembled = DMatrix::zeros(4, 4);
+        let order = [0, 1, 3];
+        for (i, &p) in order.iter().enumerate() {
+            for (j, &q) in order.iter().enumerate() {
+                assembled[(p, q)] = coupled[(i, j)];
+            }
+        }
+        assembled[(2, 2)] = 5.0;
+        let v = DVector::from_column_slice(&[1.0, -2.0, 0.5, 3.0]);
+        let expected = assembled.clone().try_inverse().expect("invertible") * &v;
+        assert!((broyden.apply(&v) - &expected).amax() < 1e-14);
+        let expected_transpose = assembled.try_inverse().expect("invertible").transpose() * &v;
+        assert!((broyden.apply_transpose(&v) - expected_transpose).amax() < 1e-14);
     }
 }

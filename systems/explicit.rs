@@ -9,7 +9,7 @@ use crate::failure::StepFailure;
 use crate::resources::{
     Failure, Fluid, InitialJacobianSpec, SimClock, SolverConfig, StepDiagnostics,
 };
-use crate::systems::broyden::Broyden;
+use crate::systems::broyden::{Broyden, contiguous_block};
 use crate::systems::constraint::{link_residuals, local_drag_jacobian};
 use crate::systems::hydro::local::LocalDrag;
 use crate::systems::integrate::{StepInput, advance, velocity_weights};
@@ -53,7 +53,7 @@ pub fn start_explicit_solve(
                         drag.rotational(a),
                         dt_weight,
                     );
-                    (3 * w.links.start..3 * w.links.end, matrix)
+                    contiguous_block(3 * w.links.start..3 * w.links.end, matrix)
                 })
                 .collect();
             Broyden::from_blocks(blocks)

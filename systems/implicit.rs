@@ -9,8 +9,9 @@
 //! (Y, theta, lambda) of all worms are solved together by Broyden's method, starting
 //! from extrapolation and from a Jacobian of the same equations with each worm's own
 //! RPY (or self-drag) mobility at Y^n, the RPY one reduced by the held pillars near the
-//! worm (`held_model`), built by finite differences and inverted per
-//! worm (the worms' blocks built and inverted in parallel). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
+//! worm (`held_model`), built by finite differences and inverted per worm, or per
+//! cluster of worms near each other (`clusters`: their barrier and their mutual
+//! mobility in one model; the blocks built and inverted in parallel). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
 //! every iterate, inside the constraint iteration, at the iterate's configuration and
 //! t^{n+1}, so a stiff user force is as implicit as the barrier. The Jacobian model
 //! holds the engine's own loads (bending, drive, constraints, barrier), not user loads.
@@ -30,12 +31,16 @@
 use crate::Vec3;
 use crate::arrays::{History, PillarContacts, PillarView, SolverArrays, WormLayout};
 use crate::failure::StepFailure;
+use crate::geometry::separation;
 use crate::resources::{
     Failure, Fluid, Hydrodynamics, InitialJacobianSpec, PeriodicBox, SimClock, SolverConfig,
     StepDiagnostics,
 };
 use crate::systems::barrier::BarrierBodies;
-use crate::systems::broyden::{Broyden, InverseBlocks, invert_blocks};
+use crate::systems::broyden::{
+    Block, Broyden, InverseBlocks, contiguous_block, covered, invert_blocks,
+};
+use crate::systems::clusters::{CLUSTER_REACH, MAX_CLUSTER_WORMS, contact_clusters};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
 use crate::systems::elastic::add_bending_torques;
@@ -100,6 +105,8 @@ pub struct JacobianCache {
     pub inverses: Option<InverseBlocks>,
     /// The (weight c, dt) it was built for.
     pub built_for: (f64, f64),
+    /// The contact clusters it models (`clusters::contact_clusters`).
+    pub clusters: Vec<Vec<usize>>,
     /// Steps it has been used for.
     pub age: usize,
     /// Residual evaluations the last accepted step needed.
@@ -118,22 +125,32 @@ const REUSE_EVALUATIONS_WITH_INNER: usize = 5;
 
 impl JacobianCache {
     /// Whether the cached inverse may serve a step with weight c and `dt` and this many
-    /// unknowns, `inner` of them per particle.
+    /// unknowns, `inner` of them per particle, whose worms' contact clusters are
+    /// `clusters`.
     fn serves(
         &self,
         weight: f64,
         dt: f64,
         reuse_steps: usize,
         unknowns: usize,
+        clusters: &[Vec<usize>],
         inner: usize,
     ) -> bool {
-        let size = |inverses: &InverseBlocks| inverses.iter().map(|(r, _)| r.len()).sum::<usize>();
+        // The blocks cover exactly the unknowns (a restored cache may be of another scene).
+        let fits = |inverses: &InverseBlocks| {
+            inverses.iter().map(|(r, _)| covered(r)).sum::<usize>() == unknowns
+                && inverses
+                    .iter()
+                    .flat_map(|(r, _)| r)
+                    .all(|r| r.end <= unknowns)
+        };
         let limit = match inner {
             0 => REUSE_EVALUATIONS,
             _ => REUSE_EVALUATIONS_WITH_INNER,
         };
-        self.inverses.as_ref().is_some_and(|i| size(i) == unknowns)
+        self.inverses.as_ref().is_some_and(fits)
             && self.built_for == (weight, dt)
+            && self.clusters == clusters
             && self.age < reuse_steps
             && self.last_evaluations <= limit
     }
@@ -299,16 +316,18 @@ fn residual_block(
     }
 }
 
-/// The 6N x 6N mobility of one worm's beads at `positions` used by the Jacobian model:
-/// generalized vectors ordered [F_0..F_{N-1}, T_0..T_{N-1}]; with `stresslets` (the step
-/// carries them and the model is `RigidFcm`) G_AA of the grand mobility with the rigid
-/// held pillars near the worm eliminated, returned with the blocks that couple the
-/// stresslets.
+/// The 6N x 6N mobility of the beads at `positions` (one worm's, or a contact
+/// cluster's, all of `radius`) used by the Jacobian model: generalized vectors ordered
+/// [F_0..F_{N-1}, T_0..T_{N-1}]; with `stresslets` (the step carries them and the model
+/// is `RigidFcm`) G_AA of the grand mobility with the rigid held pillars near the beads
+/// eliminated, returned with the blocks that couple the stresslets. The held pillars
+/// are those within the model's reach, a multiple of `length` (a worm's), of a bead.
 fn worm_mobility(
     kind: InitialJacobianSpec,
     viscosity: f64,
     positions: &[Vec3],
     radius: f64,
+    length: f64,
     held: &HeldPillars,
     stresslets: bool,
 ) -> (DMatrix<f64>, Option<StressletCoupling>) {
@@ -325,10 +344,6 @@ fn worm_mobility(
         return (m, None);
     }
     let rigid_kind = kind == InitialJacobianSpec::RigidFcm;
-    let length = positions
-        .windows(2)
-        .map(|w| (w[1] - w[0]).norm())
-        .sum::<f64>();
     if rigid_kind && stresslets {
         // With the stresslets kept, the pillars near the worm are held rigid in the
         // grand mobility itself (their stresslets strain the beads' too).
@@ -370,34 +385,70 @@ fn worm_mobility(
     (m, None)
 }
 
-/// Everything the Jacobian model of one worm needs.
+/// One worm's part of a Jacobian model: its unknowns' layout and the fixed parts of
+/// its equations.
 struct WormModel<'a> {
     worm: &'a WormLayout,
     tangents_now: &'a [Vec3],
     target_positions: &'a [Vec3],
     target_rotations: &'a [Vec3],
-    mobility: DMatrix<f64>,
-    /// The grand blocks coupling the stresslets, when the model keeps them; else an
-    /// inner unknown's model is its isolated self response.
-    coupling: Option<StressletCoupling>,
     radii: &'a [f64],
-    barrier: &'a BarrierBodies,
     step: &'a ImplicitStep,
     scales: Scales<'a>,
 }
 
 impl WormModel<'_> {
-    /// The scaled residual with the model mobility in place of the backend.
+    /// The length of the worm's block of unknowns.
+    fn len(&self) -> usize {
+        block_len(self.worm.beads.len(), self.scales.inner)
+    }
+}
+
+/// The Jacobian model of a contact cluster (`clusters`; a cluster of one worm is that
+/// worm's model): its worms' equations side by side, their unknowns in cluster order,
+/// with the barrier among all of their beads (and with the pillars) and one model
+/// mobility over all of their beads, so that both the barrier and the hydrodynamics
+/// between worms in contact are in the model.
+struct ClusterModel<'a> {
+    members: Vec<WormModel<'a>>,
+    /// The model mobility over the cluster's beads (in cluster order).
+    mobility: DMatrix<f64>,
+    /// The grand blocks coupling the stresslets, when the model keeps them; else an
+    /// inner unknown's model is its isolated self response.
+    coupling: Option<StressletCoupling>,
+    barrier: &'a BarrierBodies,
+}
+
+impl ClusterModel<'_> {
+    /// The scaled residual at the cluster's unknowns `x` (its worms' blocks in order),
+    /// with the model mobility in place of the backend.
     fn residual(&self, x: &[f64]) -> DVector<f64> {
-        let beads = self.worm.beads.len();
-        let iterate = unpack(x, self.worm, self.tangents_now, self.scales);
-        let (mut forces, torques) = worm_loads(self.worm, &iterate, self.step.time);
-        self.barrier.add_forces_within(
-            self.worm.beads.clone(),
-            &iterate.positions,
-            self.radii,
-            &mut forces,
-        );
+        let mut at = 0;
+        let mut iterates = Vec::with_capacity(self.members.len());
+        let (mut forces, mut torques) = (Vec::new(), Vec::new());
+        for member in &self.members {
+            let block = &x[at..at + member.len()];
+            at += member.len();
+            let iterate = unpack(block, member.worm, member.tangents_now, member.scales);
+            let (f, t) = worm_loads(member.worm, &iterate, member.step.time);
+            forces.extend(f);
+            torques.extend(t);
+            iterates.push(iterate);
+        }
+        let particles: Vec<Range<usize>> =
+            self.members.iter().map(|m| m.worm.beads.clone()).collect();
+        let positions: Vec<Vec3> = iterates
+            .iter()
+            .flat_map(|i| i.positions.iter().copied())
+            .collect();
+        let radii: Vec<f64> = self
+            .members
+            .iter()
+            .flat_map(|m| m.radii.iter().copied())
+            .collect();
+        self.barrier
+            .add_forces_among(&particles, &positions, &radii, &mut forces);
+        let beads = forces.len();
         let loads = DVector::from_iterator(
             6 * beads,
             forces
@@ -405,8 +456,12 @@ impl WormModel<'_> {
                 .chain(&torques)
                 .flat_map(|v| v.iter().copied()),
         );
-        let step_weight = self.step.weight * self.step.dt;
-        let inner = DVector::from_column_slice(&iterate.inner);
+        let step = self.members[0].step;
+        let step_weight = step.weight * step.dt;
+        let inner = DVector::from_iterator(
+            step.inner * beads,
+            iterates.iter().flat_map(|i| i.inner.iter().copied()),
+        );
         let mut motion = &self.mobility * &loads;
         let strains = match &self.coupling {
             Some(coupling) => {
@@ -415,28 +470,40 @@ impl WormModel<'_> {
                 -(&coupling.strains_from_loads * &loads
                     + &coupling.strains_from_stresslets * &inner)
             }
-            None => DVector::from_iterator(
-                inner.len(),
-                inner.iter().enumerate().map(|(k, s)| {
-                    let resistance = self.scales.inner_scales[k / self.scales.inner] * step_weight;
-                    s / resistance
-                }),
-            ),
+            None => {
+                let scales = self.members.iter().flat_map(|m| m.scales.inner_scales);
+                let per_bead = scales.flat_map(|scale| std::iter::repeat_n(scale, step.inner));
+                DVector::from_iterator(
+                    inner.len(),
+                    inner
+                        .iter()
+                        .zip(per_bead)
+                        .map(|(s, scale)| s / (scale * step_weight)),
+                )
+            }
         };
-        let velocities: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, p)).collect();
-        let angular: Vec<Vec3> = (0..beads).map(|p| vector_at(&motion, beads + p)).collect();
-        let mut out = DVector::zeros(block_len(beads, self.scales.inner));
-        residual_block(
-            self.worm,
-            &iterate,
-            &velocities,
-            &angular,
-            strains.as_slice(),
-            self.target_positions,
-            self.target_rotations,
-            step_weight,
-            out.as_mut_slice(),
-        );
+        let mut out = DVector::zeros(x.len());
+        let (mut bead, mut at) = (0, 0);
+        for (member, iterate) in self.members.iter().zip(&iterates) {
+            let n = member.worm.beads.len();
+            let velocities: Vec<Vec3> = (bead..bead + n).map(|p| vector_at(&motion, p)).collect();
+            let angular: Vec<Vec3> = (bead..bead + n)
+                .map(|p| vector_at(&motion, beads + p))
+                .collect();
+            residual_block(
+                member.worm,
+                iterate,
+                &velocities,
+                &angular,
+                &strains.as_slice()[step.inner * bead..step.inner * (bead + n)],
+                member.target_positions,
+                member.target_rotations,
+                step_weight,
+                &mut out.as_mut_slice()[at..at + member.len()],
+            );
+            bead += n;
+            at += member.len();
+        }
         out
     }
 
@@ -455,6 +522,30 @@ impl WormModel<'_> {
         }
         jacobian
     }
+}
+
+/// The beads of the worms `cluster` at Y^n, in cluster order, each worm after the first
+/// moved by the box vector that brings its first bead nearest the first worm's (so that
+/// a free-space model mobility sees worms in contact across the box's edge side by
+/// side), and the longest of their lengths.
+fn cluster_positions(
+    arrays: &SolverArrays,
+    cluster: &[usize],
+    periodic_box: Option<[f64; 3]>,
+) -> (Vec<Vec3>, f64) {
+    let first = arrays.positions[arrays.worms[cluster[0]].beads.start];
+    let mut positions = Vec::new();
+    let mut length = 0.0f64;
+    for &w in cluster {
+        let beads = &arrays.positions[arrays.worms[w].beads.clone()];
+        let shift = match w == cluster[0] {
+            true => Vec3::zeros(),
+            false => first + separation(beads[0], first, periodic_box) - beads[0],
+        };
+        positions.extend(beads.iter().map(|y| y + shift));
+        length = length.max(beads.windows(2).map(|w| (w[1] - w[0]).norm()).sum::<f64>());
+    }
+    (positions, length)
 }
 
 /// The predicted positions of the particles `range` (one body: a worm's beads or a
@@ -565,6 +656,8 @@ pub fn start_implicit_solve(
     let contacts = pillars.contacts(largest_radius, periodic_box.0);
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
+    // Every particle where the iteration starts, for the contact clusters.
+    let mut starts = arrays.positions.clone();
     for worm in &arrays.worms {
         let beads = worm.beads.len();
         let layout = BlockLayout { beads, inner };
@@ -573,6 +666,7 @@ pub fn start_implicit_solve(
         let scale = worm.link_length / (weight * dt * drag.translational(a));
         let x = &mut unknowns.as_mut_slice()[offset..offset + block_len(beads, inner)];
         let guess_positions = predicted_positions(&arrays, history, &contacts, worm.beads.clone());
+        starts[worm.beads.clone()].copy_from_slice(&guess_positions);
         for (n, p) in worm.beads.clone().enumerate() {
             let guess_rotation = history.map_or(Vec3::zeros(), |h| h.rotations[p]);
             write(x, layout.position(n), guess_positions[n] / worm.link_length);
@@ -602,47 +696,73 @@ pub fn start_implicit_solve(
             x[at + 6 + c] = inner_guess(p, c);
         }
     }
-    if !cache.serves(weight, dt, config.jacobian_reuse_steps, total, inner) {
+    // A cluster's model mobility is of beads of one radius.
+    let bead_radius = |w: usize| arrays.radii[arrays.worms[w].beads.start];
+    let mut pairs = barrier.worms_in_reach(&starts, &arrays.radii, CLUSTER_REACH);
+    pairs.retain(|pair| bead_radius(pair.worms.0) == bead_radius(pair.worms.1));
+    let clusters = contact_clusters(arrays.worms.len(), &pairs, MAX_CLUSTER_WORMS);
+    if !cache.serves(
+        weight,
+        dt,
+        config.jacobian_reuse_steps,
+        total,
+        &clusters,
+        inner,
+    ) {
         let held = HeldPillars {
             pillars: &pillars,
             periodic_box: periodic_box.0,
             every_image: backend.0.every_periodic_image(),
         };
         let sphere_unknowns = (6 + inner) * arrays.spheres.len();
-        // Each worm's model is its own: built side by side.
-        let mut blocks: Vec<_> = arrays
-            .worms
+        let member = |w: usize| {
+            let worm = &arrays.worms[w];
+            let range = worm.beads.clone();
+            WormModel {
+                worm,
+                tangents_now: &arrays.tangents[range.clone()],
+                target_positions: &targets.target_positions[range.clone()],
+                target_rotations: &targets.target_rotations[range.clone()],
+                radii: &arrays.radii[range.clone()],
+                step: &targets,
+                scales: targets.scales(w, range),
+            }
+        };
+        // Each cluster's model is its own: built side by side.
+        let mut blocks: Vec<Block> = clusters
             .par_iter()
-            .enumerate()
-            .map(|(w, worm)| {
-                let range = worm.beads.clone();
+            .map(|cluster| {
+                let members: Vec<WormModel> = cluster.iter().map(|&w| member(w)).collect();
+                let ranges: Vec<Range<usize>> = cluster
+                    .iter()
+                    .zip(&members)
+                    .map(|(&w, m)| targets.offsets[w]..targets.offsets[w] + m.len())
+                    .collect();
+                let x: Vec<f64> = ranges
+                    .iter()
+                    .flat_map(|r| unknowns.as_slice()[r.clone()].iter().copied())
+                    .collect();
+                let (positions, length) = cluster_positions(&arrays, cluster, periodic_box.0);
                 let (mobility, coupling) = worm_mobility(
                     config.initial_jacobian,
                     fluid.viscosity,
-                    &arrays.positions[range.clone()],
-                    arrays.radii[range.start],
+                    &positions,
+                    bead_radius(cluster[0]),
+                    length,
                     &held,
                     inner == STRESSLET_COORDINATES,
                 );
-                let model = WormModel {
-                    worm,
-                    tangents_now: &arrays.tangents[range.clone()],
-                    target_positions: &targets.target_positions[range.clone()],
-                    target_rotations: &targets.target_rotations[range.clone()],
+                let model = ClusterModel {
+                    members,
                     mobility,
                     coupling,
-                    radii: &arrays.radii[range.clone()],
                     barrier: &barrier,
-                    step: &targets,
-                    scales: targets.scales(w, range.clone()),
                 };
-                let start = targets.offsets[w];
-                let x = &unknowns.as_slice()[start..start + block_len(worm.beads.len(), inner)];
-                (start..start + x.len(), model.jacobian(x))
+                (ranges, model.jacobian(&x))
             })
             .collect();
         if sphere_unknowns > 0 {
-            blocks.push((
+            blocks.push(contiguous_block(
                 offset..offset + sphere_unknowns,
                 DMatrix::identity(sphere_unknowns, sphere_unknowns),
             ));
@@ -652,12 +772,15 @@ pub fn start_implicit_solve(
                 *cache = JacobianCache {
                     inverses: Some(inverses),
                     built_for: (weight, dt),
+                    clusters,
                     age: 0,
                     last_evaluations: 0,
                 };
             }
             Err(e) => {
-                failure.0 = Some(StepFailure::Jacobian { worm: e.block });
+                // A cluster's failure is reported as its first worm's.
+                let worm = clusters.get(e.block).map_or(e.block, |cluster| cluster[0]);
+                failure.0 = Some(StepFailure::Jacobian { worm });
                 return;
             }
         }

@@ -3,12 +3,13 @@
 //! loads, elastic moments and drive, steric barrier, the inextensibility constraints
 //! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`, and
 //! the held pillars' and rigid beads' parts of the implicit Jacobian model in
-//! `held_model` and `rigid_model`, and the inner-solve accuracy of its early iterates
-//! in `inexact`),
+//! `held_model` and `rigid_model`, the worms it models together in `clusters`, and the
+//! inner-solve accuracy of its early iterates in `inexact`),
 //! the hydrodynamics backends, the time integrator and `commit`.
 
 pub mod barrier;
 pub mod broyden;
+pub mod clusters;
 pub mod commit;
 pub mod constraint;
 pub mod drive;

@@ -329,3 +329,31 @@ fn a_swarm_whose_prediction_enters_a_pillar_steps_at_the_full_dt() {
         );
     }
 }
+
+/// Two worms side by side within the barrier's range: their Jacobian model is one
+/// (`clusters`), with the barrier and the hydrodynamics between them, so a step takes
+/// about as many Broyden iterations as a lone worm's. Modelled apart, as before, the
+/// same 15 steps took 13.67 iterations per step; together 5.67.
+#[test]
+fn worms_in_contact_share_a_jacobian_model() {
+    let worm = |y: f64| {
+        format!(
+            "(beads: 15, bending: WormNumber(11.3),\n gait: Wave((amplitude_times_length: 8.25, wavelengths_per_body: 0.75)),\n placement: (head: (0.0, {y}, 0.0), heading_degrees: 0.0))"
+        )
+    };
+    let text = format!(
+        "Scene(\n    worms: [{}, {}],\n    planar_motion: true,\n    hydrodynamics: Rpy,\n    time: (step: StepsPerPeriod(300), duration: Periods(0.05)),\n)\n",
+        worm(0.0),
+        worm(2.1)
+    );
+    let resolved = resolve(&text);
+    let mut simulation = wormsim::Simulation::new(&resolved).expect("scene");
+    let mut iterations = 0;
+    for _ in 0..resolved.steps {
+        simulation.step().expect("step");
+        iterations += simulation.diagnostics().iterations;
+    }
+    let per_step = iterations as f64 / resolved.steps as f64;
+    assert_eq!(resolved.steps, 15);
+    assert!(per_step <= 8.0, "{per_step} Broyden iterations per step");
+}
