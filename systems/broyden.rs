@@ -35,16 +35,21 @@ pub fn covered(ranges: &[Range<usize>]) -> usize {
     ranges.iter().map(|r| r.len()).sum()
 }
 
+/// The inverse of one block of J_0, if it has one with finite entries.
+pub fn invert_block(matrix: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    matrix
+        .lu()
+        .try_inverse()
+        .filter(|inverse| inverse.iter().all(|x| x.is_finite()))
+}
+
 /// Invert each block of a block-diagonal J_0 (the blocks side by side).
 pub fn invert_blocks(blocks: Vec<Block>) -> Result<InverseBlocks, SingularJacobian> {
     blocks
         .into_par_iter()
         .enumerate()
         .map(|(block, (range, matrix))| {
-            matrix
-                .lu()
-                .try_inverse()
-                .filter(|inverse| inverse.iter().all(|x| x.is_finite()))
+            invert_block(matrix)
                 .map(|inverse| (range, inverse))
                 .ok_or(SingularJacobian { block })
         })

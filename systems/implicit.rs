@@ -38,7 +38,7 @@ use crate::resources::{
 };
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::broyden::{
-    Block, Broyden, InverseBlocks, contiguous_block, covered, invert_blocks,
+    Block, Broyden, InverseBlocks, contiguous_block, covered, invert_block,
 };
 use crate::systems::clusters::{CLUSTER_REACH, MAX_CLUSTER_WORMS, contact_clusters};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
@@ -60,6 +60,7 @@ use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use std::ops::Range;
+use std::sync::Arc;
 
 /// The fixed parts of this step's equations.
 #[derive(Resource, Debug, Default, Clone)]
@@ -709,6 +710,10 @@ pub fn start_implicit_solve(
         &clusters,
         inner,
     ) {
+        // The last step's solve and the stale model go before the new model is built
+        // (at 1000 worms each holds hundreds of MiB).
+        *progress = ConstraintProgress::default();
+        cache.inverses = None;
         let held = HeldPillars {
             pillars: &pillars,
             periodic_box: periodic_box.0,
@@ -728,10 +733,12 @@ pub fn start_implicit_solve(
                 scales: targets.scales(w, range),
             }
         };
-        // Each cluster's model is its own: built side by side.
-        let mut blocks: Vec<Block> = clusters
+        // Each cluster's model is its own: built and inverted side by side, so that only
+        // the inverses are kept.
+        let inverses: Result<Vec<Block>, usize> = clusters
             .par_iter()
-            .map(|cluster| {
+            .enumerate()
+            .map(|(k, cluster)| {
                 let members: Vec<WormModel> = cluster.iter().map(|&w| member(w)).collect();
                 let ranges: Vec<Range<usize>> = cluster
                     .iter()
@@ -758,29 +765,32 @@ pub fn start_implicit_solve(
                     coupling,
                     barrier: &barrier,
                 };
-                (ranges, model.jacobian(&x))
+                let inverse = invert_block(model.jacobian(&x)).ok_or(k)?;
+                Ok((ranges, inverse))
             })
             .collect();
-        if sphere_unknowns > 0 {
-            blocks.push(contiguous_block(
-                offset..offset + sphere_unknowns,
-                DMatrix::identity(sphere_unknowns, sphere_unknowns),
-            ));
-        }
-        match invert_blocks(blocks) {
-            Ok(inverses) => {
+        match inverses {
+            Ok(mut inverses) => {
+                // The spheres' block is the identity, its own inverse.
+                if sphere_unknowns > 0 {
+                    inverses.push(contiguous_block(
+                        offset..offset + sphere_unknowns,
+                        DMatrix::identity(sphere_unknowns, sphere_unknowns),
+                    ));
+                }
                 *cache = JacobianCache {
-                    inverses: Some(inverses),
+                    inverses: Some(Arc::new(inverses)),
                     built_for: (weight, dt),
                     clusters,
                     age: 0,
                     last_evaluations: 0,
                 };
             }
-            Err(e) => {
+            Err(k) => {
                 // A cluster's failure is reported as its first worm's.
-                let worm = clusters.get(e.block).map_or(e.block, |cluster| cluster[0]);
-                failure.0 = Some(StepFailure::Jacobian { worm });
+                failure.0 = Some(StepFailure::Jacobian {
+                    worm: clusters[k][0],
+                });
                 return;
             }
         }
