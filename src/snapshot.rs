@@ -12,7 +12,7 @@ use crate::hydrodynamics::PillarHold;
 use crate::mobility::{Motion, WarmState};
 use crate::resources::Hydrodynamics;
 use crate::resources::SimClock;
-use crate::systems::broyden::covered;
+use crate::systems::broyden::{Factored, covered};
 use crate::systems::implicit::JacobianCache;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -46,13 +46,14 @@ pub struct JacobianState {
     pub last_evaluations: usize,
     /// The contact clusters it models (worm indices).
     pub clusters: Vec<Vec<usize>>,
-    /// Each block of the inverse.
+    /// Each block, factored.
     pub blocks: Vec<StoredBlock>,
 }
 
-/// One block of a stored inverse Jacobian: the index ranges it covers (first index,
-/// length), in order, and its entries in column-major order.
-pub type StoredBlock = (Vec<(usize, usize)>, Vec<f64>);
+/// One block of a stored initial Jacobian: the index ranges it covers (first index,
+/// length), in order, its row order P and its LU factors' entries in column-major order
+/// (`broyden::Factored`).
+pub type StoredBlock = (Vec<(usize, usize)>, Vec<usize>, Vec<f64>);
 
 /// A simulation's state at the end of an accepted step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,16 +152,17 @@ impl Simulation {
             multiplier_history,
             jacobian: {
                 let cache = world.resource::<JacobianCache>();
-                cache.inverses.as_ref().map(|inverses| JacobianState {
+                cache.blocks.as_ref().map(|blocks| JacobianState {
                     built_for: cache.built_for,
                     age: cache.age,
                     last_evaluations: cache.last_evaluations,
                     clusters: cache.clusters.clone(),
-                    blocks: inverses
+                    blocks: blocks
                         .iter()
-                        .map(|(ranges, m)| {
+                        .map(|(ranges, factored)| {
                             let ranges = ranges.iter().map(|r| (r.start, r.len())).collect();
-                            (ranges, m.as_slice().to_vec())
+                            let entries = factored.factors.as_slice().to_vec();
+                            (ranges, factored.order.clone(), entries)
                         })
                         .collect(),
                 })
@@ -232,7 +234,7 @@ impl Simulation {
             None => JacobianCache::default(),
             Some(state) => {
                 let mut blocks = Vec::with_capacity(state.blocks.len());
-                for (ranges, entries) in &state.blocks {
+                for (ranges, order, entries) in &state.blocks {
                     let ranges: Vec<_> = ranges
                         .iter()
                         .map(|&(start, len)| start..start + len)
@@ -245,10 +247,18 @@ impl Simulation {
                             found: entries.len(),
                         });
                     }
-                    blocks.push((ranges, DMatrix::from_column_slice(size, size, entries)));
+                    let factors = DMatrix::from_column_slice(size, size, entries);
+                    let Some(factored) = Factored::from_parts(factors, order.clone()) else {
+                        return Err(SnapshotMismatch {
+                            what: "Jacobian block row order (a permutation of its rows)",
+                            expected: size,
+                            found: order.len(),
+                        });
+                    };
+                    blocks.push((ranges, factored));
                 }
                 JacobianCache {
-                    inverses: Some(Arc::new(blocks)),
+                    blocks: Some(Arc::new(blocks)),
                     built_for: state.built_for,
                     clusters: state.clusters.clone(),
                     age: state.age,

@@ -1,9 +1,11 @@
 //! Broyden's method for the multipliers (MODEL.md section 4; the seed's eq. 15 solved
 //! quasi-Newton): "good" Broyden on the inverse Jacobian, H_{k+1} = H_k +
 //! (s - H_k y)(s^T H_k)/(s^T H_k y), with H_0 = J_0^{-1} from a block-diagonal initial
-//! Jacobian (one dense inverse per block: a worm, or worms in contact, whose unknowns
-//! may lie in several index ranges) and the rank-one updates stored as vector pairs, so
-//! applying H costs O(k n) beyond the blocks and is never formed densely.
+//! Jacobian (one dense block per worm, or per cluster of worms in contact, whose
+//! unknowns may lie in several index ranges), each block kept as its LU factors (a third
+//! of the cost of its inverse, and applied at the same cost), and the rank-one updates
+//! stored as vector pairs, so applying H costs O(k n) beyond the blocks and is never
+//! formed densely.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -12,18 +14,18 @@ use std::sync::Arc;
 
 /// H_0 = J_0^{-1}, block diagonal.
 enum InitialInverse {
-    /// One inverse per block of indices (shared: it may be reused across steps).
-    Blocks(InverseBlocks),
+    /// One factored block per set of indices (shared: it may be reused across steps).
+    Blocks(FactoredBlocks),
     /// A scaled identity.
     Scaled(f64),
 }
 
-/// One block of a block-diagonal J_0 or H_0: the unknowns it couples (index ranges,
-/// taken in order) and its matrix over them.
+/// One block of a block-diagonal J_0: the unknowns it couples (index ranges, taken in
+/// order) and its matrix over them.
 pub type Block = (Vec<Range<usize>>, DMatrix<f64>);
 
-/// Block-diagonal H_0: each block's index ranges and its inverse Jacobian.
-pub type InverseBlocks = Arc<Vec<Block>>;
+/// Block-diagonal H_0: each block's index ranges and its factored J_0 block.
+pub type FactoredBlocks = Arc<Vec<(Vec<Range<usize>>, Factored)>>;
 
 /// A block over one contiguous index range.
 pub fn contiguous_block(range: Range<usize>, matrix: DMatrix<f64>) -> Block {
@@ -35,22 +37,98 @@ pub fn covered(ranges: &[Range<usize>]) -> usize {
     ranges.iter().map(|r| r.len()).sum()
 }
 
-/// The inverse of one block of J_0, if it has one with finite entries.
-pub fn invert_block(matrix: DMatrix<f64>) -> Option<DMatrix<f64>> {
-    matrix
-        .lu()
-        .try_inverse()
-        .filter(|inverse| inverse.iter().all(|x| x.is_finite()))
+/// A block J of J_0 as its LU factors with partial pivoting, P J = L U.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Factored {
+    /// L strictly below the diagonal (its unit diagonal implied), U on and above it.
+    pub factors: DMatrix<f64>,
+    /// P as a row order: (P b)_i = b[order_i].
+    pub order: Vec<usize>,
 }
 
-/// Invert each block of a block-diagonal J_0 (the blocks side by side).
-pub fn invert_blocks(blocks: Vec<Block>) -> Result<InverseBlocks, SingularJacobian> {
+impl Factored {
+    /// Factor `matrix`; `None` if it is singular or its factors are not finite.
+    pub fn of(matrix: DMatrix<f64>) -> Option<Self> {
+        let n = matrix.nrows();
+        let lu = matrix.lu();
+        if !lu.is_invertible() {
+            return None;
+        }
+        let mut order = DVector::from_iterator(n, (0..n).map(|i| i as f64));
+        lu.p().permute_rows(&mut order);
+        let (_, lower, mut factors) = lu.unpack();
+        for j in 0..n {
+            for i in j + 1..n {
+                factors[(i, j)] = lower[(i, j)];
+            }
+        }
+        let singular = (0..n).any(|i| factors[(i, i)] == 0.0);
+        if singular || !factors.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        Some(Self {
+            factors,
+            order: order.iter().map(|&i| i as usize).collect(),
+        })
+    }
+
+    /// The factors of the n x n identity.
+    pub fn identity(n: usize) -> Self {
+        Self {
+            factors: DMatrix::identity(n, n),
+            order: (0..n).collect(),
+        }
+    }
+
+    /// Factors given as stored (`factors`, `order`), if they have the shape of one
+    /// block: square, `order` a permutation of its rows, U's diagonal nonzero.
+    pub fn from_parts(factors: DMatrix<f64>, order: Vec<usize>) -> Option<Self> {
+        let n = factors.nrows();
+        let mut seen = vec![false; n];
+        let permutation = order.len() == n
+            && order
+                .iter()
+                .all(|&i| i < n && !std::mem::replace(&mut seen[i], true));
+        let diagonal = (0..n).all(|i| factors[(i, i)] != 0.0);
+        (factors.is_square() && permutation && diagonal).then_some(Self { factors, order })
+    }
+
+    /// J^{-1} b.
+    fn solve(&self, b: &DVector<f64>) -> DVector<f64> {
+        let mut x = DVector::from_iterator(b.len(), self.order.iter().map(|&i| b[i]));
+        // The diagonals are nonzero (checked when factored), so both solves succeed.
+        let _ = self
+            .factors
+            .solve_lower_triangular_with_diag_mut(&mut x, 1.0);
+        let _ = self.factors.solve_upper_triangular_mut(&mut x);
+        x
+    }
+
+    /// J^{-T} b: U^T w = b, L^T v = w, P x = v.
+    fn solve_transpose(&self, b: &DVector<f64>) -> DVector<f64> {
+        let mut v = b.clone();
+        let _ = self.factors.tr_solve_upper_triangular_mut(&mut v);
+        let n = v.len();
+        for i in (0..n).rev() {
+            let below = self.factors.view((i + 1, i), (n - i - 1, 1));
+            v[i] -= below.dot(&v.rows(i + 1, n - i - 1));
+        }
+        let mut x = DVector::zeros(n);
+        for (i, &row) in self.order.iter().enumerate() {
+            x[row] = v[i];
+        }
+        x
+    }
+}
+
+/// Factor each block of a block-diagonal J_0 (the blocks side by side).
+pub fn factor_blocks(blocks: Vec<Block>) -> Result<FactoredBlocks, SingularJacobian> {
     blocks
         .into_par_iter()
         .enumerate()
-        .map(|(block, (range, matrix))| {
-            invert_block(matrix)
-                .map(|inverse| (range, inverse))
+        .map(|(block, (ranges, matrix))| {
+            Factored::of(matrix)
+                .map(|factored| (ranges, factored))
                 .ok_or(SingularJacobian { block })
         })
         .collect::<Result<Vec<_>, _>>()
@@ -74,13 +152,13 @@ pub struct SingularJacobian {
 impl Broyden {
     /// Start from a block-diagonal J_0 given as (index ranges, block).
     pub fn from_blocks(blocks: Vec<Block>) -> Result<Self, SingularJacobian> {
-        Ok(Self::from_inverses(invert_blocks(blocks)?))
+        Ok(Self::from_factored(factor_blocks(blocks)?))
     }
 
-    /// Start from H_0 given as inverted blocks.
-    pub fn from_inverses(inverses: InverseBlocks) -> Self {
+    /// Start from H_0 given as factored blocks of J_0.
+    pub fn from_factored(blocks: FactoredBlocks) -> Self {
         Self {
-            initial: InitialInverse::Blocks(inverses),
+            initial: InitialInverse::Blocks(blocks),
             updates: Vec::new(),
         }
     }
@@ -96,22 +174,20 @@ impl Broyden {
     fn apply_initial(&self, v: &DVector<f64>, transpose: bool) -> DVector<f64> {
         match &self.initial {
             InitialInverse::Scaled(inverse) => v * *inverse,
-            InitialInverse::Blocks(inverses) => {
+            InitialInverse::Blocks(blocks) => {
                 let mut out = v.clone();
-                for (ranges, inverse) in inverses.iter() {
+                for (ranges, factored) in blocks.iter() {
                     let block = DVector::from_iterator(
                         covered(ranges),
                         ranges
                             .iter()
                             .flat_map(|r| v.as_slice()[r.clone()].iter().copied()),
                     );
-                    let mut target = DVector::zeros(block.len());
-                    if transpose {
-                        target.gemv_tr(1.0, inverse, &block, 0.0);
-                    } else {
-                        target.gemv(1.0, inverse, &block, 0.0);
-                    }
-                    let mut values = target.iter();
+                    let solved = match transpose {
+                        true => factored.solve_transpose(&block),
+                        false => factored.solve(&block),
+                    };
+                    let mut values = solved.iter();
                     for range in ranges {
                         for (o, t) in out.as_mut_slice()[range.clone()]
                             .iter_mut()
@@ -212,5 +288,30 @@ mod tests {
         assert!((broyden.apply(&v) - &expected).amax() < 1e-14);
         let expected_transpose = assembled.try_inverse().expect("invertible").transpose() * &v;
         assert!((broyden.apply_transpose(&v) - expected_transpose).amax() < 1e-14);
+    }
+
+    /// Factors with row exchanges (a zero leading entry) solve J x = b and J^T x = b as
+    /// the dense inverse does; stored parts that are not a block's factors are refused.
+    #[test]
+    fn factors_with_pivoting_solve_both_ways() {
+        let j = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                0.0, 2.0, 1.0, -1.0, 3.0, 1.0, 0.5, 2.0, 1.0, -1.0, 4.0, 0.0, 2.0, 0.5, 1.0, 3.0,
+            ],
+        );
+        let factored = Factored::of(j.clone()).expect("invertible");
+        assert_ne!(factored.order, vec![0, 1, 2, 3]);
+        let inverse = j.try_inverse().expect("invertible");
+        let b = DVector::from_column_slice(&[1.0, -2.0, 0.5, 3.0]);
+        assert!((factored.solve(&b) - &inverse * &b).amax() < 1e-14);
+        assert!((factored.solve_transpose(&b) - inverse.transpose() * &b).amax() < 1e-14);
+        let parts = |order: Vec<usize>| Factored::from_parts(factored.factors.clone(), order);
+        assert_eq!(parts(factored.order.clone()), Some(factored.clone()));
+        assert_eq!(parts(vec![0, 0, 1, 2]), None);
+        assert_eq!(parts(vec![0, 1, 2]), None);
+        assert_eq!(parts(vec![0, 1, 2, 4]), None);
+        assert_eq!(Factored::of(DMatrix::zeros(2, 2)), None);
     }
 }

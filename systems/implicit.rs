@@ -37,9 +37,7 @@ use crate::resources::{
     StepDiagnostics,
 };
 use crate::systems::barrier::BarrierBodies;
-use crate::systems::broyden::{
-    Block, Broyden, InverseBlocks, contiguous_block, covered, invert_block,
-};
+use crate::systems::broyden::{Broyden, Factored, FactoredBlocks, covered};
 use crate::systems::clusters::{CLUSTER_REACH, MAX_CLUSTER_WORMS, contact_clusters};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
@@ -99,11 +97,11 @@ impl ImplicitStep {
     }
 }
 
-/// The inverted initial Jacobian, kept across steps while it stays good.
+/// The factored initial Jacobian, kept across steps while it stays good.
 #[derive(Resource, Debug, Default, Clone, PartialEq)]
 pub struct JacobianCache {
-    /// The inverse blocks, if built.
-    pub inverses: Option<InverseBlocks>,
+    /// The factored blocks, if built.
+    pub blocks: Option<FactoredBlocks>,
     /// The (weight c, dt) it was built for.
     pub built_for: (f64, f64),
     /// The contact clusters it models (`clusters::contact_clusters`).
@@ -125,7 +123,7 @@ const REUSE_EVALUATIONS: usize = 3;
 const REUSE_EVALUATIONS_WITH_INNER: usize = 5;
 
 impl JacobianCache {
-    /// Whether the cached inverse may serve a step with weight c and `dt` and this many
+    /// Whether the cached model may serve a step with weight c and `dt` and this many
     /// unknowns, `inner` of them per particle, whose worms' contact clusters are
     /// `clusters`.
     fn serves(
@@ -138,9 +136,9 @@ impl JacobianCache {
         inner: usize,
     ) -> bool {
         // The blocks cover exactly the unknowns (a restored cache may be of another scene).
-        let fits = |inverses: &InverseBlocks| {
-            inverses.iter().map(|(r, _)| covered(r)).sum::<usize>() == unknowns
-                && inverses
+        let fits = |blocks: &FactoredBlocks| {
+            blocks.iter().map(|(r, _)| covered(r)).sum::<usize>() == unknowns
+                && blocks
                     .iter()
                     .flat_map(|(r, _)| r)
                     .all(|r| r.end <= unknowns)
@@ -149,7 +147,7 @@ impl JacobianCache {
             0 => REUSE_EVALUATIONS,
             _ => REUSE_EVALUATIONS_WITH_INNER,
         };
-        self.inverses.as_ref().is_some_and(fits)
+        self.blocks.as_ref().is_some_and(fits)
             && self.built_for == (weight, dt)
             && self.clusters == clusters
             && self.age < reuse_steps
@@ -713,7 +711,7 @@ pub fn start_implicit_solve(
         // The last step's solve and the stale model go before the new model is built
         // (at 1000 worms each holds hundreds of MiB).
         *progress = ConstraintProgress::default();
-        cache.inverses = None;
+        cache.blocks = None;
         let held = HeldPillars {
             pillars: &pillars,
             periodic_box: periodic_box.0,
@@ -733,9 +731,9 @@ pub fn start_implicit_solve(
                 scales: targets.scales(w, range),
             }
         };
-        // Each cluster's model is its own: built and inverted side by side, so that only
-        // the inverses are kept.
-        let inverses: Result<Vec<Block>, usize> = clusters
+        // Each cluster's model is its own: built and factored side by side, so that only
+        // the factors are kept.
+        let factored: Result<Vec<_>, usize> = clusters
             .par_iter()
             .enumerate()
             .map(|(k, cluster)| {
@@ -765,21 +763,17 @@ pub fn start_implicit_solve(
                     coupling,
                     barrier: &barrier,
                 };
-                let inverse = invert_block(model.jacobian(&x)).ok_or(k)?;
-                Ok((ranges, inverse))
+                Ok((ranges, Factored::of(model.jacobian(&x)).ok_or(k)?))
             })
             .collect();
-        match inverses {
-            Ok(mut inverses) => {
-                // The spheres' block is the identity, its own inverse.
+        match factored {
+            Ok(mut blocks) => {
                 if sphere_unknowns > 0 {
-                    inverses.push(contiguous_block(
-                        offset..offset + sphere_unknowns,
-                        DMatrix::identity(sphere_unknowns, sphere_unknowns),
-                    ));
+                    let spheres = std::iter::once(offset..offset + sphere_unknowns).collect();
+                    blocks.push((spheres, Factored::identity(sphere_unknowns)));
                 }
                 *cache = JacobianCache {
-                    inverses: Some(Arc::new(inverses)),
+                    blocks: Some(Arc::new(blocks)),
                     built_for: (weight, dt),
                     clusters,
                     age: 0,
@@ -802,7 +796,7 @@ pub fn start_implicit_solve(
     arrays.inner_residuals.clear();
     *progress = ConstraintProgress {
         unknowns,
-        broyden: cache.inverses.clone().map(Broyden::from_inverses),
+        broyden: cache.blocks.clone().map(Broyden::from_factored),
         // Inner unknowns carried by the step leave the backend no inner solve to relax.
         inner: match inner {
             0 => InnerAccuracy::start(backend.0.as_mut()),
