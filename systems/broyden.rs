@@ -145,7 +145,7 @@ pub struct Broyden {
 /// A block of the initial Jacobian was singular.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SingularJacobian {
-    /// The block (worm) whose Jacobian failed.
+    /// The block (a worm's, or a contact cluster's) whose Jacobian failed.
     pub block: usize,
 }
 
