@@ -309,21 +309,17 @@ impl PillarView {
         radii: &[f64],
         periodic_box: Option<[f64; 3]>,
     ) -> Option<StepFailure> {
-        let largest = radii.iter().cloned().fold(0.0, f64::max);
-        self.contacts(largest, periodic_box)
+        self.contacts(radii, periodic_box)
             .deepest(stage, positions, radii)
     }
 
-    /// The pillars binned for the contact checks of particles of radius at most
-    /// `largest_radius`, to query body by body.
-    pub fn contacts(
-        &self,
-        largest_radius: f64,
-        periodic_box: Option<[f64; 3]>,
-    ) -> PillarContacts<'_> {
+    /// The pillars binned for the contact checks of particles no larger than the
+    /// largest of `radii`, to query body by body.
+    pub fn contacts(&self, radii: &[f64], periodic_box: Option<[f64; 3]>) -> PillarContacts<'_> {
         // Only pillars within the widest contact distance can overlap: a cell list finds
         // them in time linear in the particles.
-        let widest = largest_radius + self.radii().iter().cloned().fold(0.0, f64::max);
+        let largest = |radii: &[f64]| radii.iter().cloned().fold(0.0, f64::max);
+        let widest = largest(radii) + largest(self.radii());
         PillarContacts {
             pillars: self,
             near: CellList::of(self.centres(), widest, periodic_box),

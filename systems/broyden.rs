@@ -37,6 +37,14 @@ pub fn covered(ranges: &[Range<usize>]) -> usize {
     ranges.iter().map(|r| r.len()).sum()
 }
 
+/// The entries of `values` at `ranges`, in order (a block's unknowns).
+pub fn gather(values: &[f64], ranges: &[Range<usize>]) -> Vec<f64> {
+    ranges
+        .iter()
+        .flat_map(|r| values[r.clone()].iter().copied())
+        .collect()
+}
+
 /// A block J of J_0 as its LU factors with partial pivoting, P J = L U.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Factored {
@@ -62,8 +70,7 @@ impl Factored {
                 factors[(i, j)] = lower[(i, j)];
             }
         }
-        let singular = (0..n).any(|i| factors[(i, i)] == 0.0);
-        if singular || !factors.iter().all(|x| x.is_finite()) {
+        if !factors.iter().all(|x| x.is_finite()) {
             return None;
         }
         Some(Self {
@@ -177,12 +184,7 @@ impl Broyden {
             InitialInverse::Blocks(blocks) => {
                 let mut out = v.clone();
                 for (ranges, factored) in blocks.iter() {
-                    let block = DVector::from_iterator(
-                        covered(ranges),
-                        ranges
-                            .iter()
-                            .flat_map(|r| v.as_slice()[r.clone()].iter().copied()),
-                    );
+                    let block = DVector::from_vec(gather(v.as_slice(), ranges));
                     let solved = match transpose {
                         true => factored.solve_transpose(&block),
                         false => factored.solve(&block),

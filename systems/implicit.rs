@@ -37,7 +37,7 @@ use crate::resources::{
     StepDiagnostics,
 };
 use crate::systems::barrier::BarrierBodies;
-use crate::systems::broyden::{Broyden, Factored, FactoredBlocks, covered};
+use crate::systems::broyden::{Broyden, Factored, FactoredBlocks, covered, gather};
 use crate::systems::clusters::{CLUSTER_REACH, MAX_CLUSTER_WORMS, contact_clusters};
 use crate::systems::constraint::{add_constraint_loads, link_residuals};
 use crate::systems::drive::add_drive_torques;
@@ -391,8 +391,6 @@ struct WormModel<'a> {
     tangents_now: &'a [Vec3],
     target_positions: &'a [Vec3],
     target_rotations: &'a [Vec3],
-    radii: &'a [f64],
-    step: &'a ImplicitStep,
     scales: Scales<'a>,
 }
 
@@ -410,6 +408,10 @@ impl WormModel<'_> {
 /// between worms in contact are in the model.
 struct ClusterModel<'a> {
     members: Vec<WormModel<'a>>,
+    /// The members' beads (particle index ranges) and their radii, in cluster order.
+    particles: Vec<Range<usize>>,
+    radii: Vec<f64>,
+    step: &'a ImplicitStep,
     /// The model mobility over the cluster's beads (in cluster order).
     mobility: DMatrix<f64>,
     /// The grand blocks coupling the stresslets, when the model keeps them; else an
@@ -429,24 +431,17 @@ impl ClusterModel<'_> {
             let block = &x[at..at + member.len()];
             at += member.len();
             let iterate = unpack(block, member.worm, member.tangents_now, member.scales);
-            let (f, t) = worm_loads(member.worm, &iterate, member.step.time);
+            let (f, t) = worm_loads(member.worm, &iterate, self.step.time);
             forces.extend(f);
             torques.extend(t);
             iterates.push(iterate);
         }
-        let particles: Vec<Range<usize>> =
-            self.members.iter().map(|m| m.worm.beads.clone()).collect();
         let positions: Vec<Vec3> = iterates
             .iter()
             .flat_map(|i| i.positions.iter().copied())
             .collect();
-        let radii: Vec<f64> = self
-            .members
-            .iter()
-            .flat_map(|m| m.radii.iter().copied())
-            .collect();
         self.barrier
-            .add_forces_among(&particles, &positions, &radii, &mut forces);
+            .add_forces_among(&self.particles, &positions, &self.radii, &mut forces);
         let beads = forces.len();
         let loads = DVector::from_iterator(
             6 * beads,
@@ -455,7 +450,7 @@ impl ClusterModel<'_> {
                 .chain(&torques)
                 .flat_map(|v| v.iter().copied()),
         );
-        let step = self.members[0].step;
+        let step = self.step;
         let step_weight = step.weight * step.dt;
         let inner = DVector::from_iterator(
             step.inner * beads,
@@ -651,8 +646,7 @@ pub fn start_implicit_solve(
         })
     };
     // The pillars binned once for every body's prediction.
-    let largest_radius = arrays.radii.iter().cloned().fold(0.0, f64::max);
-    let contacts = pillars.contacts(largest_radius, periodic_box.0);
+    let contacts = pillars.contacts(&arrays.radii, periodic_box.0);
     let mut unknowns = DVector::zeros(total);
     let mut offset = 0;
     // Every particle where the iteration starts, for the contact clusters.
@@ -726,8 +720,6 @@ pub fn start_implicit_solve(
                 tangents_now: &arrays.tangents[range.clone()],
                 target_positions: &targets.target_positions[range.clone()],
                 target_rotations: &targets.target_rotations[range.clone()],
-                radii: &arrays.radii[range.clone()],
-                step: &targets,
                 scales: targets.scales(w, range),
             }
         };
@@ -743,10 +735,12 @@ pub fn start_implicit_solve(
                     .zip(&members)
                     .map(|(&w, m)| targets.offsets[w]..targets.offsets[w] + m.len())
                     .collect();
-                let x: Vec<f64> = ranges
+                let x = gather(unknowns.as_slice(), &ranges);
+                let particles: Vec<Range<usize>> = cluster
                     .iter()
-                    .flat_map(|r| unknowns.as_slice()[r.clone()].iter().copied())
+                    .map(|&w| arrays.worms[w].beads.clone())
                     .collect();
+                let radii = gather(&arrays.radii, &particles);
                 let (positions, length) = cluster_positions(&arrays, cluster, periodic_box.0);
                 let (mobility, coupling) = worm_mobility(
                     config.initial_jacobian,
@@ -759,6 +753,9 @@ pub fn start_implicit_solve(
                 );
                 let model = ClusterModel {
                     members,
+                    particles,
+                    radii,
+                    step: &targets,
                     mobility,
                     coupling,
                     barrier: &barrier,
