@@ -111,6 +111,9 @@ pub struct StepDiagnostics {
     /// Held pillars: max(|V_p|, |Omega_p| R_p) of the accepted solve over the fastest
     /// particle's speed (the largest over the step's substeps; 0 without pillars).
     pub pillar_slip: f64,
+    /// `Bdf2`: the contact clusters whose Jacobian model was rebuilt at a later iterate
+    /// of the step because they lagged far behind the rest (`implicit::LAGGING_FACTOR`).
+    pub model_rebuilds: usize,
     /// Substeps the step finally took (1 unless it was retried in halves).
     pub substeps: u32,
     /// Viscous dissipation rate of the accepted iterate (of the last substep), the power

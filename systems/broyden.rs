@@ -5,10 +5,12 @@
 //! unknowns may lie in several index ranges), each block kept as its LU factors (a third
 //! of the cost of its inverse, and applied at the same cost), and the rank-one updates
 //! stored as vector pairs, so applying H costs O(k n) beyond the blocks and is never
-//! formed densely.
+//! formed densely. A block may be replaced during a step by one rebuilt at a later
+//! iterate (`replace_block`), which drops what the updates learnt about its unknowns.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+use std::collections::HashMap;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -147,6 +149,9 @@ pub struct Broyden {
     initial: InitialInverse,
     /// Rank-one updates: H = H_0 + sum_k u_k w_k^T.
     updates: Vec<(DVector<f64>, DVector<f64>)>,
+    /// Blocks of J_0 rebuilt during this step (`replace_block`), by block index: they
+    /// stand in for the shared ones.
+    replaced: HashMap<usize, Factored>,
 }
 
 /// A block of the initial Jacobian was singular.
@@ -167,6 +172,7 @@ impl Broyden {
         Self {
             initial: InitialInverse::Blocks(blocks),
             updates: Vec::new(),
+            replaced: HashMap::new(),
         }
     }
 
@@ -175,6 +181,7 @@ impl Broyden {
         Self {
             initial: InitialInverse::Scaled(1.0 / scale),
             updates: Vec::new(),
+            replaced: HashMap::new(),
         }
     }
 
@@ -183,7 +190,8 @@ impl Broyden {
             InitialInverse::Scaled(inverse) => v * *inverse,
             InitialInverse::Blocks(blocks) => {
                 let mut out = v.clone();
-                for (ranges, factored) in blocks.iter() {
+                for (k, (ranges, factored)) in blocks.iter().enumerate() {
+                    let factored = self.replaced.get(&k).unwrap_or(factored);
                     let block = DVector::from_vec(gather(v.as_slice(), ranges));
                     let solved = match transpose {
                         true => factored.solve_transpose(&block),
@@ -202,6 +210,30 @@ impl Broyden {
                 out
             }
         }
+    }
+
+    /// Replace block `block` of J_0 by `factored` (its Jacobian rebuilt at a later
+    /// iterate), and forget what the updates learnt about its unknowns: their rows and
+    /// columns of sum_k u_k w_k^T are dropped, so that H's block there is the new
+    /// J_0 block's inverse and the other blocks keep their updates. Does nothing when
+    /// H_0 is a scaled identity or the block does not exist or has another size.
+    pub fn replace_block(&mut self, block: usize, factored: Factored) {
+        let InitialInverse::Blocks(blocks) = &self.initial else {
+            return;
+        };
+        let Some((ranges, _)) = blocks.get(block) else {
+            return;
+        };
+        if covered(ranges) != factored.order.len() {
+            return;
+        }
+        for (u, w) in &mut self.updates {
+            for range in ranges {
+                u.rows_mut(range.start, range.len()).fill(0.0);
+                w.rows_mut(range.start, range.len()).fill(0.0);
+            }
+        }
+        self.replaced.insert(block, factored);
     }
 
     /// H v.
@@ -290,6 +322,60 @@ mod tests {
         assert!((broyden.apply(&v) - &expected).amax() < 1e-14);
         let expected_transpose = assembled.try_inverse().expect("invertible").transpose() * &v;
         assert!((broyden.apply_transpose(&v) - expected_transpose).amax() < 1e-14);
+    }
+
+    /// Replacing a block after updates: H's block there is the new factors' inverse
+    /// alone (what the updates learnt about it is dropped), the other block keeps its
+    /// updates, and a block of another size is refused.
+    #[test]
+    fn a_replaced_block_forgets_its_updates_and_keeps_the_others() {
+        let first = DMatrix::from_row_slice(2, 2, &[3.0, 1.0, 0.5, 2.0]);
+        let second = DMatrix::from_row_slice(2, 2, &[4.0, -1.0, 1.0, 3.0]);
+        let mut broyden = Broyden::from_blocks(vec![
+            contiguous_block(0..2, DMatrix::identity(2, 2)),
+            contiguous_block(2..4, DMatrix::identity(2, 2)),
+        ])
+        .expect("invertible");
+        let s = DVector::from_column_slice(&[1.0, -0.5, 0.25, 2.0]);
+        let mut y = DVector::zeros(4);
+        y.rows_mut(0, 2).copy_from(&(&first * s.rows(0, 2)));
+        y.rows_mut(2, 2).copy_from(&(&second * s.rows(2, 2)));
+        broyden.update(&s, &y);
+        let learnt = broyden.apply(&y);
+        assert!((&learnt - &s).amax() < 1e-14, "the secant condition holds");
+        let before: Vec<DVector<f64>> = (0..4).map(|i| broyden.apply(&unit(i))).collect();
+        let wrong_size = Factored::identity(3);
+        broyden.replace_block(1, wrong_size);
+        for (i, column) in before.iter().enumerate() {
+            assert_eq!(
+                &broyden.apply(&unit(i)),
+                column,
+                "a wrong size changes nothing"
+            );
+        }
+        broyden.replace_block(0, Factored::of(first.clone()).expect("invertible"));
+        let inverse = first.try_inverse().expect("invertible");
+        for i in 0..2 {
+            let column = broyden.apply(&unit(i));
+            assert!((column.rows(0, 2) - inverse.column(i)).amax() < 1e-14);
+            assert!(column.rows(2, 2).amax() < 1e-14, "no coupling is left");
+        }
+        for (i, column_before) in before.iter().enumerate().skip(2) {
+            let column = broyden.apply(&unit(i));
+            assert!(column.rows(0, 2).amax() < 1e-14);
+            assert!((column.rows(2, 2) - column_before.rows(2, 2)).amax() < 1e-14);
+        }
+        let untouched = DVector::from_column_slice(&[1.0, 0.0]);
+        assert!(
+            (before[2].rows(2, 2) - untouched).amax() > 1e-3,
+            "block 1 had learnt"
+        );
+    }
+
+    fn unit(i: usize) -> DVector<f64> {
+        let mut e = DVector::zeros(4);
+        e[i] = 1.0;
+        e
     }
 
     /// Factors with row exchanges (a zero leading entry) solve J x = b and J^T x = b as

@@ -128,5 +128,5 @@ pub fn explicit_residual_and_update(
     let largest = progress.max_residual_over_dl;
     record_evaluation(&mut progress, &mut diagnostics, largest);
     progress.converged = progress.max_residual_over_dl < config.tolerance;
-    broyden_iterate(&mut progress, flatten(&arrays.residuals));
+    broyden_iterate(&mut progress, flatten(&arrays.residuals), Vec::new());
 }

@@ -11,7 +11,9 @@
 //! RPY (or self-drag) mobility at Y^n, the RPY one reduced by the held pillars near the
 //! worm (`held_model`), built by finite differences and inverted per worm, or per
 //! cluster of worms near each other (`clusters`: their barrier and their mutual
-//! mobility in one model; the blocks built and inverted in parallel). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
+//! mobility in one model; the blocks built and inverted in parallel; a cluster whose
+//! residual lags far behind the rest has its model rebuilt at a later iterate,
+//! `LAGGING_FACTOR`). Every load stage (elastic, drive, barrier, user loads in `External`) runs at
 //! every iterate, inside the constraint iteration, at the iterate's configuration and
 //! t^{n+1}, so a stiff user force is as implicit as the barrier. The Jacobian model
 //! holds the engine's own loads (bending, drive, constraints, barrier), not user loads.
@@ -542,6 +544,72 @@ fn cluster_positions(
     (positions, length)
 }
 
+/// What building a cluster's Jacobian model takes: the step's equations, the
+/// configuration Y^n its model mobility is of, the held pillars and the barrier.
+struct ModelContext<'a> {
+    kind: InitialJacobianSpec,
+    viscosity: f64,
+    arrays: &'a SolverArrays,
+    step: &'a ImplicitStep,
+    held: HeldPillars<'a>,
+    barrier: &'a BarrierBodies,
+}
+
+impl ModelContext<'_> {
+    /// The index ranges of the unknowns of the worms `cluster` and the LU factors of
+    /// their model's Jacobian at `unknowns` (the whole step's; `None` if singular).
+    fn factor(&self, cluster: &[usize], unknowns: &[f64]) -> (Vec<Range<usize>>, Option<Factored>) {
+        let (arrays, step) = (self.arrays, self.step);
+        let members: Vec<WormModel> = cluster
+            .iter()
+            .map(|&w| {
+                let worm = &arrays.worms[w];
+                let range = worm.beads.clone();
+                WormModel {
+                    worm,
+                    tangents_now: &arrays.tangents[range.clone()],
+                    target_positions: &step.target_positions[range.clone()],
+                    target_rotations: &step.target_rotations[range.clone()],
+                    scales: step.scales(w, range),
+                }
+            })
+            .collect();
+        let ranges: Vec<Range<usize>> = cluster
+            .iter()
+            .zip(&members)
+            .map(|(&w, m)| step.offsets[w]..step.offsets[w] + m.len())
+            .collect();
+        let x = gather(unknowns, &ranges);
+        let particles: Vec<Range<usize>> = cluster
+            .iter()
+            .map(|&w| arrays.worms[w].beads.clone())
+            .collect();
+        let radii = gather(&arrays.radii, &particles);
+        let (positions, length) = cluster_positions(arrays, cluster, self.held.periodic_box);
+        // A cluster's model mobility is of beads of one radius (`start_implicit_solve`
+        // joins only those).
+        let (mobility, coupling) = worm_mobility(
+            self.kind,
+            self.viscosity,
+            &positions,
+            radii[0],
+            length,
+            &self.held,
+            step.inner == STRESSLET_COORDINATES,
+        );
+        let model = ClusterModel {
+            members,
+            particles,
+            radii,
+            step,
+            mobility,
+            coupling,
+            barrier: self.barrier,
+        };
+        (ranges, Factored::of(model.jacobian(&x)))
+    }
+}
+
 /// The predicted positions of the particles `range` (one body: a worm's beads or a
 /// sphere), Y^n + (Y^n - Y^{n-1}), or Y^n without history. A body approaching a pillar
 /// can be carried into it by the prediction, where its mobility is not defined (the
@@ -689,7 +757,6 @@ pub fn start_implicit_solve(
             x[at + 6 + c] = inner_guess(p, c);
         }
     }
-    // A cluster's model mobility is of beads of one radius.
     let bead_radius = |w: usize| arrays.radii[arrays.worms[w].beads.start];
     let mut pairs = barrier.worms_in_reach(&starts, &arrays.radii, CLUSTER_REACH);
     pairs.retain(|pair| bead_radius(pair.worms.0) == bead_radius(pair.worms.1));
@@ -706,61 +773,27 @@ pub fn start_implicit_solve(
         // (at 1000 worms each holds hundreds of MiB).
         *progress = ConstraintProgress::default();
         cache.blocks = None;
-        let held = HeldPillars {
-            pillars: &pillars,
-            periodic_box: periodic_box.0,
-            every_image: backend.0.every_periodic_image(),
+        let context = ModelContext {
+            kind: config.initial_jacobian,
+            viscosity: fluid.viscosity,
+            arrays: &arrays,
+            step: &targets,
+            held: HeldPillars {
+                pillars: &pillars,
+                periodic_box: periodic_box.0,
+                every_image: backend.0.every_periodic_image(),
+            },
+            barrier: &barrier,
         };
         let sphere_unknowns = (6 + inner) * arrays.spheres.len();
-        let member = |w: usize| {
-            let worm = &arrays.worms[w];
-            let range = worm.beads.clone();
-            WormModel {
-                worm,
-                tangents_now: &arrays.tangents[range.clone()],
-                target_positions: &targets.target_positions[range.clone()],
-                target_rotations: &targets.target_rotations[range.clone()],
-                scales: targets.scales(w, range),
-            }
-        };
         // Each cluster's model is its own: built and factored side by side, so that only
         // the factors are kept.
         let factored: Result<Vec<_>, usize> = clusters
             .par_iter()
             .enumerate()
             .map(|(k, cluster)| {
-                let members: Vec<WormModel> = cluster.iter().map(|&w| member(w)).collect();
-                let ranges: Vec<Range<usize>> = cluster
-                    .iter()
-                    .zip(&members)
-                    .map(|(&w, m)| targets.offsets[w]..targets.offsets[w] + m.len())
-                    .collect();
-                let x = gather(unknowns.as_slice(), &ranges);
-                let particles: Vec<Range<usize>> = cluster
-                    .iter()
-                    .map(|&w| arrays.worms[w].beads.clone())
-                    .collect();
-                let radii = gather(&arrays.radii, &particles);
-                let (positions, length) = cluster_positions(&arrays, cluster, periodic_box.0);
-                let (mobility, coupling) = worm_mobility(
-                    config.initial_jacobian,
-                    fluid.viscosity,
-                    &positions,
-                    bead_radius(cluster[0]),
-                    length,
-                    &held,
-                    inner == STRESSLET_COORDINATES,
-                );
-                let model = ClusterModel {
-                    members,
-                    particles,
-                    radii,
-                    step: &targets,
-                    mobility,
-                    coupling,
-                    barrier: &barrier,
-                };
-                Ok((ranges, Factored::of(model.jacobian(&x)).ok_or(k)?))
+                let (ranges, factored) = context.factor(cluster, unknowns.as_slice());
+                Ok((ranges, factored.ok_or(k)?))
             })
             .collect();
         match factored {
@@ -846,6 +879,10 @@ pub fn unpack_iterate(
 #[allow(clippy::too_many_arguments)]
 pub fn implicit_residual_and_update(
     config: Res<SolverConfig>,
+    fluid: Res<Fluid>,
+    pillars: Res<PillarView>,
+    periodic_box: Res<PeriodicBox>,
+    barrier: Res<BarrierBodies>,
     mut backend: ResMut<Hydrodynamics>,
     mut cache: ResMut<JacobianCache>,
     mut diagnostics: ResMut<StepDiagnostics>,
@@ -954,5 +991,118 @@ pub fn implicit_residual_and_update(
             .inner
             .next(backend.0.as_mut(), kinematic, error_per_tolerance);
     }
-    broyden_iterate(&mut progress, residual);
+    // The clusters far behind the rest get their model rebuilt at this iterate, unless
+    // it was built here.
+    let model_is_of_this_iterate = progress.last.is_none() && cache.age == 1;
+    let residuals = cluster_residuals(arrays, &step, &residual, &cache.clusters, &config);
+    let lagging = match progress.converged || model_is_of_this_iterate {
+        true => Vec::new(),
+        false => lagging_clusters(&residuals, &progress.cluster_residuals),
+    };
+    progress.cluster_residuals = residuals;
+    let context = ModelContext {
+        kind: config.initial_jacobian,
+        viscosity: fluid.viscosity,
+        arrays,
+        step: &step,
+        held: HeldPillars {
+            pillars: &pillars,
+            periodic_box: periodic_box.0,
+            every_image: backend.0.every_periodic_image(),
+        },
+        barrier: &barrier,
+    };
+    // A rebuilt model that is singular leaves the cluster's block as it was.
+    let rebuilt: Vec<(usize, Factored)> = lagging
+        .par_iter()
+        .filter_map(|&k| {
+            let (_, factored) = context.factor(&cache.clusters[k], progress.unknowns.as_slice());
+            factored.map(|f| (k, f))
+        })
+        .collect();
+    diagnostics.model_rebuilds += rebuilt.len();
+    broyden_iterate(&mut progress, residual, rebuilt);
+}
+
+/// A cluster whose residual over its tolerance is more than this many times the median
+/// cluster's lags: its model no longer describes it (in the fixed-density box, pairs of
+/// worms pressed together, whose stiff barrier the model linearised at the step's
+/// start), and left to Broyden's updates it takes several iterates more than the rest,
+/// while its large steps spoil the updates for all (the other clusters' residuals
+/// stall for an iterate). Its model is rebuilt at the current iterate instead.
+const LAGGING_FACTOR: f64 = 30.0;
+
+/// The clusters (indices) whose residual over its tolerance, `residuals`, is above 1
+/// and `LAGGING_FACTOR` times the median cluster's, and has not grown since the last
+/// iterate's, `before` (if known): a cluster diverging from where it was is not
+/// linearised where it went.
+fn lagging_clusters(residuals: &[f64], before: &[f64]) -> Vec<usize> {
+    let mut sorted = residuals.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let Some(&median) = sorted.get(sorted.len() / 2) else {
+        return Vec::new();
+    };
+    let growing = |k: usize| before.len() == residuals.len() && residuals[k] > before[k];
+    (0..residuals.len())
+        .filter(|&k| residuals[k] > 1.0 && residuals[k] > LAGGING_FACTOR * median && !growing(k))
+        .collect()
+}
+
+/// Each contact cluster's residual over its tolerance: the largest over its worms of
+/// the kinematic (and inner) rows over the kinematic tolerance and the link residuals
+/// over dL over the link tolerance.
+fn cluster_residuals(
+    arrays: &SolverArrays,
+    step: &ImplicitStep,
+    residual: &DVector<f64>,
+    clusters: &[Vec<usize>],
+    config: &SolverConfig,
+) -> Vec<f64> {
+    let worm_residual = |w: usize| {
+        let worm = &arrays.worms[w];
+        let beads = worm.beads.len();
+        let layout = BlockLayout {
+            beads,
+            inner: step.inner,
+        };
+        let x =
+            &residual.as_slice()[step.offsets[w]..step.offsets[w] + block_len(beads, step.inner)];
+        let kinematic = x[..6 * beads]
+            .iter()
+            .chain(&x[layout.inner(0)..])
+            .fold(0.0f64, |m, r| m.max(r.abs()));
+        let links = arrays.residuals[worm.links.clone()]
+            .iter()
+            .map(|g| g.norm() / worm.link_length)
+            .fold(0.0f64, f64::max);
+        (kinematic / config.kinematic_tolerance).max(links / config.tolerance)
+    };
+    clusters
+        .iter()
+        .map(|cluster| {
+            cluster
+                .iter()
+                .map(|&w| worm_residual(w))
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lagging: above 1, more than LAGGING_FACTOR times the median cluster's residual,
+    /// and not growing; nothing lags among converged clusters, and a lone cluster is its
+    /// own median.
+    #[test]
+    fn clusters_far_behind_the_median_lag_unless_diverging() {
+        let residuals = [0.5, 2.0, 100.0, 3.0, 2000.0];
+        assert_eq!(lagging_clusters(&residuals, &[]), vec![2, 4]);
+        let before = [1.0, 4.0, 150.0, 6.0, 1000.0];
+        assert_eq!(lagging_clusters(&residuals, &before), vec![2]);
+        assert!(lagging_clusters(&[0.01, 0.5, 0.02], &[]).is_empty());
+        assert!(lagging_clusters(&[1e6], &[]).is_empty());
+        assert!(lagging_clusters(&[], &[]).is_empty());
+    }
 }

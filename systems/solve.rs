@@ -12,7 +12,7 @@ use crate::components::Multipliers;
 use crate::failure::StepFailure;
 use crate::resources::ConstraintIteration;
 use crate::resources::{Failure, SolverConfig, StepDiagnostics};
-use crate::systems::broyden::Broyden;
+use crate::systems::broyden::{Broyden, Factored};
 use crate::systems::constraint::add_constraint_loads;
 use crate::systems::inexact::InnerAccuracy;
 use bevy_ecs::prelude::*;
@@ -37,6 +37,9 @@ pub struct ConstraintProgress {
     pub converged: bool,
     /// The inner-solve tolerances of this step's iterates (`Bdf2` only).
     pub inner: InnerAccuracy,
+    /// `Bdf2`: each contact cluster's residual over its tolerance at the latest iterate
+    /// (`implicit::lagging_clusters`).
+    pub cluster_residuals: Vec<f64>,
 }
 
 /// Flatten 3-vectors into one column.
@@ -182,8 +185,13 @@ pub fn record_evaluation(
 }
 
 /// The secant update and the next unknowns, given the iterate's residual vector, unless
-/// the iterate is accepted.
-pub fn broyden_iterate(progress: &mut ConstraintProgress, residual: DVector<f64>) {
+/// the iterate is accepted; the blocks of J_0 in `rebuilt` (block index, factors at this
+/// iterate) replace the step's after the update (`Broyden::replace_block`).
+pub fn broyden_iterate(
+    progress: &mut ConstraintProgress,
+    residual: DVector<f64>,
+    rebuilt: Vec<(usize, Factored)>,
+) {
     if progress.converged {
         return;
     }
@@ -198,6 +206,9 @@ pub fn broyden_iterate(progress: &mut ConstraintProgress, residual: DVector<f64>
     };
     if let Some((previous, s)) = last.take() {
         broyden.update(&s, &(&residual - previous));
+    }
+    for (block, factored) in rebuilt {
+        broyden.replace_block(block, factored);
     }
     let s = broyden.step(&residual);
     *unknowns += &s;

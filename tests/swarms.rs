@@ -357,3 +357,29 @@ fn worms_in_contact_share_a_jacobian_model() {
     assert_eq!(resolved.steps, 15);
     assert!(per_step <= 8.0, "{per_step} Broyden iterations per step");
 }
+
+/// Thirty worms at twice the scaling scenes' density (600 a^2 each) in the fast FCM box,
+/// where pairs press together within the barrier's range: their clusters' residuals lag
+/// far behind the rest, and their models are rebuilt at a later iterate
+/// (`implicit::LAGGING_FACTOR`). Over these 30 steps the previous solver (models built
+/// once per step) took 7.6 iterations per step, 33 at the most (its second step
+/// diverged for a while); with the rebuilds 6.23, 14 at the most.
+#[test]
+fn lagging_clusters_get_their_model_rebuilt() {
+    let text = "Scene(\n    periodic_box: (134.16, 134.16, 24.3),\n    swarms: [(\n        count: 30,\n        worm: (beads: 15, bending: WormNumber(11.3),\n            gait: Wave((amplitude_times_length: 8.25, wavelengths_per_body: 0.75))),\n        layout: Random(),\n        seed: 1,\n        vary: (phase: Uniform(0.0, 6.283185307179586)),\n    )],\n    planar_motion: true,\n    hydrodynamics: Fcm((method: Fast, accuracy: 1e-6)),\n    time: (step: StepsPerPeriod(300), duration: Time(0.1)),\n)\n";
+    let resolved = resolve(text);
+    let mut simulation = wormsim::Simulation::new(&resolved).expect("scene");
+    let (mut iterations, mut most, mut rebuilds) = (0, 0, 0);
+    for _ in 0..resolved.steps {
+        simulation.step().expect("step");
+        let diagnostics = simulation.diagnostics();
+        iterations += diagnostics.iterations;
+        most = most.max(diagnostics.iterations);
+        rebuilds += diagnostics.model_rebuilds;
+    }
+    assert_eq!(resolved.steps, 30);
+    let per_step = iterations as f64 / resolved.steps as f64;
+    assert!(rebuilds > 0, "no cluster lagged");
+    assert!(per_step <= 7.0, "{per_step} Broyden iterations per step");
+    assert!(most <= 20, "a step took {most} iterations");
+}
