@@ -424,8 +424,11 @@ struct ClusterModel<'a> {
 
 impl ClusterModel<'_> {
     /// The scaled residual at the cluster's unknowns `x` (its worms' blocks in order),
-    /// with the model mobility in place of the backend.
-    fn residual(&self, x: &[f64]) -> DVector<f64> {
+    /// with the model mobility in place of the backend, and the barrier forces on the
+    /// cluster's beads there: those of `known` (bead positions, forces) when the beads
+    /// are where it has them (a probe of a rotation, multiplier or inner unknown moves
+    /// none), else evaluated.
+    fn residual(&self, x: &[f64], known: Option<&BarrierAt>) -> (DVector<f64>, BarrierAt) {
         let mut at = 0;
         let mut iterates = Vec::with_capacity(self.members.len());
         let (mut forces, mut torques) = (Vec::new(), Vec::new());
@@ -442,8 +445,26 @@ impl ClusterModel<'_> {
             .iter()
             .flat_map(|i| i.positions.iter().copied())
             .collect();
-        self.barrier
-            .add_forces_among(&self.particles, &positions, &self.radii, &mut forces);
+        let barrier = match known {
+            Some(known) if known.positions == positions => known.clone(),
+            _ => {
+                // The barrier's totals per bead, as add_forces_among adds them to loads.
+                let mut barrier_forces = vec![Vec3::zeros(); positions.len()];
+                self.barrier.add_forces_among(
+                    &self.particles,
+                    &positions,
+                    &self.radii,
+                    &mut barrier_forces,
+                );
+                BarrierAt {
+                    positions,
+                    forces: barrier_forces,
+                }
+            }
+        };
+        for (force, barrier_force) in forces.iter_mut().zip(&barrier.forces) {
+            *force += barrier_force;
+        }
         let beads = forces.len();
         let loads = DVector::from_iterator(
             6 * beads,
@@ -500,24 +521,31 @@ impl ClusterModel<'_> {
             bead += n;
             at += member.len();
         }
-        out
+        (out, barrier)
     }
 
     /// dR/dx by forward differences at `x`.
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         const STEP: f64 = 1e-7;
-        let base = self.residual(x);
+        let (base, barrier) = self.residual(x, None);
         let mut jacobian = DMatrix::zeros(x.len(), x.len());
         let mut probe = x.to_vec();
         for k in 0..x.len() {
             let h = STEP * x[k].abs().max(1.0);
             probe[k] = x[k] + h;
-            let column = (self.residual(&probe) - &base) / h;
+            let column = (self.residual(&probe, Some(&barrier)).0 - &base) / h;
             jacobian.set_column(k, &column);
             probe[k] = x[k];
         }
         jacobian
     }
+}
+
+/// The barrier forces on a cluster's beads (in cluster order) at their positions.
+#[derive(Clone)]
+struct BarrierAt {
+    positions: Vec<Vec3>,
+    forces: Vec<Vec3>,
 }
 
 /// The beads of the worms `cluster` at Y^n, in cluster order, each worm after the first
