@@ -59,6 +59,7 @@ use crate::systems::solve::{ConstraintProgress, broyden_iterate, record_evaluati
 use bevy_ecs::prelude::*;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::ops::Range;
 use std::sync::Arc;
 
@@ -427,8 +428,12 @@ impl ClusterModel<'_> {
     /// with the model mobility in place of the backend, and the barrier forces on the
     /// cluster's beads there: those of `known` (bead positions, forces) when the beads
     /// are where it has them (a probe of a rotation, multiplier or inner unknown moves
-    /// none), else evaluated.
-    fn residual(&self, x: &[f64], known: Option<&BarrierAt>) -> (DVector<f64>, BarrierAt) {
+    /// none, and `known` is lent back), else evaluated.
+    fn residual<'k>(
+        &self,
+        x: &[f64],
+        known: Option<&'k BarrierAt>,
+    ) -> (DVector<f64>, Cow<'k, BarrierAt>) {
         let mut at = 0;
         let mut iterates = Vec::with_capacity(self.members.len());
         let (mut forces, mut torques) = (Vec::new(), Vec::new());
@@ -446,7 +451,7 @@ impl ClusterModel<'_> {
             .flat_map(|i| i.positions.iter().copied())
             .collect();
         let barrier = match known {
-            Some(known) if known.positions == positions => known.clone(),
+            Some(known) if known.positions == positions => Cow::Borrowed(known),
             _ => {
                 // The barrier's totals per bead, as add_forces_among adds them to loads.
                 let mut barrier_forces = vec![Vec3::zeros(); positions.len()];
@@ -456,10 +461,10 @@ impl ClusterModel<'_> {
                     &self.radii,
                     &mut barrier_forces,
                 );
-                BarrierAt {
+                Cow::Owned(BarrierAt {
                     positions,
                     forces: barrier_forces,
-                }
+                })
             }
         };
         for (force, barrier_force) in forces.iter_mut().zip(&barrier.forces) {
@@ -528,6 +533,7 @@ impl ClusterModel<'_> {
     fn jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         const STEP: f64 = 1e-7;
         let (base, barrier) = self.residual(x, None);
+        let barrier = barrier.into_owned();
         let mut jacobian = DMatrix::zeros(x.len(), x.len());
         let mut probe = x.to_vec();
         for k in 0..x.len() {
@@ -974,20 +980,14 @@ pub fn implicit_residual_and_update(
         arrays.rotation_residuals[p] = r_theta;
     }
     // The kinematic rows, and the inner ones (c dt W is a strain over the step).
-    let kinematic = step
-        .offsets
-        .iter()
-        .zip(&arrays.worms)
-        .flat_map(|(start, worm)| {
-            let beads = worm.beads.len();
-            let layout = BlockLayout { beads, inner };
-            let x = residual.as_slice();
-            x[*start..*start + 6 * beads]
+    let kinematic = (0..arrays.worms.len())
+        .map(|w| worm_kinematic_residual(arrays, &step, &residual, w))
+        .chain(
+            residual.as_slice()[step.sphere_offset..]
                 .iter()
-                .chain(&x[*start + layout.inner(0)..*start + block_len(beads, inner)])
-        })
-        .chain(&residual.as_slice()[step.sphere_offset..])
-        .fold(0.0f64, |m, r| m.max(r.abs()));
+                .map(|r| r.abs()),
+        )
+        .fold(0.0f64, f64::max);
     progress.max_residual_over_dl = arrays.max_residual_over_dl();
     progress.kinematic_residual = kinematic;
     record_evaluation(&mut progress, &mut diagnostics, residual.amax());
@@ -1076,6 +1076,25 @@ fn lagging_clusters(residuals: &[f64], before: &[f64]) -> Vec<usize> {
         .collect()
 }
 
+/// The largest kinematic (and inner) row of worm `w`'s block of the scaled residual.
+fn worm_kinematic_residual(
+    arrays: &SolverArrays,
+    step: &ImplicitStep,
+    residual: &DVector<f64>,
+    w: usize,
+) -> f64 {
+    let beads = arrays.worms[w].beads.len();
+    let layout = BlockLayout {
+        beads,
+        inner: step.inner,
+    };
+    let x = &residual.as_slice()[step.offsets[w]..step.offsets[w] + block_len(beads, step.inner)];
+    x[..6 * beads]
+        .iter()
+        .chain(&x[layout.inner(0)..])
+        .fold(0.0f64, |m, r| m.max(r.abs()))
+}
+
 /// Each contact cluster's residual over its tolerance: the largest over its worms of
 /// the kinematic (and inner) rows over the kinematic tolerance and the link residuals
 /// over dL over the link tolerance.
@@ -1088,17 +1107,7 @@ fn cluster_residuals(
 ) -> Vec<f64> {
     let worm_residual = |w: usize| {
         let worm = &arrays.worms[w];
-        let beads = worm.beads.len();
-        let layout = BlockLayout {
-            beads,
-            inner: step.inner,
-        };
-        let x =
-            &residual.as_slice()[step.offsets[w]..step.offsets[w] + block_len(beads, step.inner)];
-        let kinematic = x[..6 * beads]
-            .iter()
-            .chain(&x[layout.inner(0)..])
-            .fold(0.0f64, |m, r| m.max(r.abs()));
+        let kinematic = worm_kinematic_residual(arrays, step, residual, w);
         let links = arrays.residuals[worm.links.clone()]
             .iter()
             .map(|g| g.norm() / worm.link_length)
