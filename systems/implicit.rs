@@ -38,6 +38,7 @@ use crate::resources::{
     Failure, Fluid, Hydrodynamics, InitialJacobianSpec, PeriodicBox, SimClock, SolverConfig,
     StepDiagnostics,
 };
+use crate::systems::acceptance::Acceptance;
 use crate::systems::barrier::BarrierBodies;
 use crate::systems::broyden::{Broyden, Factored, FactoredBlocks, covered, gather};
 use crate::systems::clusters::{CLUSTER_REACH, MAX_CLUSTER_WORMS, contact_clusters};
@@ -87,6 +88,9 @@ pub struct ImplicitStep {
     pub inner: usize,
     /// Per bead and sphere: S = scale * unknown for its inner unknowns, R(a) / (c dt).
     pub inner_scales: Vec<f64>,
+    /// The backend's own inner tolerance, which the inner rows meet in velocity units
+    /// (`acceptance`); 0 without inner unknowns.
+    pub inner_tolerance: f64,
 }
 
 impl ImplicitStep {
@@ -701,6 +705,13 @@ pub fn start_implicit_solve(
     } else {
         0
     };
+    let inner_tolerance = match inner {
+        0 => 0.0,
+        _ => {
+            backend.0.relax_solve_tolerance(None);
+            backend.0.solve_tolerance()
+        }
+    };
     let inner_scales: Vec<f64> = match inner {
         0 => Vec::new(),
         _ => arrays
@@ -720,6 +731,7 @@ pub fn start_implicit_solve(
         sphere_offset: 0,
         inner,
         inner_scales,
+        inner_tolerance,
     };
     if let Some(h) = history {
         for p in 0..count {
@@ -1005,11 +1017,18 @@ pub fn implicit_residual_and_update(
         .chain(arrays.spheres.clone().map(|p| arrays.radii[p]))
         .fold(f64::INFINITY, f64::min);
     let error_per_tolerance = ERROR_PER_TOLERANCE * step_weight * fastest / shortest;
+    let count = arrays.positions.len();
+    let acceptance = Acceptance::new(
+        config.kinematic_tolerance,
+        step.inner_tolerance,
+        step_weight,
+        &arrays.motion,
+        &arrays.radii[..count],
+        &arrays.trial_positions[..count],
+    );
     progress.converged = progress.max_residual_over_dl < config.tolerance
-        && kinematic < config.kinematic_tolerance
-        && progress
-            .inner
-            .settled(error_per_tolerance, config.kinematic_tolerance);
+        && rows_within(arrays, &step, &residual, &acceptance)
+        && progress.inner.settled();
     if progress.converged {
         cache.last_evaluations = progress.evaluations;
         arrays.inner_unknowns.clear();
@@ -1074,6 +1093,40 @@ fn lagging_clusters(residuals: &[f64], before: &[f64]) -> Vec<usize> {
     (0..residuals.len())
         .filter(|&k| residuals[k] > 1.0 && residuals[k] > LAGGING_FACTOR * median && !growing(k))
         .collect()
+}
+
+/// Whether every kinematic and inner row of the scaled residual is below its bound.
+fn rows_within(
+    arrays: &SolverArrays,
+    step: &ImplicitStep,
+    residual: &DVector<f64>,
+    acceptance: &Acceptance,
+) -> bool {
+    let x = residual.as_slice();
+    let inner = step.inner;
+    let below = |rows: &[f64], bound: f64| rows.iter().all(|r| r.abs() < bound);
+    let worms = arrays.worms.iter().enumerate().all(|(w, worm)| {
+        let beads = worm.beads.len();
+        let layout = BlockLayout { beads, inner };
+        let block = &x[step.offsets[w]..step.offsets[w] + block_len(beads, inner)];
+        below(
+            &block[..6 * beads],
+            acceptance.kinematic_row(worm.link_length),
+        ) && worm.beads.clone().enumerate().all(|(n, p)| {
+            let at = layout.inner(n);
+            below(
+                &block[at..at + inner],
+                acceptance.inner_row(arrays.radii[p]),
+            )
+        })
+    });
+    let spheres = arrays.spheres.clone().enumerate().all(|(k, p)| {
+        let at = step.sphere_offset + (6 + inner) * k;
+        let a = arrays.radii[p];
+        below(&x[at..at + 6], acceptance.kinematic_row(a))
+            && below(&x[at + 6..at + 6 + inner], acceptance.inner_row(a))
+    });
+    worms && spheres
 }
 
 /// The largest kinematic (and inner) row of worm `w`'s block of the scaled residual.

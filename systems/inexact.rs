@@ -6,9 +6,10 @@
 //! kinematic residual R_Y / dL it is tau e with e = ERROR_PER_TOLERANCE c dt |V|max / dL.
 //! The first iterate of a step solves at [`LOOSEST`]; each later one at the tolerance
 //! whose error is [`FORCING`] times the last kinematic residual, never tighter than the
-//! backend's own; and a step is accepted only from an iterate whose error is below
-//! [`ACCEPTED_ERROR`] of the kinematic tolerance or that used the backend's own tolerance,
-//! so the accepted step is as accurate as with the own tolerance throughout.
+//! backend's own; and a step is accepted only from an iterate that used the backend's
+//! own tolerance, so that the velocities it writes meet that tolerance whatever dt is
+//! (a relaxed iterate's error in the position residual, c dt times its error in V,
+//! vanishes at short steps while its error in V does not).
 
 use crate::mobility::Mobility;
 use crate::systems::hydro::pillars::SLIP_PER_SOLVE_TOLERANCE;
@@ -26,10 +27,6 @@ pub const LOOSEST: f64 = 0.1;
 
 /// An iterate's inner error as a fraction of the last kinematic residual.
 pub const FORCING: f64 = 0.03;
-
-/// An iterate with a relaxed inner tolerance may end the step when its error is below
-/// this fraction of the kinematic tolerance.
-pub const ACCEPTED_ERROR: f64 = 0.1;
 
 /// The inner tolerances of the current step.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -54,11 +51,10 @@ impl InnerAccuracy {
         }
     }
 
-    /// Whether the latest iterate is accurate enough to end the step, given the
-    /// residual error per unit tolerance `error_per_tolerance` (e above).
-    pub fn settled(&self, error_per_tolerance: f64, kinematic_tolerance: f64) -> bool {
+    /// Whether the latest iterate is accurate enough to end the step: it used the
+    /// backend's own tolerance.
+    pub fn settled(&self) -> bool {
         self.used <= self.own
-            || self.used * error_per_tolerance <= ACCEPTED_ERROR * kinematic_tolerance
     }
 
     /// Set `backend` up for the next iterate after one with kinematic residual
