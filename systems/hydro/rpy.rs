@@ -6,7 +6,14 @@
 //! summed per particle in a fixed order, in parallel over particles, so the result does
 //! not depend on the thread count. With a periodic box each pair interacts through its
 //! nearest image only (no lattice sums): not periodic hydrodynamics, but it makes the
-//! obstacles of a pillar lattice act on a worm wherever it has swum to.
+//! obstacles of a pillar lattice act on a worm wherever it has swum to. The nearest image
+//! jumps where a pair's separation along an axis crosses half the box edge, and so would
+//! the mobility; within [`IMAGE_BLEND`] of the box edge of that crossing the pair
+//! interacts through both images instead, weighted by a smooth step that gives each half
+//! at the crossing (docs/MODEL.md section 3, "RPY in a periodic box"). The velocities are
+//! then smooth functions of the positions, as an implicit step needs: with the jump, a
+//! step whose root lay at it had none, and Broyden's method stalled with the residual
+//! at the jump's size (figure 6 at W = 11, q/L = 0.47, t = 2.28 T).
 
 use crate::Vec3;
 use crate::geometry::separation;
@@ -89,6 +96,44 @@ fn cross_matrix(v: Vec3) -> Matrix3<f64> {
 /// Below this many particles the pair sums run on one thread (rayon's overhead wins).
 const PARALLEL_THRESHOLD: usize = 256;
 
+/// Half-width of the band around half the box edge where a pair interacts through both
+/// of its images, as a fraction of the edge.
+pub const IMAGE_BLEND: f64 = 1.0 / 16.0;
+
+/// The weight of the farther image along one axis for a nearest-image separation
+/// component `d` on an edge `edge`: 0 up to (1/2 - IMAGE_BLEND) edge, rising as
+/// S(u) = u^3 (10 - 15 u + 6 u^2) (continuous to the second derivative) to 1/2 at half
+/// the edge, u = (|d| / edge - 1/2 + IMAGE_BLEND) / (2 IMAGE_BLEND).
+fn farther_image_weight(d: f64, edge: f64) -> f64 {
+    let u = ((d.abs() / edge - 0.5 + IMAGE_BLEND) / (2.0 * IMAGE_BLEND)).clamp(0.0, 0.5);
+    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
+}
+
+/// The images through which a pair at nearest-image separation `d` interacts in a box
+/// of edges `edges`, with their weights (summing to 1), the first `count` of the array:
+/// the nearest alone away from the half-edge bands, both images along each axis within
+/// one.
+fn weighted_images(d: Vec3, edges: [f64; 3]) -> ([(Vec3, f64); 8], usize) {
+    let mut images = [(d, 1.0); 8];
+    let mut count = 1;
+    for axis in 0..3 {
+        let far = farther_image_weight(d[axis], edges[axis]);
+        if far == 0.0 {
+            continue;
+        }
+        let shift = -edges[axis] * d[axis].signum();
+        for k in 0..count {
+            let (image, weight) = images[k];
+            let mut farther = image;
+            farther[axis] += shift;
+            images[k] = (image, weight * (1.0 - far));
+            images[count + k] = (farther, weight * far);
+        }
+        count *= 2;
+    }
+    (images, count)
+}
+
 impl Rpy {
     /// An RPY backend for fluid viscosity eta.
     pub fn new(viscosity: f64) -> Self {
@@ -158,20 +203,26 @@ impl Rpy {
         let mut v = loads.forces[i] / (6.0 * PI * eta * ai);
         let mut w = loads.torques[i] / (8.0 * PI * eta * ai.powi(3));
         for j in (0..loads.len()).filter(|&j| j != i) {
-            let r_ij = separation(loads.positions[i], loads.positions[j], self.periodic_box);
-            let r = r_ij.norm();
-            let c = self.coefficients(r, ai, loads.radii[j]).ok_or(
-                MobilityError::UnsupportedOverlap {
-                    backend: "Rpy",
-                    first: i.min(j),
-                    second: i.max(j),
-                    separation: r,
-                    contact: ai + loads.radii[j],
-                },
-            )?;
-            let (dv, dw) = c.apply(r_ij / r, loads.forces[j], loads.torques[j]);
-            v += dv;
-            w += dw;
+            let nearest = separation(loads.positions[i], loads.positions[j], self.periodic_box);
+            let (images, count) = match self.periodic_box {
+                Some(edges) => weighted_images(nearest, edges),
+                None => ([(nearest, 1.0); 8], 1),
+            };
+            for &(r_ij, weight) in &images[..count] {
+                let r = r_ij.norm();
+                let c = self.coefficients(r, ai, loads.radii[j]).ok_or(
+                    MobilityError::UnsupportedOverlap {
+                        backend: "Rpy",
+                        first: i.min(j),
+                        second: i.max(j),
+                        separation: r,
+                        contact: ai + loads.radii[j],
+                    },
+                )?;
+                let (dv, dw) = c.apply(r_ij / r, loads.forces[j], loads.torques[j]);
+                v += weight * dv;
+                w += weight * dw;
+            }
         }
         Ok((v, w))
     }
@@ -247,6 +298,55 @@ mod tests {
         assert!(asymmetry < 1e-14, "asymmetry {asymmetry}");
         let smallest = matrix.symmetric_eigenvalues().min();
         assert!(smallest > 0.0, "smallest eigenvalue {smallest}");
+    }
+
+    /// In a periodic box the motion is continuous where the nearest image changes
+    /// (a pair's separation crossing half the edge), smooth within the blend band, and
+    /// the nearest image's alone outside it; the pair stays symmetric (M_ij = M_ji^T).
+    #[test]
+    fn images_blend_smoothly_across_half_the_box() {
+        let edges = [20.0, 24.0, 30.0];
+        let rpy = Rpy::new(1.0).with_nearest_image(Some(edges));
+        let force = Vec3::new(0.3, -1.0, 0.5);
+        let velocity = |x: f64| {
+            let positions = [Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0 + x, 2.5, 3.2)];
+            let loads = Loads {
+                positions: &positions,
+                radii: &[1.0, 2.0],
+                forces: &[Vec3::zeros(), force],
+                torques: &[Vec3::zeros(); 2],
+            };
+            let mut motion = Motion::default();
+            Rpy::apply(&mut rpy.clone(), &loads, &mut motion).unwrap();
+            motion.velocities[0]
+        };
+        let (below, above) = (velocity(10.0 - 1e-9), velocity(10.0 + 1e-9));
+        assert!(
+            (below - above).norm() < 1e-9 * below.norm(),
+            "{below} vs {above}"
+        );
+        // Outside the band: the nearest image only, as free-space RPY gives it.
+        let near = velocity(10.0 - 20.0 * IMAGE_BLEND - 1e-6);
+        let r = Vec3::new(-(10.0 - 20.0 * IMAGE_BLEND - 1e-6), -0.5, -0.2);
+        let c = Rpy::new(1.0).coefficients(r.norm(), 1.0, 2.0).unwrap();
+        let (expected, _) = c.apply(r / r.norm(), force, Vec3::zeros());
+        assert!((near - expected).norm() < 1e-15);
+        // Smooth: second differences across the crossing are of the order of h^2.
+        let h = 1e-3;
+        let curvature = (velocity(10.0 + h) - 2.0 * velocity(10.0) + velocity(10.0 - h)).norm();
+        assert!(
+            curvature < 1e-5 * below.norm(),
+            "second difference {curvature:e}"
+        );
+        let positions = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(9.9, 11.8, 14.5)];
+        let matrix = crate::validate::assemble_mobility(
+            &mut Rpy::new(1.0).with_nearest_image(Some(edges)),
+            &positions,
+            &[1.0, 1.0],
+        )
+        .unwrap();
+        let asymmetry = (&matrix - matrix.transpose()).norm() / matrix.norm();
+        assert!(asymmetry < 1e-14, "asymmetry {asymmetry}");
     }
 
     /// Far field: the coupling is the Stokeslet's vorticity, Omega = F x r / (8 pi eta r^3).
