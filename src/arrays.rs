@@ -299,10 +299,10 @@ impl PillarView {
         self.0.centres.is_empty()
     }
 
-    /// The deepest overlap of a particle at `positions` (radii `radii`, nearest images in
-    /// `periodic_box`) with a pillar, centre distance below a + R, reported as found by
-    /// `stage`.
-    pub fn deepest_contact(
+    /// The deepest entry of a particle at `positions` (radii `radii`, nearest images in
+    /// `periodic_box`) into a pillar, centre distance below [`entry_distance`], reported
+    /// as found by `stage`.
+    pub fn deepest_entry(
         &self,
         stage: &'static str,
         positions: &[Vec3],
@@ -328,6 +328,15 @@ impl PillarView {
     }
 }
 
+/// The centre distance below which a particle of radius `a` has entered a pillar of
+/// radius `radius`: the smaller one's centre is inside the larger. Shallower overlaps
+/// (down from contact at a + R) are the barrier's to push apart, as in the seed's model,
+/// whose barrier (MODEL.md eq. 19) holds for r < a + R too and stiffens there; the
+/// mobility of such a pair is defined (FCM's Gaussians, RPY's overlap forms).
+pub fn entry_distance(a: f64, radius: f64) -> f64 {
+    a.max(radius)
+}
+
 /// The pillars in a cell list as wide as the widest particle-pillar contact distance
 /// (`PillarView::contacts`).
 pub struct PillarContacts<'a> {
@@ -337,7 +346,7 @@ pub struct PillarContacts<'a> {
 }
 
 impl PillarContacts<'_> {
-    /// `PillarView::deepest_contact` for particles no larger than the list was made for:
+    /// `PillarView::deepest_entry` for particles no larger than the list was made for:
     /// the candidates of each particle in index order, as an all-pairs loop meets them.
     pub fn deepest(
         &self,
@@ -354,15 +363,15 @@ impl PillarContacts<'_> {
                 let (centre, radius) =
                     (self.pillars.centres()[pillar], self.pillars.radii()[pillar]);
                 let distance = separation(*y, centre, self.periodic_box).norm();
-                let contact = a + radius;
-                if contact - distance > depth {
-                    depth = contact - distance;
+                let limit = entry_distance(*a, radius);
+                if limit - distance > depth {
+                    depth = limit - distance;
                     deepest = Some(StepFailure::PillarContact {
                         stage,
                         particle,
                         pillar,
                         distance,
-                        contact,
+                        limit,
                     });
                 }
             }
@@ -390,8 +399,8 @@ mod tests {
                 pillars.centres().iter().zip(pillars.radii()).enumerate()
             {
                 let distance = separation(*y, *centre, periodic_box).norm();
-                if a + radius - distance > depth {
-                    depth = a + radius - distance;
+                if entry_distance(*a, *radius) - distance > depth {
+                    depth = entry_distance(*a, *radius) - distance;
                     deepest = Some((particle, pillar, distance));
                 }
             }
@@ -403,7 +412,7 @@ mod tests {
     /// across its edges included) and in free space: the cell-listed search names the
     /// contact the all-pairs loop names, bit for bit, or none when there is none.
     #[test]
-    fn deepest_contact_is_the_all_pairs_one() {
+    fn deepest_entry_is_the_all_pairs_one() {
         let lengths = [30.0, 24.0, 12.0];
         let mut rng = SplitMix64(41);
         let mut contacts = 0;
@@ -420,7 +429,7 @@ mod tests {
                 let expected =
                     deepest_by_all_pairs(&pillars, &positions, &bead_radii, periodic_box);
                 let found = pillars
-                    .deepest_contact("test", &positions, &bead_radii, periodic_box)
+                    .deepest_entry("test", &positions, &bead_radii, periodic_box)
                     .map(|failure| match failure {
                         StepFailure::PillarContact {
                             particle,

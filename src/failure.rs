@@ -48,11 +48,11 @@ pub enum StepFailure {
         /// The offending vector.
         value: String,
     },
-    /// A bead or sphere centre came closer to a pillar centre than contact: it entered
-    /// the pillar.
+    /// A bead's or sphere's centre came inside a pillar (or the pillar's inside the
+    /// sphere): closer than `arrays::entry_distance`, max(a, R).
     #[error(
         "stage {stage}: a particle entered pillar {pillar} (centre distance {distance:.6} < \
-         a + R = {contact:.6})"
+         max(a, R) = {limit:.6}: its centre is inside the pillar)"
     )]
     PillarContact {
         /// The stage that found it.
@@ -63,8 +63,8 @@ pub enum StepFailure {
         pillar: usize,
         /// Distance between the centres.
         distance: f64,
-        /// a + R.
-        contact: f64,
+        /// max(a, R).
+        limit: f64,
     },
 }
 

@@ -1,6 +1,6 @@
 //! Checks of each step's outcome before it is committed: the converged iterate's bead
-//! positions and tangents must be finite, and no bead centre may come closer to a pillar
-//! centre than contact (a + R: the bead has escaped the barrier into the pillar). A
+//! positions and tangents must be finite, and no bead centre may enter a pillar
+//! (`arrays::entry_distance`: the bead has escaped the barrier into the pillar). A
 //! failed check sets the run's [`Failure`], so `Commit` and `Output` do not run and the
 //! output ends with the last sound step.
 
@@ -37,7 +37,7 @@ pub fn check_converged_iterate(
     mut failure: ResMut<Failure>,
 ) {
     let found = first_non_finite(&arrays.trial_positions, &arrays.trial_tangents).or_else(|| {
-        pillars.deepest_contact(
+        pillars.deepest_entry(
             "Commit",
             &arrays.trial_positions,
             &arrays.radii,
@@ -73,17 +73,18 @@ mod tests {
         assert_eq!(first_non_finite(&positions, &[Vec3::x(); 3]), None);
     }
 
-    /// Of two overlapping beads the deeper one is reported; touching is not an overlap.
+    /// Of two beads whose centres are inside the pillar the deeper one is reported; a
+    /// bead overlapping the pillar with its centre outside has not entered it.
     #[test]
     fn the_deepest_pillar_overlap_is_reported() {
         let pillars = PillarView::new(vec![Vec3::zeros()], vec![2.0]);
         let radii = [1.0; 3];
         let positions = [
-            Vec3::new(3.0, 0.0, 0.0),
-            Vec3::new(0.0, 2.9, 0.0),
-            Vec3::new(0.0, 0.0, -2.5),
+            Vec3::new(2.5, 0.0, 0.0),
+            Vec3::new(0.0, 1.8, 0.0),
+            Vec3::new(0.0, 0.0, -1.5),
         ];
-        let failure = pillars.deepest_contact("Commit", &positions, &radii, None);
+        let failure = pillars.deepest_entry("Commit", &positions, &radii, None);
         assert!(
             matches!(
                 failure,
@@ -97,7 +98,7 @@ mod tests {
             "{failure:?}"
         );
         assert_eq!(
-            pillars.deepest_contact("Commit", &positions[..1], &radii, None),
+            pillars.deepest_entry("Commit", &positions[..1], &radii, None),
             None
         );
     }

@@ -133,7 +133,7 @@ fn a_bead_entering_a_pillar_stops_the_run_naming_bead_and_pillar() {
     let text = shipped_scene("free_swimmer.ron")
         .replace(
             "    hydrodynamics: Rpy,",
-            "    pillars: [At(center: (5.0, 0.0, 0.0), radius: 1.5)],\n    \
+            "    pillars: [At(center: (5.5, 0.0, 0.0), radius: 4.0)],\n    \
              barrier: (strength: 1e-6),\n    hydrodynamics: Rpy,",
         )
         .replace(
@@ -147,7 +147,7 @@ fn a_bead_entering_a_pillar_stops_the_run_naming_bead_and_pillar() {
     for expected in [
         "stage Hydrodynamics",
         "entered pillar 0",
-        "a + R = 2.500000",
+        "max(a, R) = 4.000000",
         ", worm 0 bead ",
     ] {
         assert!(stderr.contains(expected), "{expected:?} in {stderr}");
@@ -158,7 +158,7 @@ fn a_bead_entering_a_pillar_stops_the_run_naming_bead_and_pillar() {
         .and_then(|s| s.split(' ').next())
         .and_then(|s| s.parse().ok())
         .unwrap_or_else(|| panic!("no distance in {stderr}"));
-    assert!(distance < 2.5, "{stderr}");
+    assert!(distance < 4.0, "{stderr}");
     assert!(read_table(&out.join("pillars"))["pillar"].len() > 1);
 }
 

@@ -232,12 +232,43 @@ fn check_inside_pillars(
             &worm.names.placement,
             worm.names.bead(n, &show_point(&worm.positions[n])),
             format!(
-                "starts inside pillars[{j}] (distance {} < a + R = {}){}",
+                "starts inside pillars[{j}] (distance {} < a + R = {}){}{}",
                 show(r),
                 show(contact),
-                in_all(count, "beads start inside pillars")
+                in_all(count, "beads start inside pillars"),
+                narrowest_gap(pillars, j, worm.bead_radius, periodic_box)
             ),
         );
+    }
+}
+
+/// Why no bead can pass pillar `j`, if the gap between it and its nearest neighbour,
+/// centre distance minus both radii, is narrower than a bead: "; ..." or "".
+fn narrowest_gap(
+    pillars: &[ResolvedPillar],
+    j: usize,
+    bead_radius: f64,
+    periodic_box: Option<[f64; 3]>,
+) -> String {
+    let centre = Vec3::from(pillars[j].center);
+    let nearest = pillars
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k != j)
+        .map(|(k, p)| {
+            let r = separation(centre, Vec3::from(p.center), periodic_box).norm();
+            (k, r - pillars[j].radius - p.radius)
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    match nearest {
+        Some((k, gap)) if gap < 2.0 * bead_radius => format!(
+            "; the gap between pillars[{j}] and pillars[{k}], {}, is narrower than a bead \
+             (2 a = {}): no worm fits between them, so this spacing cannot be run with these \
+             radii",
+            show(gap),
+            show(2.0 * bead_radius)
+        ),
+        _ => String::new(),
     }
 }
 

@@ -44,16 +44,19 @@ pub struct PairCoefficients {
     pub rr_rr: f64,
     /// Rotation of i from force on j: Omega_i = coupling F_j x rhat.
     pub coupling: f64,
+    /// Translation of i from torque on j: V_i = coupling_from_torque T_j x rhat, the
+    /// coupling of j's rotation to i's force (symmetry of the grand mobility); the same
+    /// as `coupling` but for overlapping unequal spheres.
+    pub coupling_from_torque: f64,
 }
 
 impl PairCoefficients {
     /// V_i and Omega_i from the loads (F_j, T_j) for unit separation `rhat`.
-    /// By symmetry of the grand mobility, V_i from T_j is coupling (T_j x rhat).
     #[inline]
     pub fn apply(&self, rhat: Vec3, force: Vec3, torque: Vec3) -> (Vec3, Vec3) {
         let velocity = self.tt_identity * force
             + self.tt_rr * rhat.dot(&force) * rhat
-            + self.coupling * torque.cross(&rhat);
+            + self.coupling_from_torque * torque.cross(&rhat);
         let angular = self.rr_identity * torque
             + self.rr_rr * rhat.dot(&torque) * rhat
             + self.coupling * force.cross(&rhat);
@@ -68,8 +71,11 @@ pub struct PairBlocks {
     pub translation: Matrix3<f64>,
     /// Omega_i from T_j.
     pub rotation: Matrix3<f64>,
-    /// Omega_i from F_j (V_i from T_j is its transpose at r_ji, i.e. the same matrix).
+    /// Omega_i from F_j.
     pub coupling: Matrix3<f64>,
+    /// V_i from T_j (the transpose of Omega_j from F_i: the same matrix but for
+    /// overlapping unequal spheres).
+    pub coupling_from_torque: Matrix3<f64>,
 }
 
 impl PairBlocks {
@@ -84,8 +90,16 @@ impl PairBlocks {
         m.fixed_view_mut::<3, 3>(rows[1], cols[0])
             .copy_from(&self.coupling);
         m.fixed_view_mut::<3, 3>(rows[0], cols[1])
-            .copy_from(&self.coupling);
+            .copy_from(&self.coupling_from_torque);
     }
+}
+
+/// The rotation of a sphere of radius `ai` from a force on one of radius `aj` that
+/// overlaps it at distance `r` (Zuk et al. 2014): the coefficient of F_j x rhat.
+fn overlap_coupling(eta: f64, r: f64, ai: f64, aj: f64) -> f64 {
+    (ai - aj + r).powi(2) * (aj * aj + 2.0 * aj * (ai + r) - 3.0 * (ai - r).powi(2))
+        / (8.0 * r * r)
+        / (16.0 * PI * eta * ai.powi(3) * aj)
 }
 
 /// The cross-product matrix [v]x, with [v]x w = v x w.
@@ -150,7 +164,10 @@ impl Rpy {
     }
 
     /// The pair coefficients for radii `ai`, `aj` at distance `r` (i != j), or `None`
-    /// for overlapping unequal spheres (no form implemented).
+    /// when one sphere's centre region holds the other whole (r <= |ai - aj|, no form
+    /// implemented). Overlapping spheres, |ai - aj| < r < ai + aj, use the overlap forms
+    /// of Zuk, Wajnryb, Mizerski & Szymczak (2014, J. Fluid Mech. 741 R5), which meet
+    /// the far forms at contact and reduce to Rotne & Prager's for equal radii.
     pub fn coefficients(&self, r: f64, ai: f64, aj: f64) -> Option<PairCoefficients> {
         let eta = self.viscosity;
         if r >= ai + aj {
@@ -163,10 +180,11 @@ impl Rpy {
                 rr_identity: -rotlet_dipole,
                 rr_rr: 3.0 * rotlet_dipole,
                 coupling: 1.0 / (8.0 * PI * eta * r * r),
+                coupling_from_torque: 1.0 / (8.0 * PI * eta * r * r),
             });
         }
         if (ai - aj).abs() > 1e-12 * ai.max(aj) {
-            return None;
+            return Self::unequal_overlap(eta, r, ai, aj);
         }
         let a = ai;
         let x = r / a;
@@ -178,6 +196,36 @@ impl Rpy {
             rr_identity: rotation * (1.0 - 27.0 * x / 32.0 + 5.0 * x.powi(3) / 64.0),
             rr_rr: rotation * (9.0 * x / 32.0 - 3.0 * x.powi(3) / 64.0),
             coupling: (x - 3.0 * x * x / 8.0) / (16.0 * PI * eta * a * a),
+            coupling_from_torque: (x - 3.0 * x * x / 8.0) / (16.0 * PI * eta * a * a),
+        })
+    }
+
+    /// The overlap forms for unequal radii (Zuk et al. 2014, eqs. 2.6-2.8), with
+    /// s = ai + aj, d = ai - aj: Omega_i from F_j is the coupling of i's rotation to j's
+    /// force, so it is not symmetric in the radii.
+    fn unequal_overlap(eta: f64, r: f64, ai: f64, aj: f64) -> Option<PairCoefficients> {
+        let d = ai - aj;
+        if r <= d.abs() {
+            return None;
+        }
+        let (r2, r3, d2) = (r * r, r * r * r, d * d);
+        let translation = 1.0 / (6.0 * PI * eta * ai * aj);
+        let rotation = 1.0 / (8.0 * PI * eta * ai.powi(3) * aj.powi(3));
+        let squares = ai * ai + aj * aj;
+        let inner = ai * ai + 4.0 * ai * aj + aj * aj;
+        Some(PairCoefficients {
+            tt_identity: translation * (16.0 * r3 * (ai + aj) - (d2 + 3.0 * r2).powi(2))
+                / (32.0 * r3),
+            tt_rr: translation * 3.0 * (d2 - r2).powi(2) / (32.0 * r3),
+            rr_identity: rotation
+                * (5.0 * r3 * r3 - 27.0 * r2 * r2 * squares
+                    + 32.0 * r3 * (ai.powi(3) + aj.powi(3))
+                    - 9.0 * r2 * (ai * ai - aj * aj).powi(2)
+                    - d2 * d2 * inner)
+                / (64.0 * r3),
+            rr_rr: rotation * 3.0 * (d2 - r2).powi(2) * (inner - r2) / (64.0 * r3),
+            coupling: overlap_coupling(eta, r, ai, aj),
+            coupling_from_torque: overlap_coupling(eta, r, aj, ai),
         })
     }
 
@@ -193,6 +241,7 @@ impl Rpy {
             rotation: c.rr_identity * identity + c.rr_rr * rr,
             // F x rhat = -[rhat]x F.
             coupling: -c.coupling * cross_matrix(rhat),
+            coupling_from_torque: -c.coupling_from_torque * cross_matrix(rhat),
         })
     }
 
@@ -278,6 +327,66 @@ mod tests {
             (inside.coupling, outside.coupling),
         ] {
             assert!((p - q).norm() < 1e-7 * q.norm(), "{p} vs {q}");
+        }
+    }
+
+    /// Unequal overlapping spheres: the forms meet the far forms at contact, tend to the
+    /// equal-radii forms as the radii meet, and the grand mobility of a bead pressed into
+    /// a pillar-sized sphere is symmetric and positive definite.
+    #[test]
+    fn unequal_overlap_forms_meet_the_far_forms_and_the_equal_ones() {
+        let rpy = Rpy::new(0.7);
+        let (a, big) = (1.0, 5.841);
+        let contact = a + big;
+        for (ai, aj) in [(a, big), (big, a)] {
+            let inside = rpy.coefficients(contact - 1e-9, ai, aj).unwrap();
+            let outside = rpy.coefficients(contact + 1e-9, ai, aj).unwrap();
+            for (p, q) in [
+                (inside.tt_identity, outside.tt_identity),
+                (inside.tt_rr, outside.tt_rr),
+                (inside.rr_identity, outside.rr_identity),
+                (inside.rr_rr, outside.rr_rr),
+                (inside.coupling, outside.coupling),
+                (inside.coupling_from_torque, outside.coupling_from_torque),
+            ] {
+                assert!((p - q).abs() < 1e-7 * q.abs(), "{ai}, {aj}: {p} vs {q}");
+            }
+        }
+        let r = 1.3;
+        let equal = rpy.coefficients(r, 1.0, 1.0).unwrap();
+        let near = Rpy::unequal_overlap(0.7, r, 1.0, 1.0 + 1e-7).unwrap();
+        for (p, q) in [
+            (near.tt_identity, equal.tt_identity),
+            (near.tt_rr, equal.tt_rr),
+            (near.rr_identity, equal.rr_identity),
+            (near.rr_rr, equal.rr_rr),
+            (near.coupling, equal.coupling),
+        ] {
+            assert!((p - q).abs() < 1e-6 * q.abs().max(1e-3), "{p} vs {q}");
+        }
+        assert!(
+            rpy.coefficients(4.0, a, big).is_none(),
+            "a bead inside the pillar"
+        );
+        for overlap in [0.01, 0.3, 0.9] {
+            let positions = [
+                Vec3::zeros(),
+                Vec3::new(contact - overlap, 0.2, 0.0).normalize() * (contact - overlap),
+                Vec3::new(-8.0, 2.5, 0.5),
+            ];
+            let matrix =
+                crate::validate::assemble_mobility(&mut Rpy::new(0.7), &positions, &[big, a, a])
+                    .unwrap();
+            let asymmetry = (&matrix - matrix.transpose()).norm() / matrix.norm();
+            assert!(
+                asymmetry < 1e-14,
+                "overlap {overlap}: asymmetry {asymmetry}"
+            );
+            let smallest = matrix.symmetric_eigenvalues().min();
+            assert!(
+                smallest > 0.0,
+                "overlap {overlap}: smallest eigenvalue {smallest}"
+            );
         }
     }
 

@@ -57,12 +57,13 @@ pub fn mobility_solve(
         forces,
         torques,
     };
-    // A particle inside a pillar has no meaningful mobility: the iterate went too far
-    // for the barrier to act (the constraint solve halves the step that led to it, and
-    // if that does not help, the time step is retried in substeps).
+    // A particle whose centre is inside a pillar has no meaningful mobility: the
+    // iterate went too far for the barrier to act (the constraint solve halves the step
+    // that led to it, and if that does not help, the time step is retried in substeps).
+    // Shallower overlaps are the barrier's to resolve.
     if hold.is_some()
         && let Some(contact) =
-            pillars.deepest_contact("Hydrodynamics", loads.positions, radii, periodic_box.0)
+            pillars.deepest_entry("Hydrodynamics", loads.positions, radii, periodic_box.0)
     {
         failure.0 = Some(contact);
         return;

@@ -147,8 +147,8 @@ impl fmt::Display for FcmReport {
         match self.stresslets {
             Some(tolerance) if self.stresslets_in_step => writeln!(
                 f,
-                "  stresslets   on: unknowns of a Bdf2 step (to its kinematic tolerance), \
-                 else iterated to tolerance {tolerance:.3e}"
+                "  stresslets   on, tolerance {tolerance:.3e} of the fastest speed: unknowns \
+                 of a Bdf2 step, else iterated"
             )?,
             Some(tolerance) => writeln!(f, "  stresslets   on, tolerance {tolerance:.3e}")?,
             None => writeln!(f, "  stresslets   off")?,
