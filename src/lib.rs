@@ -28,6 +28,7 @@
 
 pub mod analysis;
 pub mod arrays;
+pub mod boundary;
 pub mod checkpoint;
 pub mod components;
 pub mod engine;

@@ -16,6 +16,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use wormsim::render::RenderOptions;
 use wormsim::render::movie::MovieOptions;
 use wormsim::run::{self, Existing, Run, RunError, RunOutcome, RunSummary, Start, run_to_end};
 use wormsim::scene::ResolvedScene;
@@ -109,6 +110,34 @@ enum Command {
         #[command(flatten)]
         slurm: SlurmArgs,
     },
+    /// Where the classified gait changes along one numeric field (--along FIELD=LOW,HIGH),
+    /// for every combination of the swept fields (the scene's sweep block and --set), by
+    /// bisection to --tolerance; each probe is a run in ROOT/<field>=<value>/..,
+    /// finished probes are reused, and the table goes to ROOT/boundary.parquet.
+    Boundary {
+        /// The scene file (RON).
+        scene: PathBuf,
+        /// The field bisected along and its range, e.g.
+        /// `pillars[0].spacing_over_length=0.45,0.55`.
+        #[arg(long, value_name = "FIELD=LOW,HIGH")]
+        along: String,
+        /// The width of the final bracket, in the field's units (e.g. 0.005).
+        #[arg(long)]
+        tolerance: f64,
+        /// A swept field and its values, one line per combination (as for `sweep`).
+        /// Repeatable.
+        #[arg(long = "set", value_name = "FIELD=V1,V2,..")]
+        set: Vec<String>,
+        /// The root directory (default: the scene's output directory with `_boundary`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Runs at once (default: the number of cores, at most two per line).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Worker threads of each run (default: cores / jobs, at least 1).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// What each run of a sweep root (or one run directory) is doing: finished, running,
     /// stopped (resumable), failed (with its error), interrupted or not started; read
     /// from the directories alone.
@@ -156,6 +185,10 @@ enum Command {
         /// as f/f0 = W / W0 (render/speed_vs_frequency.png).
         #[arg(long)]
         frequency_reference: Option<f64>,
+        /// A root of `wormsim boundary` whose boundary to draw on the phase diagrams
+        /// (repeatable: several in one picture, each in its own colour).
+        #[arg(long, value_name = "DIR")]
+        boundary: Vec<PathBuf>,
     },
 }
 
@@ -226,6 +259,25 @@ fn main() -> ExitCode {
             threads,
             slurm: slurm.options(),
         })),
+        Command::Boundary {
+            scene,
+            along,
+            tolerance,
+            set,
+            out,
+            jobs,
+            threads,
+        } => ExitCode::from(cli::boundary::boundary(
+            &wormsim::boundary::BoundaryOptions {
+                scene,
+                along,
+                tolerance,
+                set,
+                out,
+                jobs,
+                threads,
+            },
+        )),
         Command::Status { out } => finish_report(wormsim::status::report(&out)),
         Command::Validate { full } => validate(full),
         Command::Analyze {
@@ -242,10 +294,14 @@ fn main() -> ExitCode {
             size,
             mp4,
             frequency_reference,
+            boundary,
         } => render(
             &out,
-            movie.then_some(MovieOptions { fps, size, mp4 }),
-            frequency_reference,
+            &RenderOptions {
+                movie: movie.then_some(MovieOptions { fps, size, mp4 }),
+                frequency_reference,
+                boundaries: boundary,
+            },
         ),
         Command::Run {
             scene,
@@ -495,7 +551,7 @@ fn finish_report(result: Result<String, impl std::fmt::Display>) -> ExitCode {
 }
 
 /// `wormsim render`, with a progress bar over the movie frames on a terminal.
-fn render(out: &Path, movie: Option<MovieOptions>, frequency_reference: Option<f64>) -> ExitCode {
+fn render(out: &Path, options: &RenderOptions) -> ExitCode {
     let bar = ProgressBar::new(0);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
@@ -511,7 +567,7 @@ fn render(out: &Path, movie: Option<MovieOptions>, frequency_reference: Option<f
         bar.set_length(total);
         bar.set_position(done);
     };
-    let result = wormsim::render::render(out, movie.as_ref(), frequency_reference, &mut progress);
+    let result = wormsim::render::render(out, options, &mut progress);
     bar.finish_and_clear();
     finish_report(result.map(|written| written.join("\n")))
 }

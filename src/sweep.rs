@@ -43,9 +43,81 @@ pub struct SweepOptions {
 }
 
 /// One swept field and its values (RON text).
-struct Axis {
-    field: FieldPath,
-    values: Vec<String>,
+#[derive(Debug, Clone)]
+pub struct Axis {
+    /// The field.
+    pub field: FieldPath,
+    /// Its values, RON text.
+    pub values: Vec<String>,
+}
+
+/// A scene file read for a sweep: its path, its text and its parsed `sweep` block.
+#[derive(Debug, Clone)]
+pub struct SweptScene {
+    /// The scene file.
+    pub path: PathBuf,
+    /// Its text.
+    pub text: String,
+    /// The parsed scene.
+    pub source: scene::SceneSource,
+}
+
+impl SweptScene {
+    /// Read and parse the scene file.
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("{}: cannot read the scene: {e}", path.display()))?;
+        let source = scene::parse(&text, path).map_err(|e| e.to_string())?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            text,
+            source,
+        })
+    }
+
+    /// The variant at the field values `chosen` (fields with their RON values), in
+    /// `root` (None: the scene's output directory, which is then returned as the root),
+    /// with what its directory holds.
+    pub fn variant(
+        &self,
+        chosen: &[(&FieldPath, &str)],
+        root: Option<&Path>,
+    ) -> Result<(Variant, PathBuf), String> {
+        let label: Vec<String> = chosen
+            .iter()
+            .map(|(f, v)| format!("{}={}", f.dotted(), directory_value(v)))
+            .collect();
+        let label = label.join("/");
+        let mut arguments: Vec<String> = chosen.iter().map(|(f, v)| format!("{f}={v}")).collect();
+        if !self.source.scene.sweep.is_empty() {
+            arguments.push("sweep=[]".into());
+        }
+        let resolved = arguments
+            .iter()
+            .map(|a| Override::parse(a))
+            .collect::<Result<Vec<_>, _>>()
+            .and_then(|o| overrides::resolve(&self.text, &self.path, &o))
+            .map_err(|e| format!("variant {label}: {e}"))?;
+        let root = root.map_or_else(|| resolved.output_directory.clone(), Path::to_path_buf);
+        let directory = root.join(&label);
+        let state = state(&directory, &resolved.source_text)
+            .map_err(|e| format!("variant {label}: {e}"))?;
+        Ok((
+            Variant {
+                label,
+                directory,
+                arguments,
+                state,
+            },
+            root,
+        ))
+    }
+
+    /// The scene's `sweep` block, then the command line's `--set FIELD=V1,V2,..`
+    /// (replacing a block entry's values).
+    pub fn axes(&self, set: &[String]) -> Result<Vec<Axis>, String> {
+        axes(&self.path, set, &self.text, &self.source.scene.sweep)
+    }
 }
 
 /// What a variant's directory holds.
@@ -159,8 +231,8 @@ fn directory_value(value: &str) -> String {
 }
 
 /// The block's entries, then the command line's (replacing a block entry's values).
-fn axes(options: &SweepOptions, text: &str, block: &[SweepSpec]) -> Result<Vec<Axis>, String> {
-    let file = options.scene.display();
+fn axes(path: &Path, set: &[String], text: &str, block: &[SweepSpec]) -> Result<Vec<Axis>, String> {
+    let file = path.display();
     let map = SourceMap::scan(text);
     let place = |path: String| match map.find(&path) {
         Some(p) => format!("{file}:{}:{}: {path}", p.line, p.column),
@@ -179,7 +251,7 @@ fn axes(options: &SweepOptions, text: &str, block: &[SweepSpec]) -> Result<Vec<A
         let values = entry.values.iter().map(|v| v.ron()).collect();
         axes.push(Axis { field, values });
     }
-    for argument in &options.set {
+    for argument in set {
         let malformed = |reason: String| format!("--set {argument}: {reason}");
         let (field, values) = argument
             .split_once('=')
@@ -205,7 +277,7 @@ fn axes(options: &SweepOptions, text: &str, block: &[SweepSpec]) -> Result<Vec<A
 }
 
 /// Every combination of the axes' values (the last axis varies fastest), as indices.
-fn combinations(axes: &[Axis]) -> Result<Vec<Vec<usize>>, String> {
+pub fn combinations(axes: &[Axis]) -> Result<Vec<Vec<usize>>, String> {
     let count = axes
         .iter()
         .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
@@ -242,11 +314,8 @@ fn state(directory: &Path, text: &str) -> Result<State, String> {
 
 /// Resolve every variant and look at its directory; every problem is reported at once.
 fn plan(options: &SweepOptions) -> Result<Plan, String> {
-    let path = &options.scene;
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read the scene: {e}", path.display()))?;
-    let base = scene::parse(&text, path).map_err(|e| e.to_string())?;
-    let axes = axes(options, &text, &base.scene.sweep)?;
+    let scene = SweptScene::read(&options.scene)?;
+    let axes = scene.axes(&options.set)?;
     if options.jobs == Some(0) {
         return Err("--jobs = 0: must be at least 1".into());
     }
@@ -258,52 +327,24 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
     let mut problems = Vec::new();
     let mut root = options.out.clone();
     for indices in combinations(&axes)? {
-        let chosen: Vec<(&Axis, &str)> = axes
+        let chosen: Vec<(&FieldPath, &str)> = axes
             .iter()
             .zip(indices)
-            .map(|(a, i)| (a, a.values[i].as_str()))
+            .map(|(a, i)| (&a.field, a.values[i].as_str()))
             .collect();
-        let label: Vec<String> = chosen
-            .iter()
-            .map(|(a, v)| format!("{}={}", a.field.dotted(), directory_value(v)))
-            .collect();
-        let label = label.join("/");
-        if variants.iter().any(|v: &Variant| v.label == label) {
-            problems.push(format!(
-                "variant {label} appears more than once (a value is repeated); give each \
-                 value once"
-            ));
-            continue;
-        }
-        let mut arguments: Vec<String> = chosen
-            .iter()
-            .map(|(a, v)| format!("{}={v}", a.field))
-            .collect();
-        if !base.scene.sweep.is_empty() {
-            arguments.push("sweep=[]".into());
-        }
-        let resolved = arguments
-            .iter()
-            .map(|a| Override::parse(a))
-            .collect::<Result<Vec<_>, _>>()
-            .and_then(|o| overrides::resolve(&text, path, &o));
-        let resolved = match resolved {
-            Ok(resolved) => resolved,
-            Err(e) => {
-                problems.push(format!("variant {label}: {e}"));
-                continue;
+        match scene.variant(&chosen, root.as_deref()) {
+            Ok((variant, _)) if variants.iter().any(|v: &Variant| v.label == variant.label) => {
+                problems.push(format!(
+                    "variant {} appears more than once (a value is repeated); give each \
+                     value once",
+                    variant.label
+                ));
             }
-        };
-        let root = root.get_or_insert_with(|| resolved.output_directory.clone());
-        let directory = root.join(&label);
-        match state(&directory, &resolved.source_text) {
-            Ok(state) => variants.push(Variant {
-                label,
-                directory,
-                arguments,
-                state,
-            }),
-            Err(e) => problems.push(format!("variant {label}: {e}")),
+            Ok((variant, variant_root)) => {
+                root.get_or_insert(variant_root);
+                variants.push(variant);
+            }
+            Err(e) => problems.push(e),
         }
     }
     if !problems.is_empty() {
@@ -317,8 +358,8 @@ fn plan(options: &SweepOptions) -> Result<Plan, String> {
     let jobs = options.jobs.unwrap_or(cores).min(to_run).max(1);
     let root = root.ok_or_else(|| "the sweep has no variants".to_string())?;
     Ok(Plan {
-        scene: path.clone(),
-        scene_text: text,
+        scene: scene.path,
+        scene_text: scene.text,
         root,
         variants,
         jobs,

@@ -26,16 +26,29 @@ use std::path::{Path, PathBuf};
 /// The folder the pictures go into, inside a run or a sweep root.
 pub const RENDER_DIR: &str = "render";
 
+/// What `render` draws beyond each run's pictures.
+#[derive(Debug, Clone, Default)]
+pub struct RenderOptions {
+    /// Each run's movie.
+    pub movie: Option<MovieOptions>,
+    /// W0 of f/f0 = W / W0, for a sweep over W.
+    pub frequency_reference: Option<f64>,
+    /// Roots of `wormsim boundary` whose boundaries go on the phase diagrams.
+    pub boundaries: Vec<PathBuf>,
+}
+
 /// Draw every run under `out` (and the sweep's plots when it has swept fields, against
-/// f/f0 = W / W0 too with `frequency_reference` W0), and with `movie` each run's movie, calling `progress(done, total)` after each movie frame; the
-/// paths written, then a note for each unfinished run. A run with missing frames or
-/// steps is refused (see [`crate::analysis::completeness`]).
+/// f/f0 = W / W0 too with a frequency reference W0, with the boundaries asked for on its
+/// phase diagrams), and with a movie asked for each run's movie, calling
+/// `progress(done, total)` after each movie frame; the paths written, then a note for
+/// each unfinished run. A run with missing frames or steps is refused (see
+/// [`crate::analysis::completeness`]).
 pub fn render(
     out: &Path,
-    movie: Option<&MovieOptions>,
-    frequency_reference: Option<f64>,
+    options: &RenderOptions,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Vec<String>, AnalysisError> {
+    let (movie, frequency_reference) = (options.movie.as_ref(), options.frequency_reference);
     if let Some(options) = movie {
         options.check().map_err(|e| AnalysisError::new(out, e))?;
     }
@@ -64,7 +77,7 @@ pub fn render(
     }
     if found.iter().any(|r| !r.fields.is_empty()) {
         written.extend(sweep::render_sweep(out, frequency_reference)?);
-        written.extend(phase::render_phase(out)?);
+        written.extend(phase::render_phase(out, &options.boundaries)?);
     }
     Ok(written
         .iter()

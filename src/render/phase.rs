@@ -4,7 +4,10 @@
 //! by the efficiency E = eta L V^2 / D (MODEL.md section 5), and by the gait of
 //! [`crate::analysis::gait`] (one colour per gait, with a legend). On the V/(q f) and E
 //! maps the separatrix is drawn along every cell edge between a run in the one-stroke
-//! diagonal lock (V = sqrt(2) q f) and one that is not: where the 1-1 lock ends.
+//! diagonal lock (V = sqrt(2) q f) and one that is not: where the 1-1 lock ends. The
+//! boundaries of `wormsim boundary` roots given to `render --boundary` are drawn on every
+//! map as lines through their points (the field bisected along across, the lines' field
+//! up), each in its own colour and named in the key.
 
 use super::picture::{Area, Backend, DrawResult, Picture};
 use super::style::{FONT, LABEL_SIZE, TICK_SIZE};
@@ -14,8 +17,9 @@ use crate::analysis::gait::Gait;
 use crate::analysis::report::Row;
 use crate::analysis::runs::FieldValue;
 use crate::analysis::{AnalysisError, AnalyzeOptions, analyze};
+use crate::boundary::{Curve, read_curve};
 use plotters::prelude::{
-    ChartBuilder, Color, IntoFont, PathElement, RGBColor, Rectangle, Text, WHITE,
+    ChartBuilder, Circle, Color, IntoFont, PathElement, RGBColor, Rectangle, Text, WHITE,
 };
 use std::path::{Path, PathBuf};
 
@@ -73,7 +77,16 @@ pub struct Layout {
     pub separatrix: Vec<[(i32, i32); 2]>,
     /// Each run's cell centre, in the order of the rows.
     pub cells: Vec<(i32, i32)>,
+    /// Each boundary's points.
+    pub boundaries: Vec<Vec<(i32, i32)>>,
 }
+
+/// The colours of the boundaries drawn, in the order given (then repeating).
+const BOUNDARY_COLOURS: [RGBColor; 3] = [
+    RGBColor(0, 0, 0),
+    RGBColor(0, 160, 255),
+    RGBColor(120, 120, 120),
+];
 
 /// The numeric value of field `name` in `row`.
 fn value(row: &Row, name: &str) -> Option<f64> {
@@ -171,20 +184,45 @@ pub fn scale_colour(s: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// Write `OUT/render/phase_*.png` for a sweep over exactly two numeric fields.
-pub fn render_phase(out: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
+/// Write `OUT/render/phase_*.png` for a sweep over exactly two numeric fields, with the
+/// boundaries of the `wormsim boundary` roots `boundaries` drawn on them.
+pub fn render_phase(out: &Path, boundaries: &[PathBuf]) -> Result<Vec<PathBuf>, AnalysisError> {
     let rows = analyze(out, &AnalyzeOptions::default())?;
     let Some((across, up)) = axes(&rows) else {
+        if let Some(root) = boundaries.first() {
+            return Err(AnalysisError::new(
+                root,
+                "--boundary: the runs do not make a phase diagram (two numeric swept fields) \
+                 to draw it on",
+            ));
+        }
         return Ok(Vec::new());
     };
+    let mut curves = Vec::new();
+    for root in boundaries {
+        let curve = read_curve(root).map_err(|e| AnalysisError::new(root, e))?;
+        if curve.along_field != across || curve.line_field != up {
+            return Err(AnalysisError::new(
+                root,
+                format!(
+                    "--boundary: its lines are of {} along {}, the map has {across} across and \
+                     {up} up",
+                    curve.line_field, curve.along_field
+                ),
+            ));
+        }
+        curves.push(curve);
+    }
     let folder = render_dir(out)?;
     let mut written = Vec::new();
     for quantity in [Quantity::SpeedOverQf, Quantity::Efficiency, Quantity::Gait] {
         let png = folder.join(format!("{}.png", quantity.stem()));
         let (w, h) = SIZE;
-        Picture::draw(w, h, |a| phase_map(a, &rows, (&across, &up), quantity))
-            .and_then(|(picture, _)| picture.write_png(&png))
-            .map_err(|e| drawing_error(&png, &e))?;
+        Picture::draw(w, h, |a| {
+            phase_map(a, &rows, (&across, &up), quantity, &curves)
+        })
+        .and_then(|(picture, _)| picture.write_png(&png))
+        .map_err(|e| drawing_error(&png, &e))?;
         written.push(png);
     }
     Ok(written)
@@ -196,6 +234,7 @@ pub fn phase_map<DB: Backend>(
     rows: &[Row],
     (across, up): (&str, &str),
     quantity: Quantity,
+    curves: &[Curve],
 ) -> DrawResult<Layout> {
     area.fill(&WHITE)?;
     let (plot_area, key_area) = area.split_horizontally(area.dim_in_pixel().0 - KEY_WIDTH);
@@ -275,15 +314,41 @@ pub fn phase_map<DB: Backend>(
                 .push(segment.map(|p| chart.backend_coord(&p)));
         }
     }
-    match quantity {
+    for (k, curve) in curves.iter().enumerate() {
+        let colour = BOUNDARY_COLOURS[k % BOUNDARY_COLOURS.len()];
+        let points: Vec<(f64, f64)> = curve.points.iter().map(|&(l, b)| (b, l)).collect();
+        chart.draw_series(std::iter::once(PathElement::new(
+            points.clone(),
+            colour.stroke_width(3),
+        )))?;
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 5, colour.filled())))?;
+        layout
+            .boundaries
+            .push(points.iter().map(|p| chart.backend_coord(p)).collect());
+    }
+    let below = match quantity {
         Quantity::Gait => gait_key(&key_area, rows)?,
         _ => scale_key(&key_area, low, high)?,
+    };
+    for (k, curve) in curves.iter().enumerate() {
+        let colour = BOUNDARY_COLOURS[k % BOUNDARY_COLOURS.len()];
+        let y = below + 30 * k as i32;
+        key_area.draw(&PathElement::new(
+            vec![(20, y), (50, y)],
+            colour.stroke_width(3),
+        ))?;
+        key_area.draw(&Text::new(
+            format!("boundary: {}", curve.name),
+            (58, y - 9),
+            (FONT, TICK_SIZE).into_font(),
+        ))?;
     }
     Ok(layout)
 }
 
-/// The colour bar from `low` to `high` with five labels, and the separatrix's entry.
-fn scale_key<DB: Backend>(area: &Area<DB>, low: f64, high: f64) -> DrawResult<()> {
+/// The colour bar from `low` to `high` with five labels, and the separatrix's entry; the
+/// height below them where more entries go.
+fn scale_key<DB: Backend>(area: &Area<DB>, low: f64, high: f64) -> DrawResult<i32> {
     const TOP: i32 = 60;
     const HEIGHT: i32 = 400;
     const LEFT: i32 = 20;
@@ -314,11 +379,11 @@ fn scale_key<DB: Backend>(area: &Area<DB>, low: f64, high: f64) -> DrawResult<()
         (LEFT + WIDTH + 8, y - 9),
         (FONT, TICK_SIZE).into_font(),
     ))?;
-    Ok(())
+    Ok(y + 30)
 }
 
-/// One square and name per gait found in `rows`.
-fn gait_key<DB: Backend>(area: &Area<DB>, rows: &[Row]) -> DrawResult<()> {
+/// One square and name per gait found in `rows`; the height below them.
+fn gait_key<DB: Backend>(area: &Area<DB>, rows: &[Row]) -> DrawResult<i32> {
     const ROW: i32 = 30;
     const TOP: i32 = 60;
     let found: Vec<Gait> = Gait::ALL
@@ -340,7 +405,7 @@ fn gait_key<DB: Backend>(area: &Area<DB>, rows: &[Row]) -> DrawResult<()> {
             (FONT, TICK_SIZE).into_font(),
         ))?;
     }
-    Ok(())
+    Ok(TOP + ROW * found.len() as i32 + 20)
 }
 
 #[cfg(test)]
@@ -436,8 +501,10 @@ mod tests {
             "worms.0.bending.WormNumber",
         );
         let (w, h) = SIZE;
-        let (picture, layout) =
-            Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::SpeedOverQf)).unwrap();
+        let (picture, layout) = Picture::draw(w, h, |a| {
+            phase_map(a, &rows, fields, Quantity::SpeedOverQf, &[])
+        })
+        .unwrap();
         assert_eq!((picture.width, picture.height), SIZE);
         // Locked: (0.45, 0.48) at W = 5 and 10, 0.45 at W = 15. The boundary: a vertical
         // edge at q/L = 0.495 for W = 5 and 10, one at 0.465 for W = 15, and the
@@ -477,11 +544,48 @@ mod tests {
         );
         let (w, h) = SIZE;
         let (picture, layout) =
-            Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::Gait)).unwrap();
+            Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::Gait, &[])).unwrap();
         assert!(layout.separatrix.is_empty());
         for (row, &centre) in rows.iter().zip(&layout.cells) {
             let gait = row.metrics.gait.as_ref().unwrap().gait;
             assert!(is(&picture, centre, gait_colour(gait)), "{}", row.run);
+        }
+    }
+
+    #[test]
+    fn boundaries_are_drawn_through_their_points_on_every_map() {
+        let rows = rows();
+        let fields = (
+            "pillars.0.spacing_over_length",
+            "worms.0.bending.WormNumber",
+        );
+        let curve = |name: &str, points: Vec<(f64, f64)>| Curve {
+            name: name.into(),
+            line_field: fields.1.into(),
+            along_field: fields.0.into(),
+            points,
+        };
+        let curves = [
+            curve("full", vec![(5.0, 0.497), (10.0, 0.492), (15.0, 0.466)]),
+            curve("rpy", vec![(5.0, 0.52), (15.0, 0.50)]),
+        ];
+        let (w, h) = SIZE;
+        for quantity in [Quantity::SpeedOverQf, Quantity::Efficiency, Quantity::Gait] {
+            let (picture, layout) =
+                Picture::draw(w, h, |a| phase_map(a, &rows, fields, quantity, &curves)).unwrap();
+            assert_eq!(layout.boundaries.len(), 2);
+            assert_eq!(layout.boundaries[0].len(), 3);
+            for (points, colour) in layout.boundaries.iter().zip(BOUNDARY_COLOURS) {
+                for &p in points {
+                    assert!(is(&picture, p, colour), "{quantity:?} at {p:?}");
+                }
+            }
+            // The first boundary's points run up with W, left as the lock ends sooner.
+            let first = &layout.boundaries[0];
+            assert!(
+                first[0].1 > first[2].1 && first[0].0 > first[2].0,
+                "{first:?}"
+            );
         }
     }
 
@@ -496,8 +600,10 @@ mod tests {
             "worms.0.bending.WormNumber",
         );
         let (w, h) = SIZE;
-        let (picture, _) =
-            Picture::draw(w, h, |a| phase_map(a, &rows, fields, Quantity::Efficiency)).unwrap();
+        let (picture, _) = Picture::draw(w, h, |a| {
+            phase_map(a, &rows, fields, Quantity::Efficiency, &[])
+        })
+        .unwrap();
         picture.write_png(&png).unwrap();
         let decoder =
             png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
