@@ -389,21 +389,7 @@ pub fn format_table(plan: &BoundaryPlan) -> String {
             cells
         })
         .collect();
-    let widths: Vec<usize> = cells
-        .iter()
-        .map(|c| c.iter().map(String::len).max().unwrap_or(0))
-        .collect();
-    (0..=plan.lines.len())
-        .map(|row| {
-            cells
-                .iter()
-                .zip(&widths)
-                .map(|(c, w)| format!("{:>w$}", c[row]))
-                .collect::<Vec<_>>()
-                .join("  ")
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
+    crate::analysis::report::align_columns(&cells)
 }
 
 fn cell_text(array: &ArrayRef, row: usize) -> String {

@@ -101,12 +101,8 @@ enum Command {
         /// The sweep's root directory (default: the scene's output directory).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Runs at once (default: the number of cores, at most the number of runs).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Worker threads of each run (default: cores / jobs, at least 1).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[command(flatten)]
+        runs: RunsArgs,
         #[command(flatten)]
         slurm: SlurmArgs,
     },
@@ -131,12 +127,8 @@ enum Command {
         /// The root directory (default: the scene's output directory with `_boundary`).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Runs at once (default: the number of cores, at most two per line).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Worker threads of each run (default: cores / jobs, at least 1).
-        #[arg(long)]
-        threads: Option<usize>,
+        #[command(flatten)]
+        runs: RunsArgs,
     },
     /// What each run of a sweep root (or one run directory) is doing: finished, running,
     /// stopped (resumable), failed (with its error), interrupted or not started; read
@@ -190,6 +182,17 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         boundary: Vec<PathBuf>,
     },
+}
+
+/// How many child runs `sweep` and `boundary` run at once, and with how many threads.
+#[derive(clap::Args, Debug)]
+struct RunsArgs {
+    /// Runs at once (default: the number of cores, at most the number of runs).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Worker threads of each run (default: cores / jobs, at least 1).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 /// `wormsim sweep --slurm` and the sbatch options it maps to (see docs/cluster.md).
@@ -248,8 +251,7 @@ fn main() -> ExitCode {
             scene,
             set,
             out,
-            jobs,
-            threads,
+            runs: RunsArgs { jobs, threads },
             slurm,
         } => ExitCode::from(cli::sweep::sweep(&wormsim::sweep::SweepOptions {
             scene,
@@ -265,8 +267,7 @@ fn main() -> ExitCode {
             tolerance,
             set,
             out,
-            jobs,
-            threads,
+            runs: RunsArgs { jobs, threads },
         } => ExitCode::from(cli::boundary::boundary(
             &wormsim::boundary::BoundaryOptions {
                 scene,

@@ -7,31 +7,14 @@
 
 mod common;
 
-use common::python;
+use common::{python, wormsim};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn wormsim(args: &[&str]) -> (i32, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_wormsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&output.stdout).into_owned()
-        + &String::from_utf8_lossy(&output.stderr);
-    (output.status.code().unwrap_or(-1), text)
-}
-
 const SPACINGS: [&str; 5] = ["0.46", "0.48", "0.5", "0.52", "0.54"];
 
-/// The gait `wormsim analyze` reports for each grid point, read from its table.
-fn grid_gaits(root: &Path) -> Vec<String> {
-    let script = r#"
-import sys, polars as pl
-t = pl.read_parquet(sys.argv[1] + "/analysis.parquet").sort("pillars.0.spacing_over_length")
-for g in t["gait"].to_list():
-    print(g)
-"#;
+/// The lines a Python `script` prints, given `root` as its argument.
+fn python_lines(script: &str, root: &Path) -> Vec<String> {
     let output = Command::new(python())
         .args(["-c", script, root.to_str().unwrap()])
         .output()
@@ -41,6 +24,17 @@ for g in t["gait"].to_list():
         .lines()
         .map(str::to_string)
         .collect()
+}
+
+/// The gait `wormsim analyze` reports for each grid point, read from its table.
+fn grid_gaits(root: &Path) -> Vec<String> {
+    let script = r#"
+import sys, polars as pl
+t = pl.read_parquet(sys.argv[1] + "/analysis.parquet").sort("pillars.0.spacing_over_length")
+for g in t["gait"].to_list():
+    print(g)
+"#;
+    python_lines(script, root)
 }
 
 /// The boundary table's row, read back by polars: low, high, boundary, low and high
@@ -56,15 +50,7 @@ assert r["worms.0.bending.WormNumber"] == 15.1, r
 for k in [f + ".low", f + ".high", f + ".boundary", "low_gait", "high_gait", "runs", "outcome"]:
     print(r[k])
 "#;
-    let output = Command::new(python())
-        .args(["-c", script, root.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(output.status.success(), "{output:?}");
-    String::from_utf8_lossy(&output.stdout)
-        .lines()
-        .map(str::to_string)
-        .collect()
+    python_lines(script, root)
 }
 
 fn fresh(name: &str) -> PathBuf {

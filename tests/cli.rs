@@ -3,19 +3,10 @@
 //! chose and the Gaussian support, and how its held pillars are held (as a lattice, or
 //! one by one); every shipped scene checks clean.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn wormsim(args: &[&str]) -> (i32, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_wormsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&output.stdout).into_owned()
-        + &String::from_utf8_lossy(&output.stderr);
-    (output.status.code().unwrap_or(-1), text)
-}
+use common::wormsim;
+use std::path::Path;
 
 #[test]
 fn validate_passes_every_case() {

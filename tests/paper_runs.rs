@@ -2,19 +2,10 @@
 //! now run to its end (docs/paper.md, "Runs that failed"); a start that cannot be run is
 //! refused by `check`, with the reason.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn wormsim(args: &[&str]) -> (i32, String) {
-    let output = Command::new(env!("CARGO_BIN_EXE_wormsim"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&output.stdout).into_owned()
-        + &String::from_utf8_lossy(&output.stderr);
-    (output.status.code().unwrap_or(-1), text)
-}
+use common::wormsim;
+use std::path::Path;
 
 fn scratch(name: &str) -> std::path::PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);

@@ -346,11 +346,18 @@ pub fn format_table(rows: &[Row], root: &Path) -> Result<String, AnalysisError> 
                 .collect()
         })
         .collect();
+    Ok(align_columns(&cells))
+}
+
+/// Columns of text (each its header, then its cells, all of one length) as lines, each
+/// column right-aligned to its widest entry, two spaces apart.
+pub fn align_columns(cells: &[Vec<String>]) -> String {
     let widths: Vec<usize> = cells
         .iter()
         .map(|c| c.iter().map(String::len).max().unwrap_or(0))
         .collect();
-    let lines: Vec<String> = (0..=rows.len())
+    let lines = cells.first().map_or(0, Vec::len);
+    (0..lines)
         .map(|line| {
             cells
                 .iter()
@@ -359,8 +366,8 @@ pub fn format_table(rows: &[Row], root: &Path) -> Result<String, AnalysisError> 
                 .collect::<Vec<_>>()
                 .join("  ")
         })
-        .collect();
-    Ok(lines.join("\n"))
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// Write the rows to `root/analysis.parquet`.

@@ -14,6 +14,19 @@ use wormsim::scene::{self, ResolvedScene};
 use wormsim::systems::hydro::pillars::PillarHold;
 use wormsim::{Simulation, Vec3};
 
+/// Run the real binary from the crate's folder: its exit code (-1 when killed) and its
+/// standard output followed by its standard error.
+pub fn wormsim(args: &[&str]) -> (i32, String) {
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_wormsim"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&output.stdout).into_owned()
+        + &String::from_utf8_lossy(&output.stderr);
+    (output.status.code().unwrap_or(-1), text)
+}
+
 /// Resolve inline scene text (panics with the scene error: the test's own input).
 pub fn scene(text: &str) -> ResolvedScene {
     let source = scene::parse(text, Path::new("<test>")).unwrap_or_else(|e| panic!("{e}"));
