@@ -81,6 +81,33 @@ pub fn prepare(
         return Err("--signal-seconds 0: give at least 1".into());
     }
     let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+    // Every value that lands on an `#SBATCH` line or in the script is one line of text:
+    // a newline would end the directive block and start a shell line.
+    let mut lines: Vec<(String, String)> = [
+        ("--partition", &options.partition),
+        ("--time", &options.time),
+        ("--account", &options.account),
+    ]
+    .into_iter()
+    .filter_map(|(name, value)| value.clone().map(|v| (name.to_string(), v)))
+    .collect();
+    lines.extend(
+        options
+            .extra
+            .iter()
+            .map(|e| ("--sbatch-arg".to_string(), e.clone())),
+    );
+    lines.push(("the sweep's root".into(), root.to_string_lossy().into()));
+    lines.push(("this program's path".into(), exe.to_string_lossy().into()));
+    lines.push(("the scene's file name".into(), scene_name.into()));
+    for (name, value) in &lines {
+        if value.chars().any(char::is_control) {
+            return Err(format!(
+                "{name} = {value:?}: control characters (newlines, tabs, escapes) cannot go \
+                 into the sbatch script"
+            ));
+        }
+    }
     let stamp = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_millis());

@@ -313,6 +313,20 @@ fn bad_slurm_options_and_a_missing_sbatch_are_reported_without_writing_a_script(
         ),
         (&["--submit"][..], "--slurm"),
         (&["--slurm", "--cpus-per-task", "-1"][..], "-1"),
+        // A value with a newline would end the #SBATCH block and run as a shell line.
+        (
+            &["--slurm", "--partition", "debug\ntouch PWNED"][..],
+            "--partition = \"debug\\ntouch PWNED\": control characters",
+        ),
+        (
+            &["--slurm", "--sbatch-arg=--mem=1G\ntouch PWNED"][..],
+            "--sbatch-arg = ",
+        ),
+        (&["--slurm", "--account", "lab\r#"][..], "--account = "),
+        (
+            &["--slurm", "--set", "name=\"x\\ntouch PWNED\\n#\""][..],
+            "name = \"x\\ntouch PWNED\\n#\": must not contain control characters",
+        ),
     ] {
         let output = sweep(extra, None);
         assert_eq!(
@@ -328,6 +342,7 @@ fn bad_slurm_options_and_a_missing_sbatch_are_reported_without_writing_a_script(
         !dir.join("grid/slurm").exists(),
         "a refused sweep wrote a script"
     );
+    assert!(!dir.join("PWNED").exists() && !dir.join("grid/PWNED").exists());
     let output = sweep(&["--slurm", "--submit"], Some("/nonexistent"));
     assert_eq!(output.status.code(), Some(2), "{}", describe(&output));
     let stderr = String::from_utf8_lossy(&output.stderr);

@@ -735,6 +735,21 @@ fn check_barrier_solver_output(
             "a scene needs at least one worm, swarm or passive sphere",
         );
     }
+    // Names and directories reach paths, logs and the Slurm script: no control
+    // characters (a newline there would start a new script line).
+    for (field, value) in [
+        ("name", scene.name.as_deref()),
+        ("output.directory", scene.output.directory.as_deref()),
+    ] {
+        if let Some(value) = value.filter(|v| v.chars().any(char::is_control)) {
+            check.fail(
+                field,
+                format!("{value:?}"),
+                "must not contain control characters (newlines, tabs, escapes): it goes \
+                 into paths, logs and scripts",
+            );
+        }
+    }
     match &scene.output.directory {
         Some(directory) if directory.trim().is_empty() => check.fail(
             "output.directory",
