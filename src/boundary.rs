@@ -44,6 +44,12 @@ pub struct BoundaryOptions {
     pub jobs: Option<usize>,
     /// Worker threads of each run (default: cores / jobs, at least 1).
     pub threads: Option<usize>,
+    /// Run only this line's probes (a Slurm array task's); the table still shows every
+    /// line as its finished probes have it.
+    pub line: Option<usize>,
+    /// Write (and optionally submit) a Slurm job array, one task per unfinished line,
+    /// instead of running here.
+    pub slurm: Option<crate::slurm::SlurmOptions>,
 }
 
 /// The bisection along one line.
@@ -267,6 +273,15 @@ pub fn plan(options: &BoundaryOptions) -> Result<BoundaryPlan, String> {
         crate::threads::check(threads)
             .map_err(|reason| format!("--threads = {threads}: {reason}"))?;
     }
+    if let Some(line) = options.line {
+        let count = combinations(&axes)?.len();
+        if line >= count {
+            return Err(format!(
+                "--line = {line}: the lines are numbered 0 to {}",
+                count - 1
+            ));
+        }
+    }
     let lines: Vec<Line> = combinations(&axes)?
         .into_iter()
         .map(|indices| Line {
@@ -412,7 +427,10 @@ fn cell_text(array: &ArrayRef, row: usize) -> String {
 /// Write the table to `ROOT/boundary.parquet` (through a temporary file, renamed).
 pub fn write_table(plan: &BoundaryPlan) -> Result<PathBuf, String> {
     let path = plan.root.join(BOUNDARY_FILE);
-    let partial = plan.root.join(format!("{BOUNDARY_FILE}.partial"));
+    // The array's tasks write the table side by side: each through its own file.
+    let partial = plan
+        .root
+        .join(format!("{BOUNDARY_FILE}.{}.partial", std::process::id()));
     let fail = |e: &dyn std::fmt::Display| format!("{}: cannot write: {e}", path.display());
     let (fields, arrays): (Vec<Field>, Vec<ArrayRef>) = columns(plan)
         .into_iter()

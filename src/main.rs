@@ -129,6 +129,12 @@ enum Command {
         out: Option<PathBuf>,
         #[command(flatten)]
         runs: RunsArgs,
+        /// Run only line K's probes (0-based, in the order of the table; what each task
+        /// of the Slurm array runs).
+        #[arg(long)]
+        line: Option<usize>,
+        #[command(flatten)]
+        slurm: SlurmArgs,
     },
     /// What each run of a sweep root (or one run directory) is doing: finished, running,
     /// stopped (resumable), failed (with its error), interrupted or not started; read
@@ -195,10 +201,12 @@ struct RunsArgs {
     threads: Option<usize>,
 }
 
-/// `wormsim sweep --slurm` and the sbatch options it maps to (see docs/cluster.md).
+/// `wormsim sweep --slurm` (and `boundary --slurm`) and the sbatch options it maps to
+/// (see docs/cluster.md).
 #[derive(clap::Args, Debug)]
 struct SlurmArgs {
-    /// Write a Slurm job array (one task per unfinished variant) instead of running here.
+    /// Write a Slurm job array (one task per unfinished variant, or boundary line) instead
+    /// of running here.
     #[arg(long)]
     slurm: bool,
     /// Submit the array with sbatch and print its job id.
@@ -268,6 +276,8 @@ fn main() -> ExitCode {
             set,
             out,
             runs: RunsArgs { jobs, threads },
+            line,
+            slurm,
         } => ExitCode::from(cli::boundary::boundary(
             &wormsim::boundary::BoundaryOptions {
                 scene,
@@ -277,6 +287,8 @@ fn main() -> ExitCode {
                 out,
                 jobs,
                 threads,
+                line,
+                slurm: slurm.options(),
             },
         )),
         Command::Status { out } => finish_report(wormsim::status::report(&out)),

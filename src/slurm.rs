@@ -1,4 +1,6 @@
-//! `wormsim sweep --slurm`: a sweep's unfinished variants as one Slurm job array. Each
+//! `wormsim sweep --slurm`: a sweep's unfinished variants as one Slurm job array (and
+//! `wormsim boundary --slurm`: its unfinished lines, task i running line i's bisection
+//! with `wormsim boundary --line`, its probes one after the other into the root). Each
 //! submission gets its own folder `ROOT/slurm/<stamp>/` holding a copy of the scene (so an
 //! edit of the scene file cannot change a pending array), the self-contained sbatch
 //! script `sweep.sbatch` and the tasks' Slurm logs. Array task i runs variant i into its
@@ -37,15 +39,33 @@ pub struct SlurmOptions {
     pub extra: Vec<String>,
 }
 
-/// One variant the array runs.
+/// One variant (or one boundary line) the array runs.
 #[derive(Debug, Clone)]
 pub struct Task {
     /// Its hive path below the sweep's root, for messages.
     pub label: String,
-    /// Its run directory (absolute).
+    /// Its run directory (absolute); a boundary line's is the root.
     pub directory: PathBuf,
     /// The `--set FIELD=VALUE` arguments of its run.
     pub arguments: Vec<String>,
+    /// The boundary line it is (`wormsim boundary --line`), for a boundary's array.
+    pub line: Option<usize>,
+}
+
+/// What each task of the array runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ArrayCommand {
+    /// `wormsim run` of its variant into its directory, resuming from its checkpoint.
+    Run,
+    /// `wormsim boundary --line K` of its line into the root, along `along` to
+    /// `tolerance`: the line's probes one after the other, replayed from the finished
+    /// ones on a requeue.
+    Boundary {
+        /// The `--along FIELD=LOW,HIGH` argument.
+        along: String,
+        /// The `--tolerance`.
+        tolerance: f64,
+    },
 }
 
 /// What [`prepare`] wrote (and, with `submit`, the job id sbatch answered).
@@ -61,6 +81,7 @@ pub struct Submission {
 /// (absolute), and submit it if asked.
 pub fn prepare(
     options: &SlurmOptions,
+    command: &ArrayCommand,
     root: &Path,
     scene_name: &str,
     scene_text: &str,
@@ -100,6 +121,9 @@ pub fn prepare(
     lines.push(("the sweep's root".into(), root.to_string_lossy().into()));
     lines.push(("this program's path".into(), exe.to_string_lossy().into()));
     lines.push(("the scene's file name".into(), scene_name.into()));
+    if let ArrayCommand::Boundary { along, .. } = command {
+        lines.push(("--along".into(), along.clone()));
+    }
     for (name, value) in &lines {
         if value.chars().any(char::is_control) {
             return Err(format!(
@@ -121,8 +145,11 @@ pub fn prepare(
     std::fs::create_dir_all(&folder).map_err(io(&folder))?;
     let scene = folder.join(scene_name);
     std::fs::write(&scene, scene_text).map_err(io(&scene))?;
-    let script = folder.join("sweep.sbatch");
-    let text = script_text(options, &exe, &scene, &folder, tasks);
+    let script = folder.join(match command {
+        ArrayCommand::Run => "sweep.sbatch",
+        ArrayCommand::Boundary { .. } => "boundary.sbatch",
+    });
+    let text = script_text(options, command, &exe, &scene, &folder, tasks);
     std::fs::write(&script, text).map_err(io(&script))?;
     let job_id = if options.submit {
         Some(submit(&script)?)
@@ -174,6 +201,7 @@ fn path_quoted(path: &Path) -> String {
 /// The sbatch script.
 fn script_text(
     options: &SlurmOptions,
+    command: &ArrayCommand,
     exe: &Path,
     scene: &Path,
     folder: &Path,
@@ -181,8 +209,11 @@ fn script_text(
 ) -> String {
     let mut header = vec![
         "#!/usr/bin/env bash".to_string(),
-        "# A wormsim sweep as a Slurm job array: `sbatch` this file. Written by".to_string(),
-        "# `wormsim sweep --slurm`; task i runs variant i (see the case below).".to_string(),
+        "# A wormsim sweep (or boundary) as a Slurm job array: `sbatch` this file. Written"
+            .to_string(),
+        "# by `wormsim sweep --slurm` (`boundary --slurm`); task i runs variant (line) i,"
+            .to_string(),
+        "# see the case below.".to_string(),
         format!("#SBATCH --job-name=wormsim-{}", job_name(scene)),
     ];
     let last = tasks.len() - 1;
@@ -224,13 +255,38 @@ fn script_text(
             .iter()
             .map(|a| format!("--set {}", quoted(a)))
             .collect();
+        let line = task.line.map_or(String::new(), |k| format!(" line={k};"));
         cases.push(format!(
-            "  {i}) dir={}; sets=({}) ;;  # {}",
+            "  {i}) dir={}; sets=({});{line} ;;  # {}",
             path_quoted(&task.directory),
             sets.join(" "),
             task.label
         ));
     }
+    let threads = r#"--threads "${SLURM_CPUS_PER_TASK:-1}""#;
+    let launch = match command {
+        ArrayCommand::Run => format!(
+            r#"# Resume from the checkpoint if there is one, else start afresh (a directory without a
+# checkpoint holds at most the output of a run stopped before its first part closed).
+if [ -f "$dir"/{checkpoint} ]; then mode=--resume; else mode=--overwrite; fi
+echo "task $SLURM_ARRAY_TASK_ID (restart ${{SLURM_RESTART_COUNT:-0}}) on $(hostname): $dir $mode"
+start() {{
+  "$wormsim" run "$scene" "${{sets[@]}}" --out "$dir" $mode {threads} \
+    >> "$dir"/wormsim.log 2>&1 < /dev/null &
+}}"#,
+            checkpoint = checkpoint::FILE_NAME,
+        ),
+        ArrayCommand::Boundary { along, tolerance } => format!(
+            r#"# The line's bisection, replayed from its finished probes when requeued.
+echo "task $SLURM_ARRAY_TASK_ID (restart ${{SLURM_RESTART_COUNT:-0}}) on $(hostname): line $line"
+start() {{
+  "$wormsim" boundary "$scene" --along {along} --tolerance {tolerance:e} "${{sets[@]}}" \
+    --line "$line" --out "$dir" --jobs 1 {threads} \
+    >> "$dir"/boundary-line-"$line".log 2>&1 < /dev/null &
+}}"#,
+            along = quoted(along),
+        ),
+    };
     format!(
         r#"{header}
 set -u
@@ -241,17 +297,13 @@ case "${{SLURM_ARRAY_TASK_ID:?run this script with sbatch}}" in
   *) echo "no variant for array task $SLURM_ARRAY_TASK_ID" >&2; exit 2 ;;
 esac
 mkdir -p "$dir" || exit 2
-# Resume from the checkpoint if there is one, else start afresh (a directory without a
-# checkpoint holds at most the output of a run stopped before its first part closed).
-if [ -f "$dir"/{checkpoint} ]; then mode=--resume; else mode=--overwrite; fi
-echo "task $SLURM_ARRAY_TASK_ID (restart ${{SLURM_RESTART_COUNT:-0}}) on $(hostname): $dir $mode"
+{launch}
 # SIGUSR1 (sent --signal seconds before the time limit): stop the run cleanly, then
 # requeue this task. SIGTERM (scancel, requeue, preemption) reaches the run directly.
 warned=0
 trap 'warned=1; kill -TERM "$pid" 2>/dev/null' USR1
 trap ':' TERM
-"$wormsim" run "$scene" "${{sets[@]}}" --out "$dir" $mode --threads "${{SLURM_CPUS_PER_TASK:-1}}" \
-  >> "$dir"/wormsim.log 2>&1 < /dev/null &
+start
 pid=$!
 while kill -0 "$pid" 2>/dev/null; do wait "$pid"; done
 wait "$pid"; status=$?
@@ -265,7 +317,6 @@ exit "$status"
         exe = path_quoted(exe),
         scene = path_quoted(scene),
         cases = cases.join("\n"),
-        checkpoint = checkpoint::FILE_NAME,
     )
 }
 

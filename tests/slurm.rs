@@ -1,7 +1,8 @@
 //! Sweeps on a real Slurm: `.ci/slurm-up` starts a single-node cluster on this machine
 //! (installing Debian's slurm-wlm and munge when they are missing, which needs root), a
 //! 2 x 2 sweep is submitted with `wormsim sweep --slurm --submit`, the array runs, and
-//! the four variants read back as one polars frame. Then a long variant is requeued
+//! the four variants read back as one polars frame; a boundary's two lines run as a
+//! two-task array and a local rerun finds every probe finished. Then a long variant is requeued
 //! mid-run with `scontrol requeue`: its run checkpoints on the SIGTERM, the task starts
 //! again, resumes, and its output is bit-identical to an uninterrupted run. The daemons
 //! are stopped (by their pid files) when the test ends, pass or fail. If Slurm cannot be
@@ -176,6 +177,45 @@ fn a_sweep_runs_as_a_job_array_and_a_requeued_task_resumes_bit_identically() {
     let again = cluster.wormsim(&dir, GRID);
     let again = String::from_utf8_lossy(&again.stdout);
     assert!(again.contains("nothing to submit"), "{again}");
+
+    // A boundary as an array, one task per line (RPY on figure 4d's lattice at two W):
+    // each task bisects its line on its node; a local rerun then finds every probe
+    // finished, and a second submission has nothing to submit.
+    let fig4d = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper/fig4d.ron");
+    let boundary = |extra: &[&str]| {
+        let mut args = vec![
+            "boundary",
+            fig4d.to_str().unwrap(),
+            "--along",
+            "pillars[0].spacing_over_length=0.46,0.54",
+            "--tolerance",
+            "0.03",
+            "--set",
+            "hydrodynamics=Rpy",
+            "--set",
+            "worms[0].bending.WormNumber=11.3,15.1",
+            "--out",
+            "edge",
+        ];
+        args.extend(extra);
+        cluster.wormsim(&dir, &args)
+    };
+    let output = boundary(&["--slurm", "--submit"]);
+    let submitted = String::from_utf8_lossy(&output.stdout);
+    assert!(submitted.contains("(2 tasks)"), "{submitted}");
+    let job = Cluster::submitted(&output);
+    cluster.wait_done(&job);
+    let local = boundary(&[]);
+    let local = String::from_utf8_lossy(&local.stdout);
+    assert!(
+        !local.contains(": started"),
+        "every probe ran in the array: {local}"
+    );
+    let outcomes = local.matches(" bracketed").count() + local.matches("no change (").count();
+    assert_eq!(outcomes, 2, "{local}");
+    let again = boundary(&["--slurm"]);
+    let again = String::from_utf8_lossy(&again.stdout);
+    assert!(again.contains("every line is done"), "{again}");
 
     // A long variant, requeued once it has checkpointed: it resumes and ends identical to
     // an uninterrupted run of the same scene.

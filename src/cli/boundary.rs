@@ -1,4 +1,5 @@
-//! `wormsim boundary` on this machine: the lines' probes run as child `wormsim run`s
+//! `wormsim boundary` on this machine, or as a Slurm array of its pending lines (each task
+//! `wormsim boundary --line K` on a node): the lines' probes run as child `wormsim run`s
 //! ([`super::runs`]), `--jobs` at once across the lines (each line's next probe waits for
 //! its last), and each finished probe's gait is read back from its directory by the
 //! analysis of `wormsim analyze` (its classifier over the second half of the run). A
@@ -10,6 +11,7 @@ use super::{BAD_INPUT, RUN_FAILED};
 use std::collections::BTreeMap;
 use wormsim::analysis::metrics::analyze_run;
 use wormsim::boundary::{self, BoundaryOptions, BoundaryPlan, Outcome};
+use wormsim::slurm::{self, ArrayCommand, SlurmOptions, Task};
 use wormsim::sweep::{State, Variant};
 
 /// Run the bisections; returns the exit code: 0 every line bracketed or without a
@@ -24,10 +26,14 @@ pub fn boundary(options: &BoundaryOptions) -> u8 {
     };
     let mut schedule = Lines {
         plan,
+        only: options.line,
         probes: Vec::new(),
         running: BTreeMap::new(),
     };
     schedule.classify_finished();
+    if let Some(slurm) = &options.slurm {
+        return submit_array(&schedule.plan, options, slurm);
+    }
     let (path, jobs, threads) = (
         schedule.plan.scene.path.clone(),
         schedule.plan.jobs,
@@ -72,9 +78,65 @@ pub fn boundary(options: &BoundaryOptions) -> u8 {
     }
 }
 
+/// Write the Slurm job array of the lines still pending (and submit it if asked).
+fn submit_array(plan: &BoundaryPlan, options: &BoundaryOptions, slurm: &SlurmOptions) -> u8 {
+    let root = match std::path::absolute(&plan.root) {
+        Ok(root) => root,
+        Err(e) => {
+            wormsim::note!("error: {}: {e}", plan.root.display());
+            return BAD_INPUT;
+        }
+    };
+    let tasks: Vec<Task> = plan
+        .lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.bisection.outcome() == Outcome::Pending)
+        .map(|(k, l)| Task {
+            label: l.label(),
+            directory: root.clone(),
+            // The command's own --set lists, so that the task's lines are these.
+            arguments: options.set.clone(),
+            line: Some(k),
+        })
+        .collect();
+    if tasks.is_empty() {
+        println!("every line is done: nothing to submit");
+        return 0;
+    }
+    let name = plan
+        .scene
+        .path
+        .file_name()
+        .map_or("scene.ron".into(), |n| n.to_string_lossy().to_string());
+    let command = ArrayCommand::Boundary {
+        along: options.along.clone(),
+        tolerance: options.tolerance,
+    };
+    match slurm::prepare(slurm, &command, &root, &name, &plan.scene.text, &tasks) {
+        Ok(submission) => {
+            for (i, task) in tasks.iter().enumerate() {
+                println!("array task {i}: line {}", task.label);
+            }
+            println!("script: {}", submission.script.display());
+            match submission.job_id {
+                Some(id) => println!("submitted job {id} ({} tasks)", tasks.len()),
+                None => println!("submit it with: sbatch {}", submission.script.display()),
+            }
+            0
+        }
+        Err(message) => {
+            wormsim::note!("error: {message}");
+            BAD_INPUT
+        }
+    }
+}
+
 /// The lines' bisections as a schedule of probes.
 struct Lines {
     plan: BoundaryPlan,
+    /// The one line whose probes run (`--line`), else every line's.
+    only: Option<usize>,
     /// Every probe started: (line, value, variant).
     probes: Vec<(usize, f64, Variant)>,
     /// Values in flight per line.
@@ -133,6 +195,9 @@ impl Lines {
 impl Schedule for Lines {
     fn next(&mut self) -> Option<(usize, Variant)> {
         for line in 0..self.plan.lines.len() {
+            if self.only.is_some_and(|only| only != line) {
+                continue;
+            }
             let in_flight = self.running.get(&line).cloned().unwrap_or_default();
             // A midpoint waits for the probes in flight; the two ends run side by side.
             let wanted = self.plan.lines[line].bisection.wanted();

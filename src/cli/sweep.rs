@@ -6,7 +6,7 @@
 
 use super::runs::{Ended, Scene, Schedule, run_all};
 use super::{BAD_INPUT, RUN_FAILED};
-use wormsim::slurm::{self, SlurmOptions, Task};
+use wormsim::slurm::{self, ArrayCommand, SlurmOptions, Task};
 use wormsim::sweep::{Plan, State, SweepOptions, Variant};
 
 /// Run the sweep; returns the exit code: 0 every variant finished, 1 one failed, 2 bad
@@ -44,6 +44,7 @@ fn submit_array(plan: &Plan, options: &SlurmOptions) -> u8 {
             label: variant.label.clone(),
             directory,
             arguments: variant.arguments.clone(),
+            line: None,
         });
     }
     if tasks.is_empty() {
@@ -55,7 +56,14 @@ fn submit_array(plan: &Plan, options: &SlurmOptions) -> u8 {
         .scene
         .file_name()
         .map_or("scene.ron".into(), |n| n.to_string_lossy().to_string());
-    match slurm::prepare(options, &root, &name, &plan.scene_text, &tasks) {
+    match slurm::prepare(
+        options,
+        &ArrayCommand::Run,
+        &root,
+        &name,
+        &plan.scene_text,
+        &tasks,
+    ) {
         Ok(submission) => {
             for (i, task) in tasks.iter().enumerate() {
                 println!("array task {i}: {}", task.label);
