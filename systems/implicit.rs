@@ -1026,13 +1026,15 @@ pub fn implicit_residual_and_update(
         &arrays.radii[..count],
         &arrays.trial_positions[..count],
     );
-    progress.converged = progress.max_residual_over_dl < config.tolerance
-        && rows_within(arrays, &step, &residual, &acceptance)
-        && progress.inner.settled();
+    let within = progress.max_residual_over_dl < config.tolerance
+        && rows_within(arrays, &step, &residual, &acceptance);
+    progress.converged = within && progress.inner.settled();
     if progress.converged {
         cache.last_evaluations = progress.evaluations;
         arrays.inner_unknowns.clear();
         InnerAccuracy::finish(backend.0.as_mut());
+    } else if within {
+        progress.inner.tighten(backend.0.as_mut());
     } else {
         progress
             .inner

@@ -72,6 +72,14 @@ impl InnerAccuracy {
         self.used = backend.solve_tolerance();
     }
 
+    /// Set `backend` up for the next iterate at its own tolerance: the last one met every
+    /// other condition of the step, so only its inner accuracy is missing (its kinematic
+    /// residual may be at round-off, where the forcing above would keep it relaxed).
+    pub fn tighten(&mut self, backend: &mut dyn Mobility) {
+        backend.relax_solve_tolerance(None);
+        self.used = backend.solve_tolerance();
+    }
+
     /// Give `backend` its own tolerance back (the step is over).
     pub fn finish(backend: &mut dyn Mobility) {
         backend.relax_solve_tolerance(None);

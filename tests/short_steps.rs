@@ -4,7 +4,8 @@
 //! rest under `Bdf2`, with the stresslets carried by the step and with them iterated
 //! inside each solve, for dt from 1e-8 to 1, by the exact and the fast FCM, and compares
 //! the written V and a Omega with a conjugate-gradient rigid solve at a tolerance far
-//! below the default, of the same loads at the written positions. Before the acceptance
+//! below the default, of the same loads at the written positions, and a held pillar's
+//! holding load against the iterated solve. Before the acceptance
 //! test held the inner rows to the step's displacement, a step of 1e-6 wrote the
 //! velocities without stresslets (9 % off for the sphere pair) and the spheres did not
 //! move.
@@ -206,6 +207,51 @@ fn a_worm_writes_the_rigid_motion_after_a_short_step() {
         assert!(
             error <= RELATIVE,
             "dt {dt:e}: the written bead motion is {error:.2e} from the rigid solve's"
+        );
+    }
+}
+
+/// The holding load of a held pillar beside a pushed sphere, and the sphere's motion,
+/// after one step of `dt` with `fcm` settings: (sphere V, pillar holding force).
+fn held_step(fcm: &str, dt: f64) -> (Vec3, Vec3) {
+    let text = format!(
+        r#"Scene(
+    periodic_box: (30.0, 30.0, 30.0),
+    worms: [],
+    pillars: [At(center: (15.84, 15.0, 15.0), radius: 5.84)],
+    spheres: [(center: (8.52, 15.0, 15.0), force: (0.0, 1.0, -1.0))],
+    hydrodynamics: Fcm((method: Fast, stresslets: true, {fcm})),
+    time: (step: Dt({dt:e}), duration: Time({dt:e})),
+)"#
+    );
+    let mut simulation = one_step(&text);
+    let velocity = simulation.particles().velocities[0];
+    let world = simulation.world_mut();
+    let mut query = world.query::<&wormsim::components::Holding>();
+    let holding: Vec<Vec3> = query.iter(world).map(|h| h.force).collect();
+    assert_eq!(holding.len(), 1);
+    (velocity, holding[0])
+}
+
+/// A held pillar's holding load, written with the sphere's motion, meets the rigid
+/// condition too: against the iterated solve at 1e-11 (whose configuration after a step
+/// this short is the same to 1e-9 a) it agrees to 1e-5 of its size at every dt.
+#[test]
+fn a_held_pillar_writes_the_rigid_holding_load_at_every_step() {
+    for dt in [1e-8, 1e-6, 1e-4] {
+        let (v, hold) = held_step("", dt);
+        let (v_ref, hold_ref) = held_step(
+            "stresslets_in_step: false, stresslet_tolerance: 1e-11, \
+             stresslet_warm_start: false",
+            dt,
+        );
+        let dv = (v - v_ref).norm() / v_ref.norm();
+        let dh = (hold - hold_ref).norm() / hold_ref.norm();
+        println!("held pillar, dt {dt:e}: V {dv:.2e}, holding force {dh:.2e}");
+        assert!(dv <= RELATIVE, "dt {dt:e}: V is {dv:.2e} off");
+        assert!(
+            dh <= RELATIVE,
+            "dt {dt:e}: the holding force is {dh:.2e} off"
         );
     }
 }
