@@ -96,7 +96,8 @@ fn value(row: &Row, name: &str) -> Option<f64> {
     })
 }
 
-/// The two swept fields of a phase diagram, (across, up): q/L across when swept.
+/// The two swept fields of a phase diagram, (across, up): q/L across when swept. A field
+/// with one value in every row (`--set hydrodynamics=Rpy` on a sweep) is no axis.
 pub fn axes(rows: &[Row]) -> Option<(String, String)> {
     let mut names: Vec<String> = Vec::new();
     for (name, _) in rows.iter().flat_map(|r| &r.fields) {
@@ -104,6 +105,16 @@ pub fn axes(rows: &[Row]) -> Option<(String, String)> {
             names.push(name.clone());
         }
     }
+    let text = |r: &Row, name: &str| {
+        r.fields
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| format!("{v:?}"))
+    };
+    names.retain(|n| {
+        let first = rows.first().and_then(|r| text(r, n));
+        rows.iter().any(|r| text(r, n) != first)
+    });
     let numeric = names
         .iter()
         .all(|n| rows.iter().all(|r| value(r, n).is_some()));
@@ -483,6 +494,22 @@ mod tests {
         picture
             .pixel(x, y)
             .is_some_and(|p| p == [colour.0, colour.1, colour.2])
+    }
+
+    #[test]
+    fn a_field_of_one_value_is_no_axis() {
+        let mut rows = rows();
+        for row in &mut rows {
+            row.fields
+                .push(("hydrodynamics".into(), FieldValue::Text("Rpy".into())));
+        }
+        assert_eq!(
+            axes(&rows),
+            Some((
+                "pillars.0.spacing_over_length".into(),
+                "worms.0.bending.WormNumber".into()
+            ))
+        );
     }
 
     #[test]
