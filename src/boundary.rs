@@ -454,7 +454,7 @@ pub fn write_table(plan: &BoundaryPlan) -> Result<PathBuf, String> {
 /// along, and per bracketed line (line value, boundary).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
-    /// The name it is drawn with (its root's folder name).
+    /// The name it is drawn with (its root's last two folders).
     pub name: String,
     /// The first numeric field the lines are of (dotted).
     pub line_field: String,
@@ -474,11 +474,17 @@ pub fn read_curve(root: &Path) -> Result<Curve, String> {
     let reader = ParquetRecordBatchReaderBuilder::try_new(file)
         .and_then(|b| b.build())
         .map_err(|e| unreadable(&e))?;
+    // The root's last two folders name it: `rpy/fig6_boundary` and `full/fig6_boundary`
+    // stay apart.
+    let mut name: Vec<String> = root
+        .components()
+        .rev()
+        .take(2)
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    name.reverse();
     let mut curve = Curve {
-        name: root.file_name().map_or_else(
-            || root.display().to_string(),
-            |n| n.to_string_lossy().into(),
-        ),
+        name: name.join("/"),
         line_field: String::new(),
         along_field: String::new(),
         points: Vec::new(),

@@ -82,11 +82,15 @@ pub struct Layout {
 }
 
 /// The colours of the boundaries drawn, in the order given (then repeating).
+/// (Each is drawn over a black edge, so that it shows on every colour of the maps.)
 const BOUNDARY_COLOURS: [RGBColor; 3] = [
-    RGBColor(0, 0, 0),
-    RGBColor(0, 160, 255),
-    RGBColor(120, 120, 120),
+    RGBColor(255, 255, 255),
+    RGBColor(255, 0, 0),
+    RGBColor(0, 255, 255),
 ];
+
+/// The black edge under a boundary's line.
+const BOUNDARY_EDGE: RGBColor = RGBColor(0, 0, 0);
 
 /// The numeric value of field `name` in `row`.
 fn value(row: &Row, name: &str) -> Option<f64> {
@@ -328,11 +332,17 @@ pub fn phase_map<DB: Backend>(
     for (k, curve) in curves.iter().enumerate() {
         let colour = BOUNDARY_COLOURS[k % BOUNDARY_COLOURS.len()];
         let points: Vec<(f64, f64)> = curve.points.iter().map(|&(l, b)| (b, l)).collect();
-        chart.draw_series(std::iter::once(PathElement::new(
-            points.clone(),
-            colour.stroke_width(3),
-        )))?;
-        chart.draw_series(points.iter().map(|&p| Circle::new(p, 5, colour.filled())))?;
+        for (style, width, radius) in [(BOUNDARY_EDGE, 5, 7), (colour, 3, 5)] {
+            chart.draw_series(std::iter::once(PathElement::new(
+                points.clone(),
+                style.stroke_width(width),
+            )))?;
+            chart.draw_series(
+                points
+                    .iter()
+                    .map(|&p| Circle::new(p, radius, style.filled())),
+            )?;
+        }
         layout
             .boundaries
             .push(points.iter().map(|p| chart.backend_coord(p)).collect());
@@ -344,10 +354,12 @@ pub fn phase_map<DB: Backend>(
     for (k, curve) in curves.iter().enumerate() {
         let colour = BOUNDARY_COLOURS[k % BOUNDARY_COLOURS.len()];
         let y = below + 30 * k as i32;
-        key_area.draw(&PathElement::new(
-            vec![(20, y), (50, y)],
-            colour.stroke_width(3),
-        ))?;
+        for (style, width) in [(BOUNDARY_EDGE, 5), (colour, 3)] {
+            key_area.draw(&PathElement::new(
+                vec![(20, y), (50, y)],
+                style.stroke_width(width),
+            ))?;
+        }
         key_area.draw(&Text::new(
             format!("boundary: {}", curve.name),
             (58, y - 9),
