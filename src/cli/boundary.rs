@@ -113,23 +113,8 @@ fn submit_array(plan: &BoundaryPlan, options: &BoundaryOptions, slurm: &SlurmOpt
         along: options.along.clone(),
         tolerance: options.tolerance,
     };
-    match slurm::prepare(slurm, &command, &root, &name, &plan.scene.text, &tasks) {
-        Ok(submission) => {
-            for (i, task) in tasks.iter().enumerate() {
-                println!("array task {i}: line {}", task.label);
-            }
-            println!("script: {}", submission.script.display());
-            match submission.job_id {
-                Some(id) => println!("submitted job {id} ({} tasks)", tasks.len()),
-                None => println!("submit it with: sbatch {}", submission.script.display()),
-            }
-            0
-        }
-        Err(message) => {
-            wormsim::note!("error: {message}");
-            BAD_INPUT
-        }
-    }
+    let submitted = slurm::prepare(slurm, &command, &root, &name, &plan.scene.text, &tasks);
+    super::sweep::report_submission(submitted, &tasks, "line ")
 }
 
 /// The lines' bisections as a schedule of probes.

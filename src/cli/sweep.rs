@@ -56,17 +56,28 @@ fn submit_array(plan: &Plan, options: &SlurmOptions) -> u8 {
         .scene
         .file_name()
         .map_or("scene.ron".into(), |n| n.to_string_lossy().to_string());
-    match slurm::prepare(
+    let submitted = slurm::prepare(
         options,
         &ArrayCommand::Run,
         &root,
         &name,
         &plan.scene_text,
         &tasks,
-    ) {
+    );
+    report_submission(submitted, &tasks, "")
+}
+
+/// Print what `slurm::prepare` wrote (each task, prefixed by `what`, the script, the job
+/// id) or its error; returns the exit code.
+pub fn report_submission(
+    submitted: Result<slurm::Submission, String>,
+    tasks: &[Task],
+    what: &str,
+) -> u8 {
+    match submitted {
         Ok(submission) => {
             for (i, task) in tasks.iter().enumerate() {
-                println!("array task {i}: {}", task.label);
+                println!("array task {i}: {what}{}", task.label);
             }
             println!("script: {}", submission.script.display());
             match submission.job_id {
