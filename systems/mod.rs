@@ -3,7 +3,7 @@
 //! loads, elastic moments and drive, steric barrier, the inextensibility constraints
 //! and their Broyden solve (`solve`, with the schemes in `explicit` and `implicit`, when an
 //! implicit iterate may end its step in `acceptance`, and
-//! the held pillars' and rigid beads' parts of the implicit Jacobian model in
+//! the implicit Jacobian model in `implicit_model`, with its held pillars' and rigid beads' parts in
 //! `held_model` and `rigid_model`, the worms it models together in `clusters`, and the
 //! inner-solve accuracy of its early iterates in `inexact`),
 //! the hydrodynamics backends, the time integrator and `commit`.
@@ -20,6 +20,7 @@ pub mod explicit;
 pub mod held_model;
 pub mod hydro;
 pub mod implicit;
+pub mod implicit_model;
 pub mod inexact;
 pub mod integrate;
 pub mod prepare;
